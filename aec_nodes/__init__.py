@@ -1,0 +1,1 @@
+"""Active efficient coding: GASSOM encoder, natural actor-critic vergence, BAIM saliency, ROS nodes."""
