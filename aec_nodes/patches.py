@@ -1,0 +1,222 @@
+"""Binocular patches (paper Eq. 1): multi-scale vergence windows and the coarse saliency input.
+
+Both rigs put the fixation point at the centre of both eye images, so every window here is
+centred on the image centre. Down-sampling reproduces MATLAB's ``imresize(..., 'bicubic')`` for
+integer factors (Keys cubic, a = -0.5, kernel stretched by the factor so it also low-pass
+filters, symmetric edges): the paper's authors used MATLAB, and plain cubic sampling without the
+stretch aliases badly at factor 4.
+
+Normalisation: each eye's 10x10 patch is set to zero mean and unit variance separately (Eq. 1),
+then the 200-d binocular vector is divided by ``sqrt(200)``. The extra constant makes an
+unflat binocular vector unit length, which is what the GASSOM emission model assumes
+(projection energies in [0, 1], reconstruction error = 1 - best response); it changes no
+direction and no ranking. A flat (zero-variance) eye patch becomes all zeros, never NaN.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "PATCH_SIZE",
+    "VERGENCE_STRIDE",
+    "ScaleSpec",
+    "SCALES",
+    "SCALE_NAMES",
+    "downsample",
+    "centre_window",
+    "image_patches",
+    "normalise_patches",
+    "vergence_patches",
+    "saliency_patches",
+    "saliency_input",
+]
+
+PATCH_SIZE = 10
+VERGENCE_STRIDE = 5
+_EPS = 1e-6
+
+
+@dataclass(frozen=True)
+class ScaleSpec:
+    """One vergence scale: a ``window`` x ``window`` crop down-sampled by ``factor``."""
+
+    name: str
+    window: int
+    factor: int
+
+    @property
+    def size(self) -> int:
+        """Side of the down-sampled input in pixels (55 for all three paper scales)."""
+        return self.window // self.factor
+
+
+SCALES: tuple[ScaleSpec, ...] = (
+    ScaleSpec("coarse", 220, 4),
+    ScaleSpec("medium", 110, 2),
+    ScaleSpec("fine", 55, 1),
+)
+SCALE_NAMES: tuple[str, ...] = tuple(s.name for s in SCALES)
+
+
+def _cubic(x: np.ndarray) -> np.ndarray:
+    """Keys cubic kernel with a = -0.5 (MATLAB's ``cubic``)."""
+    ax = np.abs(x)
+    ax2, ax3 = ax * ax, ax * ax * ax
+    return np.where(
+        ax <= 1,
+        1.5 * ax3 - 2.5 * ax2 + 1,
+        np.where(ax <= 2, -0.5 * ax3 + 2.5 * ax2 - 4 * ax + 2, 0.0),
+    )
+
+
+_KERNELS: dict[int, np.ndarray] = {}
+
+
+def _kernel(factor: int) -> np.ndarray:
+    """The 4*factor taps of the anti-aliased cubic for an even integer factor (cached)."""
+    k = _KERNELS.get(factor)
+    if k is None:
+        taps = np.arange(4 * factor, dtype=np.float64) - (2 * factor - 0.5)
+        w = _cubic(taps / factor)
+        k = (w / w.sum()).astype(np.float32)
+        _KERNELS[factor] = k
+    return k
+
+
+def downsample(image: np.ndarray, factor: int) -> np.ndarray:
+    """Down-sample by an integer factor like MATLAB ``imresize(image, 1/factor, 'bicubic')``.
+
+    Parameters
+    ----------
+    image : (H, W) array, H and W multiples of ``factor``.
+    factor : 1 (copy as float32) or an even integer.
+
+    Returns
+    -------
+    (H // factor, W // factor) float32
+    """
+    img = np.asarray(image, dtype=np.float32)
+    if img.ndim != 2:
+        raise ValueError(f"expected a 2-D greyscale image, got shape {img.shape}")
+    if factor == 1:
+        return img.copy()
+    if factor < 1 or factor % 2:
+        raise ValueError(f"expected factor 1 or an even integer >= 2, got {factor}")
+    h, w = img.shape
+    if h % factor or w % factor:
+        raise ValueError(f"expected image sides divisible by {factor}, got shape {img.shape}")
+    k = _kernel(factor)
+    pad = 3 * factor // 2  # output i reads input f*i - 1.5f .. f*i + 2.5f - 1
+    padded = np.pad(img, pad, mode="symmetric")
+    n = 4 * factor
+    # rows: windows of n along axis 0, step factor
+    rows = np.lib.stride_tricks.sliding_window_view(padded, n, axis=0)[::factor]
+    tmp = rows @ k  # (H/f, W + 2 pad)
+    cols = np.lib.stride_tricks.sliding_window_view(tmp, n, axis=1)[:, ::factor]
+    return np.ascontiguousarray(cols @ k, dtype=np.float32)
+
+
+def centre_window(image: np.ndarray, size: int) -> np.ndarray:
+    """The ``size`` x ``size`` crop centred on the image centre (the fixation point)."""
+    h, w = image.shape[:2]
+    if size > h or size > w:
+        raise ValueError(f"expected an image of at least {size}x{size}, got {h}x{w}")
+    r0 = (h - size) // 2
+    c0 = (w - size) // 2
+    return image[r0 : r0 + size, c0 : c0 + size]
+
+
+def image_patches(image: np.ndarray, stride: int, size: int = PATCH_SIZE) -> np.ndarray:
+    """All ``size`` x ``size`` patches at ``stride``, raw (no normalisation).
+
+    Returns
+    -------
+    (rows, cols, size * size) float32, row-major pixel order inside each patch.
+    """
+    img = np.asarray(image, dtype=np.float32)
+    win = np.lib.stride_tricks.sliding_window_view(img, (size, size))[::stride, ::stride]
+    rows, cols = win.shape[:2]
+    return win.reshape(rows, cols, size * size)
+
+
+def normalise_patches(left: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """Binocular vectors from matching monocular patches (Eq. 1), unit length when not flat.
+
+    Parameters
+    ----------
+    left, right : (n, 100) raw patches of the left and right eye.
+
+    Returns
+    -------
+    (n, 200) float32: each half zero mean and unit variance, the whole divided by sqrt(200).
+    A flat half is zero.
+    """
+    if left.shape != right.shape or left.ndim != 2:
+        raise ValueError(
+            f"expected two (n, d) arrays of equal shape, got {left.shape} and {right.shape}"
+        )
+    x = np.concatenate([left, right], axis=1).astype(np.float32, copy=False)
+    n, d2 = x.shape
+    halves = x.reshape(n, 2, d2 // 2)
+    halves = halves - halves.mean(axis=2, keepdims=True)
+    std = np.sqrt((halves * halves).mean(axis=2, keepdims=True))
+    scale = np.where(std > _EPS, 1.0 / (np.maximum(std, _EPS) * np.sqrt(d2)), 0.0)
+    return (halves * scale.astype(np.float32)).reshape(n, d2)
+
+
+def vergence_patches(left: np.ndarray, right: np.ndarray) -> dict[str, np.ndarray]:
+    """The three-scale vergence input: 100 binocular patches per scale, fixation at the centre.
+
+    Parameters
+    ----------
+    left, right : (H, W) greyscale images (uint8 or float), H, W >= 220.
+
+    Returns
+    -------
+    {"coarse", "medium", "fine"} -> (100, 200) float32, see :func:`normalise_patches`.
+    """
+    _check_pair(left, right)
+    out: dict[str, np.ndarray] = {}
+    for spec in SCALES:
+        pl = image_patches(downsample(centre_window(left, spec.window), spec.factor),
+                           VERGENCE_STRIDE)
+        pr = image_patches(downsample(centre_window(right, spec.window), spec.factor),
+                           VERGENCE_STRIDE)
+        out[spec.name] = normalise_patches(pl.reshape(-1, pl.shape[2]), pr.reshape(-1, pr.shape[2]))
+    return out
+
+
+def saliency_input(image: np.ndarray, factor: int = 4) -> np.ndarray:
+    """The coarse whole-image input for saliency: the largest centred crop whose sides are
+    multiples of ``factor``, down-sampled by ``factor`` (the rig already aligned the fixations)."""
+    h, w = image.shape[:2]
+    return downsample(image[: h - h % factor, : w - w % factor], factor)
+
+
+def saliency_patches(
+    left: np.ndarray, right: np.ndarray
+) -> tuple[np.ndarray, tuple[int, int]]:
+    """Coarse-scale binocular patches at stride 1 over the whole image pair (saliency input).
+
+    Returns
+    -------
+    x : (rows * cols, 200) float32, row-major over patch positions.
+    grid : (rows, cols) = (H/4 - 9, W/4 - 9), e.g. (51, 71) for 240x320.
+    """
+    _check_pair(left, right)
+    pl = image_patches(saliency_input(left), 1)
+    pr = image_patches(saliency_input(right), 1)
+    rows, cols = pl.shape[:2]
+    x = normalise_patches(pl.reshape(-1, pl.shape[2]), pr.reshape(-1, pr.shape[2]))
+    return x, (rows, cols)
+
+
+def _check_pair(left: np.ndarray, right: np.ndarray) -> None:
+    if left.ndim != 2 or left.shape != right.shape:
+        raise ValueError(
+            f"expected two greyscale images of equal shape (H, W), got {left.shape} and "
+            f"{right.shape}"
+        )
