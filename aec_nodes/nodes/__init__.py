@@ -1,0 +1,1 @@
+"""Thin rclpy nodes around the aec cores: one ``Node`` subclass per module, plus ``composed``."""

@@ -1,0 +1,1 @@
+"""Command-line tools around the graph: launcher, recorder, bag and topic tools."""

@@ -1,0 +1,361 @@
+"""``aec-launch``: start a node graph described in YAML, as processes or composed in one process.
+
+ros2 launch is not available as a wheel, so this is the project's launcher. A graph file
+(``ros_ws/graphs/*.yaml``) looks like::
+
+    graph: train_head
+    nodes:
+      sim_head:                       # node name (must be the node's default name when composed)
+        module: sim_head.head_node    # run as ``python -m module --ros-args ...``
+        class: HeadNode               # Node subclass, used by ``--composed``
+        params: {seed: 0}
+      encoder:
+        module: aec_nodes.nodes.encoder_node
+        class: EncoderNode
+        composable: true              # default; false keeps it a process even when composed
+
+Behaviour: every child runs in its own process group with ``ROS_AUTOMATIC_DISCOVERY_RANGE=
+LOCALHOST`` unless the caller set it (ROS_DOMAIN_ID is inherited); each child's output lines are
+prefixed ``[node]``; Ctrl-C/SIGTERM stops all groups (SIGINT, then SIGTERM, then SIGKILL); when
+any child exits the rest are stopped and the launcher exits with status 1 if that child failed,
+else 0. Children also get SIGTERM if the launcher itself dies (``PR_SET_PDEATHSIG``), so no
+orphans are left even after ``kill -9`` of the launcher.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import ctypes
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+__all__ = [
+    "GraphError",
+    "GraphSpec",
+    "NodeSpec",
+    "load_graph",
+    "apply_overrides",
+    "apply_initial_state",
+    "ros_params_document",
+    "run_graph",
+    "main",
+]
+
+_STOP_TIMEOUTS_S = (8.0, 3.0)  # after SIGINT, after SIGTERM; then SIGKILL
+_PR_SET_PDEATHSIG = 1
+
+
+class GraphError(ValueError):
+    """A graph description or a command-line override is malformed."""
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of a graph: how to start it and with which ROS parameters."""
+
+    name: str
+    module: str
+    cls: str | None = None
+    params: dict[str, Any] = field(default_factory=dict)
+    composable: bool = True
+
+
+@dataclass(frozen=True)
+class GraphSpec:
+    """A whole graph: its name and its nodes in start order."""
+
+    name: str
+    nodes: tuple[NodeSpec, ...]
+
+    def node(self, name: str) -> NodeSpec:
+        """Return the node called ``name`` or raise GraphError naming the known nodes."""
+        for spec in self.nodes:
+            if spec.name == name:
+                return spec
+        msg = f"expected a node of graph {self.name!r} ({', '.join(self.names)}), got {name!r}"
+        raise GraphError(msg)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(spec.name for spec in self.nodes)
+
+
+def _parse_graph(doc: Any, source: str) -> GraphSpec:
+    if not isinstance(doc, Mapping) or not isinstance(doc.get("nodes"), Mapping):
+        msg = f"{source}: expected a mapping with a 'nodes' mapping, got {type(doc).__name__}"
+        raise GraphError(msg)
+    nodes = []
+    for name, entry in doc["nodes"].items():
+        if not isinstance(entry, Mapping) or not isinstance(entry.get("module"), str):
+            msg = f"{source}: node {name!r}: expected a mapping with a 'module' string"
+            raise GraphError(msg)
+        unknown = set(entry) - {"module", "class", "params", "composable"}
+        if unknown:
+            msg = f"{source}: node {name!r}: unknown keys {sorted(unknown)}"
+            raise GraphError(msg)
+        params = entry.get("params") or {}
+        if not isinstance(params, Mapping):
+            msg = f"{source}: node {name!r}: expected 'params' to be a mapping, got {params!r}"
+            raise GraphError(msg)
+        nodes.append(
+            NodeSpec(
+                name=str(name),
+                module=entry["module"],
+                cls=entry.get("class"),
+                params=dict(params),
+                composable=bool(entry.get("composable", True)),
+            )
+        )
+    if not nodes:
+        raise GraphError(f"{source}: expected at least one node, got none")
+    return GraphSpec(name=str(doc.get("graph", Path(source).stem)), nodes=tuple(nodes))
+
+
+def load_graph(path: str | os.PathLike[str]) -> GraphSpec:
+    """Read a graph description (see the module docstring) from a YAML file."""
+    path = Path(path)
+    if not path.is_file():
+        raise GraphError(f"graph file {path} does not exist")
+    with path.open() as fh:
+        return _parse_graph(yaml.safe_load(fh), str(path))
+
+
+def apply_overrides(graph: GraphSpec, overrides: Sequence[str]) -> GraphSpec:
+    """Return a copy of ``graph`` with ``node.param=value`` overrides (value parsed as YAML)."""
+    nodes = {spec.name: copy.deepcopy(spec.params) for spec in graph.nodes}
+    for item in overrides:
+        match = re.fullmatch(r"([A-Za-z_][\w]*)\.([A-Za-z_][\w.]*)=(.*)", item)
+        if match is None:
+            raise GraphError(f"expected --set node.param=value, got {item!r}")
+        node, param, raw = match.groups()
+        graph.node(node)  # raises with the known names
+        nodes[node][param] = yaml.safe_load(raw) if raw != "" else ""
+    return GraphSpec(
+        graph.name,
+        tuple(
+            NodeSpec(s.name, s.module, s.cls, nodes[s.name], s.composable) for s in graph.nodes
+        ),
+    )
+
+
+def apply_initial_state(graph: GraphSpec, state_dir: str | os.PathLike[str]) -> GraphSpec:
+    """Point each node's ``initial_state`` at its newest ``<node>_<frame>.npz`` in ``state_dir``.
+
+    Nodes without a checkpoint in the folder are left alone; a folder holding no checkpoint for
+    any node of the graph is an error (almost certainly the wrong folder).
+    """
+    state_dir = Path(state_dir)
+    if not state_dir.is_dir():
+        raise GraphError(f"--initial-state: expected a folder of checkpoints, got {state_dir}")
+    overrides = []
+    for spec in graph.nodes:
+        found = sorted(state_dir.glob(f"{spec.name}_[0-9]*.npz"))
+        if found:
+            overrides.append(f"{spec.name}.initial_state={found[-1].resolve()}")
+    if not overrides:
+        msg = f"--initial-state: no <node>_<frame>.npz for nodes {graph.names} in {state_dir}"
+        raise GraphError(msg)
+    return apply_overrides(graph, overrides)
+
+
+def ros_params_document(nodes: Sequence[NodeSpec]) -> dict[str, Any]:
+    """The ROS 2 ``--params-file`` document for ``nodes``; every node uses sim time."""
+    return {
+        spec.name: {"ros__parameters": {"use_sim_time": True, **spec.params}} for spec in nodes
+    }
+
+
+def _child_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["PYTHONUNBUFFERED"] = "1"
+    env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
+    return env
+
+
+def _die_with_parent() -> None:
+    """Runs in the child before exec: new process group, SIGTERM when the launcher dies."""
+    os.setpgid(0, 0)
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    except OSError:  # not glibc/Linux: process groups still give a clean stop on Ctrl-C
+        pass
+
+
+class _Child:
+    """One started process, its output pump and its stop sequence."""
+
+    def __init__(self, label: str, argv: list[str], env: dict[str, str], out_lock: threading.Lock):
+        self.label = label
+        self.proc = subprocess.Popen(
+            argv,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            env=env,
+            preexec_fn=_die_with_parent,
+        )
+        self._pump = threading.Thread(target=self._copy_output, args=(out_lock,), daemon=True)
+        self._pump.start()
+
+    def _copy_output(self, out_lock: threading.Lock) -> None:
+        assert self.proc.stdout is not None
+        for raw in iter(self.proc.stdout.readline, b""):
+            line = raw.decode(errors="replace").rstrip("\n")
+            with out_lock:
+                sys.stdout.write(f"[{self.label}] {line}\n")
+                sys.stdout.flush()
+
+    def signal_group(self, sig: int) -> None:
+        try:
+            os.killpg(self.proc.pid, sig)
+        except ProcessLookupError:
+            pass
+
+    def finish(self) -> None:
+        self._pump.join(timeout=2.0)
+
+
+def _stop_all(children: Sequence[_Child], log) -> None:
+    """SIGINT every live group, escalate to SIGTERM and SIGKILL on timeouts, reap everything."""
+    for sig, timeout in ((signal.SIGINT, _STOP_TIMEOUTS_S[0]), (signal.SIGTERM, _STOP_TIMEOUTS_S[1])):
+        live = [c for c in children if c.proc.poll() is None]
+        for child in live:
+            child.signal_group(sig)
+        deadline = time.monotonic() + timeout
+        while live and time.monotonic() < deadline:
+            time.sleep(0.05)
+            live = [c for c in live if c.proc.poll() is None]
+        if not live:
+            break
+        log(f"{', '.join(c.label for c in live)} ignored {signal.Signals(sig).name}; escalating")
+    for child in children:
+        if child.proc.poll() is None:
+            child.signal_group(signal.SIGKILL)
+            child.proc.wait()
+        else:
+            child.signal_group(signal.SIGKILL)  # grandchildren left in the group, if any
+        child.finish()
+
+
+def _node_argv(spec: NodeSpec, params_file: Path) -> list[str]:
+    return [
+        sys.executable, "-m", spec.module,
+        "--ros-args", "-r", f"__node:={spec.name}", "--params-file", str(params_file),
+    ]  # fmt: skip
+
+
+def run_graph(graph: GraphSpec, *, composed: bool = False) -> int:
+    """Start ``graph``, block until a node exits or SIGINT/SIGTERM, stop everything.
+
+    Returns
+    -------
+    int
+        0 when stopped on request or when the first node to end exited with status 0;
+        1 when a node died (non-zero status or killed by a signal).
+    """
+    out_lock = threading.Lock()
+
+    def log(text: str) -> None:
+        with out_lock:
+            sys.stdout.write(f"[launch] {text}\n")
+            sys.stdout.flush()
+
+    stop_requested = threading.Event()
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        stop_requested.set()
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    children: list[_Child] = []
+    env = _child_env()
+    with tempfile.TemporaryDirectory(prefix=f"aec-launch-{graph.name}-") as tmp:
+        params_file = Path(tmp) / "params.yaml"
+        params_file.write_text(yaml.safe_dump(ros_params_document(graph.nodes)))
+        try:
+            if composed:
+                in_one = [s for s in graph.nodes if s.composable]
+                separate = [s for s in graph.nodes if not s.composable]
+                graph_file = Path(tmp) / "graph.yaml"
+                graph_file.write_text(yaml.safe_dump(_graph_document(graph, in_one)))
+                argv = [
+                    sys.executable, "-m", "aec_nodes.nodes.composed", str(graph_file),
+                    "--ros-args", "--params-file", str(params_file),
+                ]  # fmt: skip
+                children.append(_Child("composed", argv, env, out_lock))
+            else:
+                separate = list(graph.nodes)
+            for spec in separate:
+                children.append(_Child(spec.name, _node_argv(spec, params_file), env, out_lock))
+            log(f"graph {graph.name!r}: started {', '.join(c.label for c in children)}")
+            status = 0
+            while not stop_requested.is_set():
+                ended = [c for c in children if c.proc.poll() is not None]
+                if ended:
+                    code = ended[0].proc.returncode
+                    if code != 0:
+                        log(f"{ended[0].label} died (exit status {code}); stopping the graph")
+                        status = 1
+                    else:
+                        log(f"{ended[0].label} finished; stopping the graph")
+                    break
+                time.sleep(0.05)
+            else:
+                log("stop requested; stopping the graph")
+            _stop_all(children, log)
+        finally:
+            if any(c.proc.poll() is None for c in children):
+                _stop_all(children, log)
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+    log(f"all nodes stopped (exit status {status})")
+    return status
+
+
+def _graph_document(graph: GraphSpec, nodes: Sequence[NodeSpec]) -> dict[str, Any]:
+    return {
+        "graph": graph.name,
+        "nodes": {
+            s.name: {"module": s.module, "class": s.cls, "params": s.params} for s in nodes
+        },
+    }
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point ``aec-launch``."""
+    parser = argparse.ArgumentParser(prog="aec-launch", description=__doc__.split("\n\n")[0])
+    parser.add_argument("graph", type=Path, help="graph description (ros_ws/graphs/*.yaml)")
+    parser.add_argument("--composed", action="store_true", help="all nodes on one executor")
+    parser.add_argument(
+        "--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE",
+        help="override a node parameter (value parsed as YAML); repeatable",
+    )  # fmt: skip
+    parser.add_argument(
+        "--initial-state", type=Path, metavar="DIR",
+        help="start learners from their newest <node>_<frame>.npz in DIR",
+    )  # fmt: skip
+    args = parser.parse_args(argv)
+    try:
+        graph = apply_overrides(load_graph(args.graph), args.overrides)
+        if args.initial_state is not None:
+            graph = apply_initial_state(graph, args.initial_state)
+    except GraphError as exc:
+        parser.error(str(exc))
+    return run_graph(graph, composed=args.composed)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

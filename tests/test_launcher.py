@@ -1,0 +1,189 @@
+"""Launcher: graph parsing, overrides, process supervision (prefixes, stop, no orphans)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from aec_nodes.tools.launch import (
+    GraphError,
+    apply_initial_state,
+    apply_overrides,
+    load_graph,
+    ros_params_document,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# A stand-in node: records its pid and argv, prints, then runs until SIGINT or for `life` s.
+DUMMY = textwrap.dedent(
+    """
+    import os, signal, sys, time
+    name = sys.argv[sys.argv.index("-r") + 1].split(":=")[1]
+    out = os.environ["DUMMY_DIR"]
+    with open(os.path.join(out, name + ".pid"), "w") as fh:
+        fh.write(str(os.getpid()))
+    print("hello from", name, flush=True)
+    life = float(os.environ.get("LIFE_" + name, "60"))
+    code = int(os.environ.get("CODE_" + name, "0"))
+    signal.signal(signal.SIGINT, lambda *a: sys.exit(0))
+    end = time.monotonic() + life
+    while time.monotonic() < end:
+        time.sleep(0.02)
+    sys.exit(code)
+    """
+)
+
+
+def _write_graph(tmp_path: Path, nodes: dict) -> Path:
+    path = tmp_path / "g.yaml"
+    path.write_text(yaml.safe_dump({"graph": "test", "nodes": nodes}))
+    return path
+
+
+@pytest.fixture()
+def dummy_graph(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    (tmp_path / "dummy_node.py").write_text(DUMMY)
+    monkeypatch.setenv("PYTHONPATH", f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    monkeypatch.setenv("DUMMY_DIR", str(tmp_path))
+    return _write_graph(
+        tmp_path,
+        {"a": {"module": "dummy_node", "params": {"x": 1}}, "b": {"module": "dummy_node"}},
+    )
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def _launch(graph: Path, *extra: str, env: dict | None = None) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "aec_nodes.tools.launch", str(graph), *extra],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
+    )
+
+
+def _wait_pids(tmp_path: Path, names: tuple[str, ...], timeout: float = 10.0) -> dict[str, int]:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        files = [tmp_path / f"{n}.pid" for n in names]
+        if all(f.exists() and f.read_text() for f in files):
+            return {n: int(f.read_text()) for n, f in zip(names, files)}
+        time.sleep(0.05)
+    raise AssertionError(f"dummy nodes {names} did not start")
+
+
+def test_overrides_parse_yaml_values_and_reject_unknown_nodes(tmp_path: Path) -> None:
+    graph = load_graph(_write_graph(tmp_path, {"enc": {"module": "m", "params": {"a": 1}}}))
+    out = apply_overrides(graph, ["enc.a=2.5", "enc.kind=lbaim", "enc.flag=true"])
+    assert out.node("enc").params == {"a": 2.5, "kind": "lbaim", "flag": True}
+    assert graph.node("enc").params == {"a": 1}, "the input graph must not be modified"
+    with pytest.raises(GraphError, match="'nope'"):
+        apply_overrides(graph, ["nope.a=1"])
+    with pytest.raises(GraphError, match="node.param=value"):
+        apply_overrides(graph, ["enc-a=1"])
+
+
+def test_malformed_graph_is_rejected_with_the_reason(tmp_path: Path) -> None:
+    with pytest.raises(GraphError, match="'module'"):
+        load_graph(_write_graph(tmp_path, {"enc": {"params": {}}}))
+    with pytest.raises(GraphError, match="unknown keys"):
+        load_graph(_write_graph(tmp_path, {"enc": {"module": "m", "parms": {}}}))
+
+
+def test_initial_state_picks_the_newest_checkpoint_per_node(tmp_path: Path) -> None:
+    graph = load_graph(_write_graph(tmp_path, {"encoder": {"module": "m"}, "x": {"module": "m"}}))
+    ckpt = tmp_path / "ckpt"
+    ckpt.mkdir()
+    for frame in (100, 2000, 300):
+        (ckpt / f"encoder_{frame:08d}.npz").write_bytes(b"")
+    out = apply_initial_state(graph, ckpt)
+    assert out.node("encoder").params["initial_state"].endswith("encoder_00002000.npz")
+    assert "initial_state" not in out.node("x").params
+    with pytest.raises(GraphError, match="expected a folder"):
+        apply_initial_state(graph, tmp_path / "g.yaml")
+    with pytest.raises(GraphError, match="no <node>_<frame>.npz"):
+        apply_initial_state(load_graph(tmp_path / "g.yaml"), tmp_path)
+
+
+def test_params_document_enables_sim_time_for_every_node(tmp_path: Path) -> None:
+    graph = load_graph(_write_graph(tmp_path, {"a": {"module": "m", "params": {"k": 3}}}))
+    assert ros_params_document(graph.nodes) == {
+        "a": {"ros__parameters": {"use_sim_time": True, "k": 3}}
+    }
+
+
+def test_sigterm_stops_every_node_and_prefixes_output(dummy_graph: Path) -> None:
+    proc = _launch(dummy_graph)
+    pids = _wait_pids(dummy_graph.parent, ("a", "b"))
+    proc.send_signal(signal.SIGTERM)
+    out, _ = proc.communicate(timeout=20)
+    assert proc.returncode == 0, out
+    assert "[a] hello from a" in out and "[b] hello from b" in out
+    assert not any(_alive(p) for p in pids.values()), "a node outlived the launcher"
+
+
+def test_a_dying_node_stops_the_graph_with_nonzero_exit(
+    dummy_graph: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("LIFE_b", "0.5")
+    monkeypatch.setenv("CODE_b", "3")
+    proc = _launch(dummy_graph)
+    pids = _wait_pids(dummy_graph.parent, ("a", "b"))
+    out, _ = proc.communicate(timeout=20)
+    assert proc.returncode == 1, out
+    assert "b died (exit status 3)" in out
+    assert not _alive(pids["a"])
+
+
+def test_killing_the_launcher_leaves_no_orphans(dummy_graph: Path) -> None:
+    proc = _launch(dummy_graph)
+    pids = _wait_pids(dummy_graph.parent, ("a", "b"))
+    proc.kill()
+    proc.communicate(timeout=10)
+    deadline = time.monotonic() + 5
+    while any(_alive(p) for p in pids.values()) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(_alive(p) for p in pids.values())
+
+
+@pytest.mark.ros
+def test_ros_parameters_reach_a_real_rclpy_node(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, ros_domain_id: int
+) -> None:
+    (tmp_path / "param_node.py").write_text(
+        textwrap.dedent(
+            """
+            import rclpy
+            from rclpy.node import Node
+            rclpy.init()
+            node = Node("default_name")
+            value = node.declare_parameter("gain", 0.0).value
+            sim = node.get_parameter("use_sim_time").value
+            print(f"name={node.get_name()} gain={value} sim={sim}", flush=True)
+            node.destroy_node()
+            rclpy.shutdown()
+            """
+        )
+    )
+    monkeypatch.setenv("PYTHONPATH", f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    graph = _write_graph(tmp_path, {"probe": {"module": "param_node", "params": {"gain": 1.0}}})
+    proc = _launch(graph, "--set", "probe.gain=2.5")
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0, out
+    assert "[probe] name=probe gain=2.5 sim=True" in out
