@@ -434,8 +434,7 @@ class BagReader:
         self.close()
 
     def _hint(self) -> str:
-        bag = self.path if self.path.is_dir() else self.path.parent
-        return f"if the recording was cut off, run `aec-bag reindex {bag}`"
+        return f"if the recording was cut off, run `aec-bag reindex {self.path}`"
 
     def open(self) -> None:
         """Open every storage file; errors become one-line :class:`BagError`."""
@@ -724,17 +723,20 @@ def reindex(path: Path | str) -> ReindexResult:
     """Rebuild ``metadata.yaml`` of a bag directory from its ``.mcap`` files.
 
     A file that does not open (no footer after a crash) is rewritten from its complete records
-    first; its original is kept as ``<file>.truncated``. Existing metadata is replaced.
+    first; its original is kept as ``<file>.truncated``. Existing metadata is replaced. Given a
+    bare ``.mcap`` file, only that file is recovered (if needed); no metadata is written.
     """
     path = Path(path)
     if not path.exists():
         raise BagError(f"{path}: no such file or directory")
-    if not path.is_dir():
-        raise BagError(f"{path}: expected a bag directory (reindex writes its metadata.yaml)")
+    typestore = jazzy_typestore()
+    if path.is_file():
+        if path.suffix != ".mcap":
+            raise BagError(f"{path}: not a bag: expected a bag directory or a .mcap file")
+        return _reindex_file(path, typestore)
     files = bag_files(path)
     if not files:
         raise BagError(f"{path}: not a bag: no .mcap files in it")
-    typestore = jazzy_typestore()
     recovered: list[tuple[Path, int]] = []
     stats: list[_FileStats] = []
     topics: dict[tuple[str, str], _TopicStats] = {}
@@ -776,3 +778,17 @@ def reindex(path: Path | str) -> ReindexResult:
             reader.close()
     _write_metadata(path, _metadata(stats, topics.values(), {}))
     return ReindexResult(path, files, recovered, sum(s.count for s in stats))
+
+
+def _reindex_file(path: Path, typestore: Typestore) -> ReindexResult:
+    reader = Reader(path)
+    try:
+        reader.open()
+        recovered: list[tuple[Path, int]] = []
+    except Exception:
+        recovered = [_recover_file(path, typestore)]
+        reader = Reader(path)
+        reader.open()
+    count = reader.message_count
+    reader.close()
+    return ReindexResult(path, [path], recovered, count)

@@ -1,0 +1,292 @@
+"""``aec-bag``: inspect, replay, repair and record rosbag2 MCAP bags, like ``ros2 bag``.
+
+Subcommands: ``info`` (what a bag holds), ``play`` (republish with the recorded QoS and
+timing, optionally driving ``/clock``), ``reindex`` (rebuild metadata.yaml, recover a file cut
+off by a crash) and ``record`` (the recorder node from the command line). ``info`` and
+``reindex`` need no ROS; bad input gives one ``aec-bag: error: ...`` line and exit code 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from datetime import datetime, timezone
+from typing import Any
+
+from aec_nodes.bagio import BagError, BagReader, BagSummary, reindex
+
+__all__ = ["format_info", "main"]
+
+
+def _size(n: int) -> str:
+    value = float(n)
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if value < 1024 or unit == "GiB":
+            return f"{value:.1f} {unit}" if unit != "B" else f"{n} B"
+        value /= 1024
+    raise AssertionError("unreachable")
+
+
+def _stamp(ns: int) -> str:
+    sec, rest = divmod(ns, 1_000_000_000)
+    when = datetime.fromtimestamp(sec, tz=timezone.utc).strftime("%b %d %Y %H:%M:%S")
+    return f"{when}.{rest:09d} UTC ({sec}.{rest:09d})"
+
+
+def format_info(summary: BagSummary) -> str:
+    """The ``ros2 bag info`` style report of a bag."""
+    pad = 19
+    lines = [
+        f"{'Files:':<{pad}}{summary.files[0].name if summary.files else ''}",
+        *(f"{'':<{pad}}{f.name}" for f in summary.files[1:]),
+        f"{'Bag size:':<{pad}}{_size(summary.size_bytes)}",
+        f"{'Storage id:':<{pad}}{summary.storage}",
+        f"{'ROS Distro:':<{pad}}{summary.ros_distro or 'unknown'}",
+        f"{'Duration:':<{pad}}{summary.duration_ns / 1e9:.9f}s",
+        f"{'Start:':<{pad}}{_stamp(summary.start_ns)}",
+        f"{'End:':<{pad}}{_stamp(summary.end_ns)}",
+        f"{'Messages:':<{pad}}{summary.message_count}",
+        f"{'Compression:':<{pad}}{summary.compression}"
+        + (" (mcap chunks)" if summary.compression not in ("", "none") else ""),
+    ]
+    if not summary.has_metadata and summary.path.is_dir():
+        lines.append(
+            f"{'Metadata:':<{pad}}missing, read from the .mcap files "
+            f"(`aec-bag reindex {summary.path}` writes it)"
+        )
+    width = max((len(t.name) for t in summary.topics), default=0)
+    for i, t in enumerate(summary.topics):
+        head = "Topic information:" if i == 0 else ""
+        lines.append(
+            f"{head:<{pad}}Topic: {t.name:<{width}} | Type: {t.msgtype} | Count: {t.count} | "
+            f"Serialization Format: {t.serialization_format}"
+        )
+    if not summary.topics:
+        lines.append(f"{'Topic information:':<{pad}}")
+    return "\n".join(lines)
+
+
+def _info(ns: argparse.Namespace) -> int:
+    with BagReader(ns.bag) as reader:
+        print(format_info(reader.summary()))
+    return 0
+
+
+def _reindex(ns: argparse.Namespace) -> int:
+    result = reindex(ns.bag)
+    for kept, count in result.recovered:
+        print(f"recovered {count} messages from truncated {kept.name} (original kept)")
+    print(
+        f"reindexed {result.path}: {len(result.files)} file(s), {result.message_count} messages"
+    )
+    return 0
+
+
+def _record(ns: argparse.Namespace) -> int:
+    from rclpy.parameter import Parameter
+
+    from aec_nodes.tools.recorder import run
+
+    if not (ns.all or ns.topics or ns.regex):
+        raise BagError("nothing to record: give topics, --all or --regex")
+    overrides = [
+        Parameter("all", value=ns.all),
+        Parameter("regex", value=ns.regex),
+        Parameter("exclude", value=ns.exclude),
+        Parameter("output", value=ns.output),
+        Parameter("image_decimation", value=ns.image_decimation),
+        Parameter("decimate_topics", value=ns.decimate_topics),
+        Parameter("max_bag_size", value=ns.max_bag_size),
+        Parameter("max_bag_duration", value=ns.max_bag_duration),
+        Parameter("discovery_period", value=ns.discovery_period),
+        Parameter("flush_interval", value=ns.flush_interval),
+        Parameter("use_sim_time", value=ns.use_sim_time),
+    ]
+    if ns.topics:
+        overrides.append(Parameter("topics", value=list(ns.topics)))
+    return run(overrides)
+
+
+def _play(ns: argparse.Namespace) -> int:
+    if ns.rate <= 0:
+        raise BagError(f"expected --rate > 0, got {ns.rate}")
+    if ns.start_offset < 0:
+        raise BagError(f"expected --start-offset >= 0, got {ns.start_offset}")
+    if ns.clock is not None and ns.clock <= 0:
+        raise BagError(f"expected --clock rate > 0 Hz, got {ns.clock}")
+    with BagReader(ns.bag) as reader:
+        topics = {t.name: t for t in reader.topics}
+        if ns.topics:
+            unknown = [t for t in ns.topics if t not in topics]
+            if unknown:
+                raise BagError(f"topic(s) {', '.join(unknown)} not in the bag (has: "
+                               f"{', '.join(sorted(topics)) or 'nothing'})")
+            topics = {name: topics[name] for name in ns.topics}
+        if ns.clock is not None:
+            topics.pop("/clock", None)  # the player is the clock now
+        return _Player(reader, topics, ns).run()
+
+
+class _Player:
+    """Republishes a bag's raw CDR with the recorded QoS and relative timing."""
+
+    def __init__(self, reader: BagReader, topics: dict[str, Any], ns: argparse.Namespace):
+        self.reader, self.topics, self.ns = reader, topics, ns
+
+    def run(self) -> int:
+        import rclpy
+        from rclpy.executors import ExternalShutdownException
+
+        from aec_nodes.tools.recorder import message_class, qos_from_bag
+
+        ns = self.ns
+        rclpy.init()
+        try:
+            node = rclpy.create_node("player")
+            pubs = {}
+            for name, topic in self.topics.items():
+                try:
+                    cls = message_class(topic.msgtype)
+                except ValueError as err:
+                    print(f"aec-bag: warning: not playing {name}: {err}", file=sys.stderr)
+                    continue
+                pubs[name] = node.create_publisher(cls, name, qos_from_bag(topic.qos))
+            clock_pub = None
+            if ns.clock is not None:
+                from rosgraph_msgs.msg import Clock
+
+                clock_pub = node.create_publisher(Clock, "/clock", 10)
+            self._wait_for_subscribers(rclpy, node, list(pubs.values()))
+            if ns.delay > 0:
+                time.sleep(ns.delay)
+            played = 0
+            while True:
+                played += self._play_once(node, pubs, clock_pub)
+                if not ns.loop or not rclpy.ok():
+                    break
+            print(f"played {played} messages", flush=True)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        finally:
+            rclpy.try_shutdown()
+        return 0
+
+    def _wait_for_subscribers(self, rclpy: Any, node: Any, pubs: list[Any]) -> None:
+        need = self.ns.wait_for_subscribers
+        if need <= 0:
+            return
+        deadline = time.monotonic() + self.ns.wait_timeout
+        while any(p.get_subscription_count() < need for p in pubs):
+            if time.monotonic() > deadline:
+                raise BagError(
+                    f"expected {need} subscriber(s) on every played topic within "
+                    f"{self.ns.wait_timeout} s, got fewer"
+                )
+            rclpy.spin_once(node, timeout_sec=0.05)
+
+    def _play_once(self, node: Any, pubs: dict[str, Any], clock_pub: Any) -> int:
+        ns = self.ns
+        start = self.reader.summary().start_ns + int(ns.start_offset * 1e9)
+        clock_period = 1.0 / ns.clock if ns.clock else 0.0
+        wall0 = next_clock = time.monotonic()
+        count = 0
+        for message in self.reader.messages(list(pubs), start=start):
+            target = wall0 + (message.timestamp - start) / 1e9 / ns.rate
+            while True:
+                now = time.monotonic()
+                if clock_pub is not None and now >= next_clock:
+                    bag_now = start + int((now - wall0) * ns.rate * 1e9)
+                    self._publish_clock(clock_pub, min(bag_now, message.timestamp))
+                    next_clock += clock_period
+                if now >= target:
+                    break
+                wake = min(target, next_clock) if clock_pub is not None else target
+                time.sleep(max(0.0, wake - now))
+            if clock_pub is not None:
+                # Sim-time nodes must see the message's time before the message itself.
+                self._publish_clock(clock_pub, message.timestamp)
+            pubs[message.topic].publish(message.data)
+            count += 1
+        return count
+
+    @staticmethod
+    def _publish_clock(pub: Any, stamp_ns: int) -> None:
+        from rosgraph_msgs.msg import Clock
+
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(stamp_ns, 1_000_000_000)
+        pub.publish(msg)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``aec-bag`` argument parser."""
+    parser = argparse.ArgumentParser(
+        prog="aec-bag", description="Inspect, replay, repair and record rosbag2 MCAP bags."
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("info", help="print what a bag holds (like ros2 bag info)")
+    p.add_argument("bag", help="bag directory (with or without metadata.yaml) or a .mcap file")
+    p.set_defaults(func=_info)
+
+    p = sub.add_parser("play", help="republish a bag with its recorded QoS and timing")
+    p.add_argument("bag", help="bag directory or .mcap file")
+    p.add_argument("-r", "--rate", type=float, default=1.0, help="playback speed factor (>0)")
+    p.add_argument("-l", "--loop", action="store_true", help="play again and again")
+    p.add_argument("--start-offset", type=float, default=0.0, metavar="SEC",
+                   help="skip the first SEC seconds of the bag")
+    p.add_argument("--topics", nargs="+", metavar="TOPIC", help="play only these topics")
+    p.add_argument("--clock", type=float, nargs="?", const=100.0, metavar="HZ",
+                   help="publish bag time on /clock at HZ (default 100) and before every "
+                        "message, for use_sim_time nodes; the bag's own /clock is not replayed")
+    p.add_argument("-d", "--delay", type=float, default=0.0, metavar="SEC",
+                   help="sleep SEC seconds before playing (lets subscribers connect)")
+    p.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
+                   help="before playing, wait until every topic has N subscribers")
+    p.add_argument("--wait-timeout", type=float, default=10.0, metavar="SEC",
+                   help="give up waiting for subscribers after SEC seconds (error)")
+    p.set_defaults(func=_play)
+
+    p = sub.add_parser("reindex", help="rebuild metadata.yaml; recover files cut off by a crash")
+    p.add_argument("bag", help="bag directory")
+    p.set_defaults(func=_reindex)
+
+    p = sub.add_parser("record", help="record topics into a new bag (the recorder node)")
+    p.add_argument("topics", nargs="*", metavar="TOPIC", help="topics to record")
+    p.add_argument("-a", "--all", action="store_true", help="record every topic")
+    p.add_argument("-e", "--regex", default="", help="also record topics matching this regex")
+    p.add_argument("-x", "--exclude", default="", help="never record topics matching this regex")
+    p.add_argument("-o", "--output", default="",
+                   help="bag directory to create (default bags/rosbag2_<time>)")
+    p.add_argument("-b", "--max-bag-size", type=int, default=0, metavar="BYTES",
+                   help="split into a new file after BYTES (0: no split)")
+    p.add_argument("-d", "--max-bag-duration", type=float, default=0.0, metavar="SEC",
+                   help="split into a new file after SEC seconds of bag time (0: no split)")
+    p.add_argument("--image-decimation", type=int, default=1, metavar="N",
+                   help="keep 1 in N messages of camera Image topics (long runs)")
+    p.add_argument("--decimate-topics", default="image_raw$", metavar="REGEX",
+                   help="which Image topics --image-decimation applies to")
+    p.add_argument("--use-sim-time", action="store_true",
+                   help="stamp messages with /clock time instead of wall time")
+    p.add_argument("--discovery-period", type=float, default=1.0, metavar="SEC",
+                   help="seconds between looks for new topics")
+    p.add_argument("--flush-interval", type=float, default=1.0, metavar="SEC",
+                   help="flush to disk every SEC seconds: at most this is lost on SIGKILL")
+    p.set_defaults(func=_record)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point ``aec-bag``."""
+    ns = build_parser().parse_args(argv)
+    try:
+        code = ns.func(ns)
+    except BagError as err:
+        print(f"aec-bag: error: {err}", file=sys.stderr)
+        code = 1
+    raise SystemExit(code)
+
+
+if __name__ == "__main__":
+    main()

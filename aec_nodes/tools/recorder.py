@@ -1,0 +1,372 @@
+"""The ``recorder`` node: records chosen topics of the live graph into a rosbag2 MCAP bag.
+
+It behaves like ``ros2 bag record``: topics are chosen by ``all`` / a list / a regex, minus an
+exclude regex, and are discovered periodically, so nodes started later are recorded too.
+Messages are taken as raw CDR (no decode, so recording is cheap) with a subscription QoS adapted
+to the publishers' (reliable only if all publishers are, as rosbag2 does), and stamped with the
+receive time of the node clock: sim time under ``use_sim_time`` (the ``/clock`` of the head),
+wall time otherwise. Camera images can be decimated for long runs; the 32FC1 arrays of
+``/aec/*`` are not camera images and stay complete unless ``decimate_topics`` says otherwise.
+
+SIGINT/SIGTERM close the bag cleanly (index + metadata.yaml). After SIGKILL, everything flushed
+(every ``flush_interval`` seconds) is recovered by ``aec-bag reindex <bag>``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+)
+from rclpy.exceptions import InvalidParameterValueException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+
+from aec_nodes.bagio import BagError, BagWriter
+
+__all__ = [
+    "Recorder",
+    "RecorderConfig",
+    "default_output",
+    "main",
+    "message_class",
+    "qos_from_bag",
+    "qos_to_bag",
+    "subscription_qos",
+]
+
+IMAGE_TYPE = "sensor_msgs/msg/Image"
+
+
+def message_class(msgtype: str) -> Any:
+    """The rosidl Python class of a type name such as ``sensor_msgs/msg/Image``.
+
+    Raises ``ValueError`` with a one-line reason if the name is malformed or not installed.
+    """
+    parts = msgtype.split("/")
+    if len(parts) == 2:  # ROS 1 style "pkg/Type" is accepted, as ros2cli does
+        parts = [parts[0], "msg", parts[1]]
+    if len(parts) != 3 or not all(parts):
+        raise ValueError(f"expected a message type like sensor_msgs/msg/Image, got {msgtype!r}")
+    pkg, kind, name = parts
+    try:
+        module = importlib.import_module(f"{pkg}.{kind}")
+        return getattr(module, name)
+    except (ImportError, AttributeError):
+        raise ValueError(f"unknown message type {msgtype!r}: not installed") from None
+
+
+def _duration_to_time(duration: Any) -> QosTime:
+    ns = int(duration.nanoseconds)
+    return QosTime(ns // 1_000_000_000, ns % 1_000_000_000)
+
+
+def qos_to_bag(profile: QoSProfile) -> Qos:
+    """rclpy QoS profile -> the rosbags record of it (the enums share rmw's values)."""
+    return Qos(
+        QosHistory(int(profile.history)),
+        int(profile.depth),
+        QosReliability(int(profile.reliability)),
+        QosDurability(int(profile.durability)),
+        _duration_to_time(profile.deadline),
+        _duration_to_time(profile.lifespan),
+        QosLiveliness(int(profile.liveliness)),
+        _duration_to_time(profile.liveliness_lease_duration),
+        bool(profile.avoid_ros_namespace_conventions),
+    )
+
+
+def qos_from_bag(offered: list[Qos], default_depth: int = 10) -> QoSProfile:
+    """The publisher QoS to replay a topic with, from its recorded offered profiles.
+
+    As rosbag2's player: the recorded reliability/durability if all publishers agreed, else
+    the defaults (reliable, volatile); history keep-last ``default_depth`` unless recorded.
+    """
+    profile = QoSProfile(depth=default_depth)
+    if not offered or any(q != offered[0] for q in offered):
+        return profile
+    q = offered[0]
+    if q.reliability in (QosReliability.RELIABLE, QosReliability.BEST_EFFORT):
+        profile.reliability = ReliabilityPolicy(q.reliability.value)
+    if q.durability in (QosDurability.TRANSIENT_LOCAL, QosDurability.VOLATILE):
+        profile.durability = DurabilityPolicy(q.durability.value)
+    if q.history == QosHistory.KEEP_ALL:
+        profile.history = HistoryPolicy.KEEP_ALL
+    elif q.history == QosHistory.KEEP_LAST and q.depth > 0:
+        profile.depth = q.depth
+    if q.liveliness in (QosLiveliness.AUTOMATIC, QosLiveliness.MANUAL_BY_TOPIC):
+        profile.liveliness = LivelinessPolicy(q.liveliness.value)
+    return profile
+
+
+def subscription_qos(offered: list[QoSProfile], depth: int) -> QoSProfile:
+    """A subscription QoS compatible with every publisher (rosbag2's adaptation)."""
+    reliable = bool(offered) and all(
+        p.reliability == ReliabilityPolicy.RELIABLE for p in offered
+    )
+    latched = bool(offered) and all(
+        p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered
+    )
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
+
+
+def default_output() -> str:
+    """``bags/rosbag2_<date>-<time>``, rosbag2's default name under the project's bag folder."""
+    return str(Path("bags") / time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S"))
+
+
+@dataclass(frozen=True)
+class RecorderConfig:
+    """What to record and how; filled from the node's parameters."""
+
+    output: str
+    all_topics: bool
+    topics: tuple[str, ...]
+    regex: str
+    exclude: str
+    image_decimation: int
+    decimate_topics: str
+    max_bag_size: int
+    max_bag_duration: float
+    discovery_period: float
+    flush_interval: float
+    queue_depth: int
+
+    def selects(self, topic: str) -> bool:
+        """Whether ``topic`` is to be recorded."""
+        chosen = (
+            self.all_topics
+            or topic in self.topics
+            or bool(self.regex and re.search(self.regex, topic))
+        )
+        return chosen and not (self.exclude and re.search(self.exclude, topic))
+
+    def decimation(self, topic: str, msgtype: str) -> int:
+        """Keep every n-th message of this topic (1 = all)."""
+        if msgtype == IMAGE_TYPE and re.search(self.decimate_topics, topic):
+            return self.image_decimation
+        return 1
+
+
+class Recorder(Node):
+    """Records the selected topics as raw CDR into one rosbag2 MCAP bag."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("recorder", **kwargs)
+        self.config = self._read_parameters()
+        self._validate(self.config)
+        cfg = self.config
+        self.writer = BagWriter(
+            cfg.output,
+            max_bag_size=cfg.max_bag_size,
+            max_bag_duration=int(cfg.max_bag_duration * 1e9),
+            flush_interval=cfg.flush_interval,
+        )
+        self.writer.open()
+        self.counts: dict[str, int] = {}
+        self._received: dict[str, int] = {}
+        self._subs: dict[str, Any] = {}
+        self._skipped: set[str] = set()
+        try:
+            self._discover()
+        except BaseException:
+            self.writer.close()
+            raise
+        self.create_timer(cfg.discovery_period, self._discover)
+        if cfg.flush_interval > 0:
+            self.create_timer(cfg.flush_interval, self.writer.flush)
+        self.get_logger().info(f"recording to {cfg.output}")
+
+    def _read_parameters(self) -> RecorderConfig:
+        def desc(text: str, **ranges: Any) -> ParameterDescriptor:
+            return ParameterDescriptor(description=text, **ranges)
+
+        def value(name: str, default: Any, text: str, **ranges: Any) -> Any:
+            return self.declare_parameter(name, default, desc(text, **ranges)).value
+
+        positive = [FloatingPointRange(from_value=0.0, to_value=1e9)]
+        topics = self.declare_parameter(
+            "topics", Parameter.Type.STRING_ARRAY, desc("topic names to record")
+        ).value
+        return RecorderConfig(
+            output=value("output", "", "bag directory to create; '' = bags/rosbag2_<time>")
+            or default_output(),
+            all_topics=value("all", False, "record every topic of the graph"),
+            topics=tuple(topics or ()),
+            regex=value("regex", "", "also record topics matching this regular expression"),
+            exclude=value("exclude", "", "never record topics matching this regular expression"),
+            image_decimation=value(
+                "image_decimation",
+                1,
+                "keep every n-th message of decimated sensor_msgs/Image topics (long runs)",
+                integer_range=[IntegerRange(from_value=1, to_value=1000, step=1)],
+            ),
+            decimate_topics=value(
+                "decimate_topics",
+                "image_raw$",
+                "regex of the Image topics image_decimation applies to (camera images)",
+            ),
+            max_bag_size=value(
+                "max_bag_size",
+                0,
+                "start a new split file after this many bytes (0 = no split)",
+                integer_range=[IntegerRange(from_value=0, to_value=2**62, step=1)],
+            ),
+            max_bag_duration=value(
+                "max_bag_duration",
+                0.0,
+                "start a new split file after this many seconds of bag time (0 = no split)",
+                floating_point_range=positive,
+            ),
+            discovery_period=value(
+                "discovery_period",
+                1.0,
+                "seconds between looks for new topics",
+                floating_point_range=[FloatingPointRange(from_value=0.05, to_value=3600.0)],
+            ),
+            flush_interval=value(
+                "flush_interval",
+                1.0,
+                "seconds between flushes to disk: at most this much is lost on SIGKILL",
+                floating_point_range=positive,
+            ),
+            queue_depth=value(
+                "queue_depth",
+                100,
+                "subscription keep-last depth; deep so a busy recorder does not drop frames",
+                integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)],
+            ),
+        )
+
+    @staticmethod
+    def _validate(cfg: RecorderConfig) -> None:
+        if not (cfg.all_topics or cfg.topics or cfg.regex):
+            raise ValueError("nothing to record: set 'all', 'topics' or 'regex'")
+        for name in ("regex", "exclude", "decimate_topics"):
+            try:
+                re.compile(getattr(cfg, name))
+            except re.error as err:
+                raise ValueError(
+                    f"expected a regular expression for {name!r}, got "
+                    f"{getattr(cfg, name)!r} ({err})"
+                ) from None
+
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subs or topic in self._skipped:
+                continue
+            if not self.config.selects(topic):
+                continue
+            self._subscribe(topic, types)
+
+    def _subscribe(self, topic: str, types: list[str]) -> None:
+        log = self.get_logger()
+        msgtype = types[0]
+        if len(types) > 1:
+            log.warning(f"{topic} has several types {types}; recording {msgtype}")
+        try:
+            cls = message_class(msgtype)
+        except ValueError as err:
+            log.warning(f"not recording {topic}: {err}")
+            self._skipped.add(topic)
+            return
+        infos = self.get_publishers_info_by_topic(topic)
+        offered = [i.qos_profile for i in infos if i.topic_type == msgtype]
+        try:
+            conn = self.writer.add_topic(topic, msgtype, qos=[qos_to_bag(q) for q in offered])
+        except BagError as err:
+            log.warning(f"not recording {topic}: {err}")
+            self._skipped.add(topic)
+            return
+        every = self.config.decimation(topic, msgtype)
+        self.counts[topic] = 0
+        self._received[topic] = 0
+
+        def on_message(data: bytes) -> None:
+            seen = self._received[topic]
+            self._received[topic] = seen + 1
+            if seen % every:
+                return
+            self.writer.write(conn, self.get_clock().now().nanoseconds, data)
+            self.counts[topic] += 1
+
+        self._subs[topic] = self.create_subscription(
+            cls,
+            topic,
+            on_message,
+            subscription_qos(offered, self.config.queue_depth),
+            raw=True,
+        )
+        note = f", keeping 1 in {every}" if every > 1 else ""
+        log.info(f"subscribed to {topic} [{msgtype}]{note}")
+
+    def close(self) -> None:
+        """Finish the bag (index and metadata.yaml); safe to call twice."""
+        if self.writer.storage is None:
+            return
+        self.writer.close()
+        total = sum(self.counts.values())
+        print(
+            f"[recorder] wrote {total} messages on {len(self.counts)} topics to {self.writer.path}",
+            flush=True,
+        )
+
+
+def run(parameter_overrides: list[Parameter] | None = None, args: list[str] | None = None) -> int:
+    """Init rclpy, record until SIGINT/SIGTERM, close the bag; returns the exit code."""
+    rclpy.init(args=args)
+    node: Recorder | None = None
+    try:
+        node = Recorder(parameter_overrides=parameter_overrides or [])
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, BagError, InvalidParameterValueException) as err:
+        print(f"recorder: error: {err}", file=sys.stderr, flush=True)
+        return 2
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point ``aec-recorder``: parameters via ``--ros-args -p all:=true`` etc."""
+    raise SystemExit(run(args=args))
+
+
+if __name__ == "__main__":
+    main()
