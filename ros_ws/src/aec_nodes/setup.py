@@ -16,7 +16,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),
-        (f"share/{package_name}/launch", glob("launch/*")),
+        (f"share/{package_name}/launch", glob("launch/*.launch.py") + glob("launch/*.launch.xml")),
         (f"share/{package_name}/params", glob("params/*.yaml")),
     ],
     install_requires=["setuptools"],
@@ -32,7 +32,7 @@ setup(
             "saliency = aec_nodes.nodes.saliency_node:main",
             "vergence_policy = aec_nodes.nodes.vergence_policy_node:main",
             "saccade_scheduler = aec_nodes.nodes.saccade_scheduler_node:main",
-            "recorder = aec_nodes.nodes.recorder_node:main",
+            "recorder = aec_nodes.tools.recorder:main",
         ],
     },
 )

@@ -1,0 +1,444 @@
+"""``sim_head`` node: the simulated stereo head on ROS 2 (the only sim_head module using rclpy).
+
+Parameters (all read-only: they are frozen into :class:`HeadNodeConfig` at start-up; run
+``sim_head_node --help`` for the table) choose the renderer, seed, scene split and the mode:
+
+* ``lockstep`` (training, deterministic for a seed): publish frame k, then render frame k+1 only
+  once, for every joint in ``lockstep_joints``, a ``/head/command`` stamped with frame k's stamp
+  arrived. Commands for older frames are dropped with a warning. Frame 0 waits until a commander
+  is connected; a missing answer is reported every ``stall_timeout`` seconds and frame k is
+  published again unchanged (same stamp, same pixels), so a subscriber that connected late still
+  gets it. Consumers must treat a repeated stamp as a duplicate.
+* ``realtime``: a 25 Hz steady timer renders with the latest commands, like a real camera.
+
+Per frame, in this order: ``/clock``, both eyes' ``image_raw`` + ``camera_info``,
+``/head/joint_states`` (the pose the frame was rendered at), ground truth, optional depth.
+Invalid parameters make the node refuse to start, naming the parameter and the reason; bad
+commands (non-finite, unknown joints, mismatched lengths, off-grid or stale stamps) are dropped
+with a warning and targets beyond the limits are clamped with a warning. Nothing crashes the node.
+
+QoS (see :mod:`aec_nodes.ros_io`): frame topics reliable keep-last 5 (a lost frame would stall
+lock-step; one frame is in flight), commands reliable keep-last 10, ``/head/scene`` transient
+local, so late joiners learn the current scene.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any, NamedTuple
+
+import rclpy
+from rclpy.utilities import remove_ros_args
+from geometry_msgs.msg import PointStamped
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+)
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import CameraInfo, Image, JointState
+from std_msgs.msg import Header
+from std_srvs.srv import Trigger
+
+from aec_nodes.ros_io import (
+    CLOCK_QOS,
+    COMMAND_QOS,
+    FRAME_QOS,
+    LATCHED_QOS,
+    JointCommandError,
+    MessageFormatError,
+    array_to_image,
+    camera_info_msg,
+    frame_stamp,
+    joint_state_msg,
+    parse_joint_command,
+    stamp_to_frame,
+)
+from sim_head.head import HeadConfig, HeadSimulator
+from sim_head.kinematics import JOINT_NAMES, HeadPose
+
+__all__ = ["HeadNode", "HeadNodeConfig", "main"]
+
+NODE_NAME = "sim_head"
+HEAD_FRAME = "head"
+EYE_FRAMES = {"left": "left_eye_optical", "right": "right_eye_optical"}
+_POSE_FIELDS = dict(zip(JOINT_NAMES, ("tilt", "version", "vergence")))
+_START_POLL_S = 0.02
+
+
+@dataclasses.dataclass(frozen=True)
+class HeadNodeConfig:
+    """Validated node settings; built once from the ROS parameters."""
+
+    renderer: str = "fast"
+    seed: int = 0
+    mode: str = "lockstep"
+    lockstep_joints: tuple[str, ...] = JOINT_NAMES
+    stall_timeout: float = 5.0
+    publish_depth: bool = False
+    scene_split: str = "train"
+
+    def __post_init__(self) -> None:
+        _check_choice("renderer", self.renderer, ("fast", "bullet"))
+        _check_choice("mode", self.mode, ("lockstep", "realtime"))
+        _check_choice("scene_split", self.scene_split, ("train", "test"))
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            msg = f"The 'seed' parameter must be an int >= 0. Got {self.seed!r}."
+            raise ValueError(msg)
+        if not self.stall_timeout > 0:
+            msg = f"The 'stall_timeout' parameter must be a float > 0 (s). Got {self.stall_timeout!r}."
+            raise ValueError(msg)
+        joints = tuple(self.lockstep_joints)
+        unknown = [j for j in joints if j not in JOINT_NAMES]
+        if unknown or len(set(joints)) != len(joints):
+            msg = (
+                f"The 'lockstep_joints' parameter must list distinct names from {list(JOINT_NAMES)}."
+                f" Got {list(joints)}."
+            )
+            raise ValueError(msg)
+        if self.mode == "lockstep" and not joints:
+            msg = "The 'lockstep_joints' parameter must name at least one joint in lockstep mode. Got []."
+            raise ValueError(msg)
+        object.__setattr__(self, "lockstep_joints", joints)
+
+
+def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        msg = f"The {name!r} parameter must be one of {choices}. Got {value!r}."
+        raise ValueError(msg)
+
+
+class _Param(NamedTuple):
+    name: str
+    default: Any
+    type: int
+    description: str
+    constraints: str = ""
+    integer_range: tuple[int, int] | None = None
+    float_range: tuple[float, float] | None = None
+
+
+_PARAMETERS = (
+    _Param("renderer", "fast", ParameterType.PARAMETER_STRING,
+           "'fast': exact per-plane homographies with bilinear sampling; "
+           "'bullet': PyBullet TinyRenderer (reference, 40-60 ms a pair)", "fast | bullet"),
+    _Param("seed", 0, ParameterType.PARAMETER_INTEGER,
+           "seed of the scene generator (same seed + lock-step = same run)",
+           "int >= 0", integer_range=(0, 2**31 - 1)),
+    _Param("mode", "lockstep", ParameterType.PARAMETER_STRING,
+           "'lockstep': frame k+1 waits for the commands answering frame k; "
+           "'realtime': 25 Hz free run with the latest commands", "lockstep | realtime"),
+    _Param("lockstep_joints", list(JOINT_NAMES), ParameterType.PARAMETER_STRING_ARRAY,
+           "joints that must be commanded for frame k before frame k+1 is rendered",
+           f"distinct names from {list(JOINT_NAMES)}, not empty in lockstep"),
+    _Param("stall_timeout", 5.0, ParameterType.PARAMETER_DOUBLE,
+           "lock-step: seconds without the awaited commands before a stall warning "
+           "(repeated) and a re-publication of the current frame", "0.05..3600 s",
+           float_range=(0.05, 3600.0)),
+    _Param("publish_depth", False, ParameterType.PARAMETER_BOOL,
+           "also publish /head/{left,right}/depth (32FC1, metres; ground truth)"),
+    _Param("scene_split", "train", ParameterType.PARAMETER_STRING,
+           "texture set of the start scene and of /head/randomize_scene", "train | test"),
+)
+
+
+def _descriptor(p: _Param) -> ParameterDescriptor:
+    descriptor = ParameterDescriptor(
+        name=p.name, type=p.type, description=p.description,
+        additional_constraints=p.constraints, read_only=True,
+    )
+    if p.integer_range is not None:
+        descriptor.integer_range = [IntegerRange(from_value=p.integer_range[0],
+                                                 to_value=p.integer_range[1], step=1)]
+    if p.float_range is not None:
+        descriptor.floating_point_range = [FloatingPointRange(from_value=p.float_range[0],
+                                                              to_value=p.float_range[1], step=0.0)]
+    return descriptor
+
+
+def parameters_help() -> str:
+    """The parameter table printed by ``sim_head_node --help``."""
+    lines = [
+        "usage: sim_head_node [--help] [--ros-args -p NAME:=VALUE ...]",
+        "",
+        __doc__.split("\n\n")[0],
+        "",
+        "parameters (read-only; invalid values make the node refuse to start):",
+    ]
+    for p in _PARAMETERS:
+        lines.append(f"  {p.name} (default {p.default!r}; {p.constraints or 'bool'})")
+        lines.append(f"      {p.description}")
+    return "\n".join(lines)
+
+
+class HeadNode(Node):
+    """Publishes the head's frames and applies ``/head/command`` (see the module docstring).
+
+    Raises
+    ------
+    ValueError, rclpy.exceptions.ParameterException
+        At construction, if a parameter is invalid (the message names it and says why).
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        values = {
+            p.name: self.declare_parameter(p.name, p.default, _descriptor(p)).value
+            for p in _PARAMETERS
+        }
+        values["lockstep_joints"] = tuple(values["lockstep_joints"])
+        self.config = HeadNodeConfig(**values)
+        cfg = self.config
+
+        self.sim = HeadSimulator(HeadConfig(renderer=cfg.renderer), seed=cfg.seed)
+        if cfg.scene_split != "train":
+            self.sim.randomize_scene(split=cfg.scene_split)
+        self._scene_index = 0
+        self._scene_pending = True
+
+        self._clock_pub = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
+        self._image_pubs = {
+            eye: self.create_publisher(Image, f"/head/{eye}/image_raw", FRAME_QOS)
+            for eye in EYE_FRAMES
+        }
+        self._info_pubs = {
+            eye: self.create_publisher(CameraInfo, f"/head/{eye}/camera_info", FRAME_QOS)
+            for eye in EYE_FRAMES
+        }
+        self._depth_pubs = (
+            {eye: self.create_publisher(Image, f"/head/{eye}/depth", FRAME_QOS) for eye in EYE_FRAMES}
+            if cfg.publish_depth else {}
+        )
+        self._joint_pub = self.create_publisher(JointState, "/head/joint_states", FRAME_QOS)
+        self._truth_pub = self.create_publisher(
+            JointState, "/head/ground_truth/joint_states", FRAME_QOS
+        )
+        self._fixation_pub = self.create_publisher(
+            PointStamped, "/head/ground_truth/fixation_point", FRAME_QOS
+        )
+        self._scene_pub = self.create_publisher(Header, "/head/scene", LATCHED_QOS)
+        self._command_sub = self.create_subscription(
+            JointState, "/head/command", self._on_command, COMMAND_QOS
+        )
+        self.create_service(Trigger, "/head/randomize_scene", self._on_randomize_scene)
+
+        # Messages are allocated once and refilled each frame (image buffers included).
+        cam = self.sim.camera
+        self._images = {eye: Image() for eye in EYE_FRAMES}
+        self._depths = {eye: Image() for eye in EYE_FRAMES}
+        self._infos = {
+            eye: camera_info_msg(cam.K, width=cam.width, height=cam.height, frame_id=frame)
+            for eye, frame in EYE_FRAMES.items()
+        }
+        self._clock_msg = ClockMsg()
+        self._joint_msg = JointState()
+        self._truth_msg = JointState()
+        self._fixation_msg = PointStamped()
+        self._fixation_msg.header.frame_id = HEAD_FRAME
+
+        self._frame = -1  # index of the last published frame; -1 before frame 0
+        self._targets: dict[str, float] = {}
+        self._answered: set[str] = set()
+        self._last_progress = time.monotonic()
+        steady = Clock(clock_type=ClockType.STEADY_TIME)  # never sim time: we are its source
+        if cfg.mode == "lockstep":
+            self._start_timer = self.create_timer(_START_POLL_S, self._try_start, clock=steady)
+            self.create_timer(min(cfg.stall_timeout, 1.0) / 2, self._check_stall, clock=steady)
+        else:
+            self.create_timer(self.sim.frame_period, self._realtime_tick, clock=steady)
+        self.get_logger().info(
+            f"mode={cfg.mode} renderer={cfg.renderer} seed={cfg.seed} split={cfg.scene_split}"
+            + (f" lockstep_joints={list(cfg.lockstep_joints)}" if cfg.mode == "lockstep" else "")
+        )
+
+    @property
+    def frame(self) -> int:
+        """Index of the last published frame (-1 before the first)."""
+        return self._frame
+
+    # -- frame production ----------------------------------------------------------------------
+
+    def _publish_frame(self, frame: int) -> None:
+        """Render the current pose as frame ``frame`` and publish it (clock first)."""
+        left, right = self.sim.render()
+        truth = self.sim.ground_truth()
+        stamp = frame_stamp(frame)
+        self._frame = frame
+        self._clock_msg.clock = stamp
+        for eye, pixels in (("left", left), ("right", right)):
+            array_to_image(pixels, stamp=stamp, frame_id=EYE_FRAMES[eye], out=self._images[eye])
+            self._infos[eye].header.stamp = stamp
+        pose = self.sim.pose
+        joint_state_msg(
+            {n: getattr(pose, f) for n, f in _POSE_FIELDS.items()},
+            stamp=stamp, frame_id=HEAD_FRAME, out=self._joint_msg,
+        )
+        joint_state_msg(
+            {"eyes_vergence": truth["ideal_vergence"]},
+            stamp=stamp, frame_id=HEAD_FRAME, out=self._truth_msg,
+        )
+        point = self._fixation_msg.point
+        point.x, point.y, point.z = (float(c) for c in truth["fixation_point"])
+        self._fixation_msg.header.stamp = stamp
+        if self._depth_pubs:
+            for eye, depth in zip(EYE_FRAMES, self.sim.depth_images()):
+                array_to_image(depth, stamp=stamp, frame_id=EYE_FRAMES[eye], out=self._depths[eye])
+        if self._scene_pending:
+            self._scene_pending = False
+            self._scene_pub.publish(
+                Header(stamp=stamp, frame_id=f"{self.config.scene_split}/{self._scene_index}")
+            )
+        self._send_current()
+
+    def _send_current(self) -> None:
+        """Publish the current frame's messages (also used to repeat it after a stall)."""
+        self._clock_pub.publish(self._clock_msg)
+        for eye in EYE_FRAMES:
+            self._image_pubs[eye].publish(self._images[eye])
+            self._info_pubs[eye].publish(self._infos[eye])
+        self._joint_pub.publish(self._joint_msg)
+        self._truth_pub.publish(self._truth_msg)
+        self._fixation_pub.publish(self._fixation_msg)
+        for eye, pub in self._depth_pubs.items():
+            pub.publish(self._depths[eye])
+        self._last_progress = time.monotonic()
+
+    def _apply_targets(self) -> None:
+        """Move to the pending targets (clamped to the limits, with a warning)."""
+        if not self._targets:
+            return
+        pose = self.sim.pose
+        new = dataclasses.replace(pose, **{_POSE_FIELDS[n]: v for n, v in self._targets.items()})
+        self._targets.clear()
+        clamped = self.sim.set_pose(new)
+        if clamped:
+            self.get_logger().warning(
+                f"command beyond the joint limits for {list(clamped)}: clamped "
+                f"(requested {_pose_str(new)}, now {_pose_str(self.sim.pose)})",
+                throttle_duration_sec=1.0,
+            )
+
+    def _realtime_tick(self) -> None:
+        self._apply_targets()
+        self._publish_frame(self._frame + 1)
+
+    def _try_start(self) -> None:
+        """Lock-step: publish frame 0 once a commander and a frame subscriber are connected."""
+        has_subscriber = any(
+            pub.get_subscription_count() > 0
+            for pub in (*self._image_pubs.values(), self._joint_pub)
+        )
+        if self._command_sub.get_publisher_count() > 0 and has_subscriber:
+            self._start_timer.cancel()
+            self.destroy_timer(self._start_timer)
+            self._publish_frame(0)
+
+    def _check_stall(self) -> None:
+        waited = time.monotonic() - self._last_progress
+        if waited < self.config.stall_timeout:
+            return
+        missing = [j for j in self.config.lockstep_joints if j not in self._answered]
+        commanders = self._command_sub.get_publisher_count()
+        if self._frame < 0:
+            self.get_logger().warning(
+                f"lock-step not started after {waited:.1f} s: waiting for a /head/command "
+                f"publisher ({commanders} connected) and a subscriber of the eyes or "
+                "/head/joint_states before publishing frame 0"
+            )
+            self._last_progress = time.monotonic()
+            return
+        stamp = frame_stamp(self._frame)
+        self.get_logger().warning(
+            f"lock-step stalled {waited:.1f} s at frame {self._frame} "
+            f"(t={stamp.sec}.{stamp.nanosec:09d}): no /head/command stamped with it for "
+            f"{missing} yet ({commanders} command publisher(s) connected); "
+            f"re-publishing frame {self._frame} unchanged"
+        )
+        self._send_current()
+
+    # -- inputs -----------------------------------------------------------------------------------
+
+    def _on_command(self, msg: JointState) -> None:
+        try:
+            targets = parse_joint_command(msg, JOINT_NAMES)
+            frame = stamp_to_frame(msg.header.stamp)
+        except (JointCommandError, MessageFormatError) as err:
+            self.get_logger().warning(f"dropped /head/command: {err}")
+            return
+        if self.config.mode == "lockstep":
+            if frame < self._frame:
+                self.get_logger().warning(
+                    f"dropped /head/command for stale frame {frame} (current frame {self._frame})"
+                )
+                return
+            if frame > self._frame:
+                self.get_logger().warning(
+                    f"dropped /head/command for frame {frame}: expected the current frame "
+                    f"{self._frame}, which has not been answered yet"
+                    if self._frame >= 0 else
+                    f"dropped /head/command for frame {frame}: no frame published yet"
+                )
+                return
+        self._targets.update(targets)
+        if self.config.mode != "lockstep":
+            return
+        self._answered.update(targets)
+        if all(j in self._answered for j in self.config.lockstep_joints):
+            self._answered.clear()
+            self._apply_targets()
+            self._publish_frame(self._frame + 1)
+
+    def _on_randomize_scene(
+        self, request: Trigger.Request, response: Trigger.Response
+    ) -> Trigger.Response:
+        """New textures, depths and offsets; visible from the next rendered frame on."""
+        try:
+            self.sim.randomize_scene(split=self.config.scene_split)
+        except Exception as err:  # a failed scene must be reported, not kill the node
+            response.success = False
+            response.message = f"scene randomisation failed: {type(err).__name__}: {err}"
+            self.get_logger().error(response.message)
+            return response
+        self._scene_index += 1
+        self._scene_pending = True
+        response.success = True
+        response.message = (
+            f"scene {self.config.scene_split}/{self._scene_index} from frame {self._frame + 1} on"
+        )
+        return response
+
+
+def _pose_str(pose: HeadPose) -> str:
+    return ", ".join(f"{n}={getattr(pose, f):+.4f}" for n, f in _POSE_FIELDS.items())
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    """Entry point ``sim_head_node`` / ``sim-head-node``; ``--help`` lists the parameters."""
+    argv = list(sys.argv if args is None else args)
+    if any(a in ("-h", "--help") for a in remove_ros_args(argv)[1:]):
+        print(parameters_help())
+        return
+    rclpy.init(args=argv)  # Jazzy's init is no context manager yet
+    try:
+        try:
+            node = HeadNode()
+        except (ValueError, ParameterException) as err:
+            print(f"{NODE_NAME}: invalid parameters, not starting: {err}", file=sys.stderr)
+            raise SystemExit(2) from None
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,95 @@
+"""ROS packaging: ``colcon build`` of ``ros_ws/`` works with the venv's colcon and the installed
+executables start, as ``ros2 run`` would start them on a real Jazzy install."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytestmark = [pytest.mark.slow, pytest.mark.ros]
+
+ROOT = Path(__file__).resolve().parents[1]
+COLCON = Path(sys.executable).with_name("colcon")
+AEC_EXECUTABLES = ("encoder", "saliency", "vergence_policy", "saccade_scheduler", "recorder")
+
+
+@pytest.fixture(scope="module")
+def install(tmp_path_factory) -> Path:
+    if not COLCON.exists():
+        pytest.skip(f"colcon not installed next to {sys.executable}")
+    base = tmp_path_factory.mktemp("colcon")
+    result = subprocess.run(
+        [str(COLCON), "--log-base", str(base / "log"), "build",
+         "--base-paths", str(ROOT / "ros_ws"),
+         "--build-base", str(base / "build"), "--install-base", str(base / "install")],
+        cwd=base, capture_output=True, text=True, timeout=120,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "2 packages finished" in result.stdout, result.stdout
+    return base / "install"
+
+
+def _sourced(install: Path, command: str, **kwargs) -> subprocess.Popen:
+    """Run ``command`` in a shell that sourced the workspace, like a user would."""
+    return subprocess.Popen(
+        ["bash", "-c", f"source {install}/setup.bash && exec {command}"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        **kwargs,
+    )
+
+
+def test_build_installs_every_executable_and_the_manifests(install):
+    assert os.access(install / "sim_head/lib/sim_head/sim_head_node", os.X_OK)
+    for name in AEC_EXECUTABLES:
+        assert os.access(install / "aec_nodes/lib/aec_nodes" / name, os.X_OK), name
+    for pkg in ("sim_head", "aec_nodes"):
+        assert (install / pkg / "share/ament_index/resource_index/packages" / pkg).exists()
+        assert (install / pkg / "share" / pkg / "package.xml").exists()
+    # The source packages are symlinks to the top-level packages: no second copy in git.
+    assert (ROOT / "ros_ws/src/sim_head/sim_head").resolve() == ROOT / "sim_head"
+    assert (ROOT / "ros_ws/src/aec_nodes/aec_nodes").resolve() == ROOT / "aec_nodes"
+
+
+def test_installed_head_node_prints_help(install):
+    proc = _sourced(install, f"{install}/sim_head/lib/sim_head/sim_head_node --help")
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err
+    assert "lockstep_joints" in out and "stall_timeout" in out
+
+
+def test_installed_head_node_runs_in_its_own_domain(install, ros_domain_id):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain_id), PYTHONUNBUFFERED="1")
+    proc = _sourced(
+        install,
+        f"{install}/sim_head/lib/sim_head/sim_head_node --ros-args -p mode:=realtime",
+        env=env,
+    )
+    try:
+        time.sleep(3.0)
+        assert proc.poll() is None, proc.communicate()[1]
+    finally:
+        os.killpg(proc.pid, signal.SIGINT)
+        try:
+            out, err = proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            out, err = proc.communicate()
+    assert proc.returncode == 0, err
+    assert "mode=realtime" in err + out
+
+
+def test_sources_stay_clean(install):
+    """The build writes only into its temp folders (no egg-info or build dirs in ros_ws/src)."""
+    leftovers = [
+        p for p in (ROOT / "ros_ws/src").glob("*/*")
+        if p.name.endswith(".egg-info") or p.name in ("build", "install", "log")
+    ]
+    assert not leftovers, leftovers
+    assert shutil.which("bash")

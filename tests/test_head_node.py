@@ -1,0 +1,304 @@
+"""The head node over real DDS: an rclpy client commands the head and checks what comes back.
+
+The node runs in-process on its own context and executor thread (domain from the
+``ros_domain_id`` fixture); its log goes to the process's stderr, read with ``capfd``.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import threading
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from rclpy.context import Context  # noqa: E402
+from rclpy.exceptions import InvalidParameterValueException  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import Image, JointState  # noqa: E402
+from std_msgs.msg import Header  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+
+from aec_nodes import ros_io  # noqa: E402
+from sim_head.head_node import HeadNode, main  # noqa: E402
+from sim_head.kinematics import DEFAULT_LIMITS  # noqa: E402
+
+pytestmark = pytest.mark.ros
+TIMEOUT = 10.0
+
+
+class Client(Node):
+    """Collects the head's per-frame topics by frame index and sends commands."""
+
+    def __init__(self, context: Context, *, command: bool = True) -> None:
+        super().__init__("head_test_client", context=context)
+        self.frames: dict[str, queue.Queue] = {}
+        for topic, kind in (
+            ("/head/left/image_raw", Image),
+            ("/head/right/image_raw", Image),
+            ("/head/joint_states", JointState),
+            ("/head/ground_truth/joint_states", JointState),
+            ("/clock", Clock),
+            ("/head/left/depth", Image),
+        ):
+            self.frames[topic] = queue.Queue()
+            self.create_subscription(kind, topic, self.frames[topic].put, ros_io.FRAME_QOS)
+        self.scenes: queue.Queue = queue.Queue()
+        self.create_subscription(Header, "/head/scene", self.scenes.put, ros_io.LATCHED_QOS)
+        self.commands = (
+            self.create_publisher(JointState, "/head/command", ros_io.COMMAND_QOS) if command else None
+        )
+        self.randomize = self.create_client(Trigger, "/head/randomize_scene")
+
+    def next(self, topic: str, timeout: float = TIMEOUT):
+        return self.frames[topic].get(timeout=timeout)
+
+    def next_frame(self, timeout: float = TIMEOUT) -> tuple[int, np.ndarray, np.ndarray, JointState]:
+        """The next (frame index, left, right, joint state); all stamped with the same frame."""
+        left = self.next("/head/left/image_raw", timeout)
+        right = self.next("/head/right/image_raw", timeout)
+        joints = self.next("/head/joint_states", timeout)
+        frame = ros_io.stamp_to_frame(left.header.stamp)
+        assert ros_io.stamp_to_frame(right.header.stamp) == frame
+        assert ros_io.stamp_to_frame(joints.header.stamp) == frame
+        shape = (240, 320)
+        return (
+            frame,
+            ros_io.image_to_array(left, encoding="mono8", shape=shape).copy(),
+            ros_io.image_to_array(right, encoding="mono8", shape=shape).copy(),
+            joints,
+        )
+
+    def nothing_new(self, wait: float) -> bool:
+        time.sleep(wait)
+        return self.frames["/head/left/image_raw"].empty()
+
+    def command(self, frame: int, **targets: float) -> None:
+        self.send(frame, list(targets), list(targets.values()))
+
+    def send(self, frame: int, names, positions, stamp=None) -> None:
+        msg = JointState(name=list(names), position=[float(p) for p in positions])
+        msg.header.stamp = stamp if stamp is not None else ros_io.frame_stamp(frame)
+        self.commands.publish(msg)
+
+
+@pytest.fixture
+def ros_graph(ros_domain_id):
+    """Factory ``(params, command=True) -> (head, client)`` on one executor thread; cleans up."""
+    made: list = []
+
+    def make(params: dict | None = None, *, command: bool = True):
+        context = Context()
+        rclpy.init(context=context)
+        executor = SingleThreadedExecutor(context=context)
+        overrides = [Parameter(k, value=v) for k, v in (params or {}).items()]
+        head = HeadNode(context=context, parameter_overrides=overrides)
+        client = Client(context, command=command)
+        executor.add_node(head)
+        executor.add_node(client)
+        thread = threading.Thread(target=executor.spin, daemon=True)
+        thread.start()
+        made.append((context, executor, thread, head, client))
+        return head, client
+
+    yield make
+    for context, executor, thread, head, client in made:
+        executor.shutdown(timeout_sec=2.0)
+        head.destroy_node()
+        client.destroy_node()
+        rclpy.shutdown(context=context)
+        thread.join(timeout=5.0)
+
+
+VERGENCE_ONLY = {"lockstep_joints": ["eyes_vergence"], "stall_timeout": 0.5}
+
+
+def _vergence(joints: JointState) -> float:
+    return joints.position[list(joints.name).index("eyes_vergence")]
+
+
+def test_vergence_command_changes_the_stamped_images(ros_graph):
+    _, client = ros_graph(VERGENCE_ONLY)
+    frame, left0, right0, joints0 = client.next_frame()
+    assert frame == 0
+    clock = client.next("/clock")
+    assert ros_io.stamp_to_frame(clock.clock) == 0
+    target = _vergence(joints0) + math.radians(3.0)
+    client.command(0, eyes_vergence=target)
+    frame, left1, right1, joints1 = client.next_frame()
+    assert frame == 1
+    assert _vergence(joints1) == pytest.approx(target)
+    # Vergence turns both eyes (left = Vs + Vg/2, right = Vs - Vg/2): both views change.
+    assert np.abs(left1.astype(int) - left0).mean() > 1.0
+    assert np.abs(right1.astype(int) - right0).mean() > 1.0
+    truth = client.next("/head/ground_truth/joint_states")
+    assert list(truth.name) == ["eyes_vergence"] and math.isfinite(truth.position[0])
+
+
+def test_lockstep_renders_the_next_frame_only_after_every_awaited_joint(ros_graph):
+    _, client = ros_graph({"stall_timeout": 5.0})  # all three joints awaited
+    assert client.next_frame()[0] == 0
+    client.command(0, eyes_vergence=0.05)
+    assert client.nothing_new(0.3), "frame 1 came before tilt and version answered frame 0"
+    client.command(0, eyes_tilt=0.0, eyes_version=0.02)
+    frame, _, _, joints = client.next_frame()
+    assert frame == 1
+    np.testing.assert_allclose(joints.position, [0.0, 0.02, 0.05])
+    for k in range(1, 4):
+        assert client.nothing_new(0.05)
+        client.command(k, eyes_tilt=0.0, eyes_version=0.02, eyes_vergence=0.05)
+        assert client.next_frame()[0] == k + 1
+
+
+@pytest.mark.parametrize(
+    ("names", "positions", "stamp", "reason"),
+    [
+        (["eyes_vergence"], [math.nan], None, "expected finite positions"),
+        (["eyes_vergence"], [math.inf], None, "expected finite positions"),
+        (["neck_pan"], [0.1], None, "unknown ['neck_pan']"),
+        (["eyes_vergence", "eyes_tilt"], [0.1], None, "2 names and 1 positions"),
+        (["eyes_vergence"], [0.1], ros_io.Time(sec=0, nanosec=1), "frame grid"),
+        (["eyes_vergence"], [0.1], ros_io.frame_stamp(5), "for frame 5"),
+    ],
+)
+def test_bad_commands_are_dropped_with_a_warning(ros_graph, capfd, names, positions, stamp, reason):
+    head, client = ros_graph(VERGENCE_ONLY)
+    assert client.next_frame()[0] == 0
+    client.send(0, names, positions, stamp=stamp)
+    assert client.nothing_new(0.3), "a bad command advanced the lock-step"
+    client.command(0, eyes_vergence=0.02)  # the node is alive and still waits for frame 0
+    frame, _, _, joints = client.next_frame()
+    assert frame == 1 and _vergence(joints) == pytest.approx(0.02)
+    assert reason in capfd.readouterr().err
+
+
+def test_stale_frame_commands_are_dropped(ros_graph, capfd):
+    _, client = ros_graph(VERGENCE_ONLY)
+    client.next_frame()
+    client.command(0, eyes_vergence=0.02)
+    assert client.next_frame()[0] == 1
+    client.command(0, eyes_vergence=0.3)  # answers frame 0 again: stale
+    assert client.nothing_new(0.3)
+    client.command(1, eyes_vergence=0.04)
+    frame, _, _, joints = client.next_frame()
+    assert frame == 2 and _vergence(joints) == pytest.approx(0.04)
+    assert "stale frame 0 (current frame 1)" in capfd.readouterr().err
+
+
+def test_targets_beyond_the_limits_are_clamped_with_a_warning(ros_graph, capfd):
+    _, client = ros_graph({"stall_timeout": 0.5})
+    client.next_frame()
+    client.command(0, eyes_tilt=-5.0, eyes_version=5.0, eyes_vergence=-1.0)
+    frame, _, _, joints = client.next_frame()
+    assert frame == 1
+    expected = [DEFAULT_LIMITS.tilt[0], DEFAULT_LIMITS.version[1], DEFAULT_LIMITS.vergence[0]]
+    np.testing.assert_allclose(joints.position, expected)
+    err = capfd.readouterr().err
+    assert "beyond the joint limits" in err and "eyes_version" in err
+
+
+def test_missing_commander_is_reported_and_the_frame_repeated(ros_graph, capfd):
+    _, client = ros_graph({"stall_timeout": 0.2, "lockstep_joints": ["eyes_vergence"]})
+    first = client.next("/head/left/image_raw")
+    # Nobody answers: the same frame comes again (same stamp, same pixels), never frame 1.
+    again = client.next("/head/left/image_raw", timeout=3.0)
+    assert again.header.stamp == first.header.stamp
+    assert bytes(again.data) == bytes(first.data)
+    # ... and the node keeps serving its service meanwhile.
+    assert client.randomize.wait_for_service(timeout_sec=TIMEOUT)
+    response = client.randomize.call(Trigger.Request(), timeout_sec=TIMEOUT)
+    assert response is not None and response.success
+    err = capfd.readouterr().err
+    assert "lock-step stalled" in err and "['eyes_vergence']" in err
+
+
+def test_no_commander_at_all_is_reported_before_frame_zero(ros_graph, capfd):
+    _, client = ros_graph({"stall_timeout": 0.2}, command=False)
+    with pytest.raises(queue.Empty):
+        client.next("/head/left/image_raw", timeout=0.8)
+    assert "waiting for a /head/command publisher (0 connected)" in capfd.readouterr().err
+
+
+def test_randomize_scene_changes_the_view_and_announces_the_scene(ros_graph):
+    _, client = ros_graph(VERGENCE_ONLY)
+    _, left0, _, joints0 = client.next_frame()
+    first_scene = client.scenes.get(timeout=TIMEOUT)
+    assert first_scene.frame_id == "train/0" and ros_io.stamp_to_frame(first_scene.stamp) == 0
+    assert client.randomize.wait_for_service(timeout_sec=TIMEOUT)
+    response = client.randomize.call(Trigger.Request(), timeout_sec=TIMEOUT)
+    assert response.success and "train/1" in response.message
+    client.command(0, eyes_vergence=_vergence(joints0))  # same pose: only the scene changes
+    frame, left1, _, _ = client.next_frame()
+    assert frame == 1
+    assert np.abs(left1.astype(int) - left0).mean() > 5.0
+    scene = client.scenes.get(timeout=TIMEOUT)
+    assert scene.frame_id == "train/1" and ros_io.stamp_to_frame(scene.stamp) == 1
+
+
+def test_realtime_mode_free_runs_at_25_hz_with_the_latest_command(ros_graph):
+    _, client = ros_graph({"mode": "realtime", "publish_depth": True})
+    start_frame = client.next_frame()[0]
+    t0 = time.monotonic()
+    client.command(0, eyes_vergence=0.07)  # the stamp does not gate anything in real time
+    for _ in range(10):
+        frame, _, _, joints = client.next_frame()
+    elapsed = time.monotonic() - t0
+    assert frame == start_frame + 10
+    assert 0.2 < elapsed < 1.5  # 10 frames at 25 Hz = 0.4 s, loosely (shared machine)
+    assert _vergence(joints) == pytest.approx(0.07)
+    depth = ros_io.image_to_array(client.next("/head/left/depth"), encoding="32FC1")
+    assert depth.shape == (240, 320) and np.all(np.isfinite(depth)) and depth.min() > 0
+
+
+@pytest.mark.parametrize(
+    ("params", "reason"),
+    [
+        ({"renderer": "vulkan"}, "'renderer' parameter must be one of ('fast', 'bullet')"),
+        ({"mode": "sometimes"}, "'mode' parameter must be one of"),
+        ({"scene_split": "val"}, "'scene_split' parameter must be one of"),
+        ({"lockstep_joints": ["eyes_vergence", "neck"]}, "'lockstep_joints' parameter must list"),
+        ({"lockstep_joints": ["eyes_tilt", "eyes_tilt"]}, "distinct names"),
+    ],
+)
+def test_invalid_parameters_are_refused_with_the_reason(ros_domain_id, params, reason):
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        overrides = [Parameter(k, value=v) for k, v in params.items()]
+        with pytest.raises(ValueError) as err:
+            HeadNode(context=context, parameter_overrides=overrides)
+        assert reason in str(err.value)
+    finally:
+        rclpy.shutdown(context=context)
+
+
+@pytest.mark.parametrize(
+    ("params", "reason"),
+    [({"seed": -1}, "out of range"), ({"stall_timeout": 0.0}, "out of range")],
+)
+def test_out_of_range_parameters_are_refused_by_their_descriptors(ros_domain_id, params, reason):
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        overrides = [Parameter(k, value=v) for k, v in params.items()]
+        with pytest.raises(InvalidParameterValueException, match=reason):
+            HeadNode(context=context, parameter_overrides=overrides)
+    finally:
+        rclpy.shutdown(context=context)
+
+
+def test_main_refuses_to_start_with_invalid_parameters(ros_domain_id, capsys):
+    with pytest.raises(SystemExit) as err:
+        main(["sim_head_node", "--ros-args", "-p", "mode:=sometimes"])
+    assert err.value.code == 2
+    assert "invalid parameters, not starting" in capsys.readouterr().err
+    main(["sim_head_node", "--help"])
+    out = capsys.readouterr().out
+    assert all(name in out for name in ("renderer", "lockstep_joints", "stall_timeout"))
