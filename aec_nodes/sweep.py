@@ -1,0 +1,235 @@
+"""Sweep: saccade policies x seeds x environments, each run a recorded, evaluated graph.
+
+Runs are dispatched through Dask distributed: by default a local cluster with one worker process
+per core; ``--scheduler tcp://host:8786`` sends them to an existing cluster spanning several
+machines instead. Each run is one ``python -m aec_nodes.experiment`` process tree on its own
+ROS domain, working in a scratch folder on the worker; its folder (bag, checkpoints, evaluation)
+comes back to the sweep folder as a tar archive, so workers need no shared filesystem.
+
+The sweep is resumable: a run whose folder holds ``summary.json`` is not redone. A failed run is
+reported (its log is kept in ``<sweep>/failed/<run>.log``) and does not stop the others. At the
+end the comparison report across all finished runs is written to ``<sweep>/comparison/``.
+
+Example::
+
+    python -m aec_nodes.sweep --out runs/sweep-head --policies random lbaim --seeds 0 1 2 \\
+        --env head --frames 30000
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import os
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+POLICIES = ("random", "itti", "aim", "gbaim", "lbaim")
+ENVIRONMENTS = ("head", "pairs")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One training run of the sweep; ``name`` is its folder under ``<sweep>/runs``."""
+
+    policy: str
+    seed: int
+    env: str
+    frames: int
+    domain_id: int
+    extra_args: tuple[str, ...] = ()
+
+    @property
+    def name(self) -> str:
+        return f"{self.env}-{self.policy}-s{self.seed}"
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    name: str
+    ok: bool
+    seconds: float
+    archive: bytes  # tar.gz of the run folder (ok) or of its log (failed)
+    message: str
+
+
+def execute_run(spec: RunSpec) -> RunOutcome:
+    """Run one experiment on the worker in a scratch folder and return its folder as tar.gz.
+
+    Executed on a Dask worker, possibly on another machine: it only needs the project installed
+    there. The child gets its own ROS domain and localhost-only discovery.
+    """
+    start = time.monotonic()
+    with tempfile.TemporaryDirectory(prefix=f"aec-{spec.name}-") as scratch:
+        run_dir = Path(scratch) / spec.name
+        log_path = Path(scratch) / f"{spec.name}.log"
+        env = dict(os.environ, ROS_DOMAIN_ID=str(spec.domain_id))
+        env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        cmd = [
+            sys.executable, "-m", "aec_nodes.experiment",
+            "--frames", str(spec.frames), "--saccades", spec.policy, "--env", spec.env,
+            "--seed", str(spec.seed), "--run-dir", str(run_dir), *spec.extra_args,
+        ]  # fmt: skip
+        with open(log_path, "w") as log:
+            log.write(" ".join(cmd) + "\n")
+            log.flush()
+            rc = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, env=env).returncode
+        ok = rc == 0 and (run_dir / "summary.json").exists()
+        buffer = io.BytesIO()
+        with tarfile.open(fileobj=buffer, mode="w:gz") as tar:
+            if ok:
+                tar.add(log_path, arcname=f"{spec.name}/experiment.log")
+                tar.add(run_dir, arcname=spec.name)
+            else:
+                tar.add(log_path, arcname=f"{spec.name}.log")
+        message = "ok" if ok else f"experiment exited with {rc}"
+        return RunOutcome(spec.name, ok, time.monotonic() - start, buffer.getvalue(), message)
+
+
+def plan_runs(
+    policies: list[str], seeds: list[int], envs: list[str], frames: int, domain_base: int,
+    extra_args: tuple[str, ...] = (),
+) -> list[RunSpec]:  # fmt: skip
+    """All combinations, each with a distinct ROS domain id so concurrent runs never cross-talk."""
+    combos = [(e, p, s) for e in envs for p in policies for s in seeds]
+    if domain_base + len(combos) > 232:
+        msg = f"domain ids {domain_base}..{domain_base + len(combos) - 1} exceed 232"
+        raise ValueError(msg)
+    return [
+        RunSpec(p, s, e, frames, domain_base + i, extra_args) for i, (e, p, s) in enumerate(combos)
+    ]
+
+
+def is_finished(sweep_dir: Path, spec: RunSpec) -> bool:
+    return (sweep_dir / "runs" / spec.name / "summary.json").exists()
+
+
+def store_outcome(sweep_dir: Path, outcome: RunOutcome) -> None:
+    """Unpack a run's archive into the sweep folder (runs/ when ok, failed/ otherwise)."""
+    target = sweep_dir / ("runs" if outcome.ok else "failed")
+    target.mkdir(parents=True, exist_ok=True)
+    with tarfile.open(fileobj=io.BytesIO(outcome.archive), mode="r:gz") as tar:
+        tar.extractall(target, filter="data")
+
+
+def run_sweep(
+    sweep_dir: Path, specs: list[RunSpec], *, workers: int, scheduler: str | None
+) -> list[RunOutcome]:
+    """Dispatch the unfinished runs through Dask and collect them as they complete."""
+    from distributed import Client, LocalCluster, as_completed
+
+    todo = [s for s in specs if not is_finished(sweep_dir, s)]
+    for spec in specs:
+        if spec not in todo:
+            print(f"[sweep] {spec.name}: finished before, skipped", flush=True)
+    if not todo:
+        return []
+    if scheduler:
+        client = Client(scheduler)
+        cluster = None
+    else:
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+        )
+        client = Client(cluster)
+    outcomes = []
+    try:
+        futures = [client.submit(execute_run, spec, key=f"run-{spec.name}", pure=False)
+                   for spec in todo]  # fmt: skip
+        for done, future in enumerate(as_completed(futures), start=1):
+            try:
+                outcome = future.result()
+            except Exception as error:  # a worker died: report, keep the others going
+                name = future.key.removeprefix("run-")
+                outcome = RunOutcome(name, False, 0.0, _log_archive(name, repr(error)), repr(error))
+            store_outcome(sweep_dir, outcome)
+            outcomes.append(outcome)
+            status = "ok" if outcome.ok else f"FAILED ({outcome.message}; log in failed/)"
+            print(f"[sweep] {done}/{len(todo)} {outcome.name}: {status}, "
+                  f"{outcome.seconds:.0f} s", flush=True)  # fmt: skip
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return outcomes
+
+
+def _log_archive(name: str, text: str) -> bytes:
+    buffer = io.BytesIO()
+    data = text.encode()
+    with tarfile.open(fileobj=buffer, mode="w:gz") as tar:
+        info = tarfile.TarInfo(f"{name}.log")
+        info.size = len(data)
+        tar.addfile(info, io.BytesIO(data))
+    return buffer.getvalue()
+
+
+def write_comparison(sweep_dir: Path) -> Path | None:
+    """Comparison report over every finished run (the evaluation package draws it)."""
+    from aec_nodes.evaluation.report import write_comparison_report
+
+    runs = sorted(p for p in (sweep_dir / "runs").glob("*") if (p / "summary.json").exists())
+    if not runs:
+        return None
+    return write_comparison_report(runs, sweep_dir / "comparison")
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        prog="python -m aec_nodes.sweep", description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )  # fmt: skip
+    parser.add_argument("--out", type=Path, required=True, help="sweep folder (resumable)")
+    parser.add_argument("--policies", nargs="+", default=list(POLICIES), choices=POLICIES)
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--env", nargs="+", default=["head"], choices=ENVIRONMENTS)
+    parser.add_argument("--frames", type=int, default=30000, help="training budget per run")
+    parser.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 2) // 2),
+                        help="local worker processes (each run uses about 2 cores' worth "
+                             "of processes; default: cores / 2)")  # fmt: skip
+    parser.add_argument("--scheduler", help="address of an existing Dask scheduler instead of a "
+                                            "local cluster, e.g. tcp://10.0.0.5:8786")  # fmt: skip
+    parser.add_argument("--domain-base", type=int, default=120,
+                        help="first ROS_DOMAIN_ID; run i uses base + i")  # fmt: skip
+    parser.add_argument("experiment_args", nargs=argparse.REMAINDER,
+                        help="after --, extra options passed to every aec_nodes.experiment run")
+    args = parser.parse_args(argv)
+    if args.frames < 1:
+        parser.error(f"--frames must be >= 1, got {args.frames}")
+    if args.workers < 1:
+        parser.error(f"--workers must be >= 1, got {args.workers}")
+    args.experiment_args = tuple(a for a in args.experiment_args if a != "--")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        specs = plan_runs(args.policies, args.seeds, args.env, args.frames, args.domain_base,
+                          args.experiment_args)  # fmt: skip
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "sweep.json").write_text(json.dumps([asdict(s) for s in specs], indent=1))
+    print(f"[sweep] {len(specs)} runs into {args.out} ({args.workers} local workers"
+          f"{'' if not args.scheduler else ', scheduler ' + args.scheduler})", flush=True)
+    outcomes = run_sweep(args.out, specs, workers=args.workers, scheduler=args.scheduler)
+    report = write_comparison(args.out)
+    failed = [o.name for o in outcomes if not o.ok]
+    if report:
+        print(f"[sweep] comparison report: {report}")
+    if failed:
+        print(f"[sweep] {len(failed)} run(s) failed: {', '.join(failed)}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
