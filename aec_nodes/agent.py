@@ -1,0 +1,297 @@
+"""The active-efficient-coding agent, split as the ROS graph splits it.
+
+:class:`AecEncoder` (patches -> three GASSOMs -> pooled, scaled responses and the reward) and
+:class:`VergencePolicy` (natural actor-critic plus "learn only within a fixation") share no
+state: the encoder node and the vergence node each wrap one, and :class:`AecAgent` is just both
+for the in-process driver. All per-frame logic lives here so the nodes and the driver run the
+same code.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from aec_nodes.features import SCALINGS, RunningScaler
+from aec_nodes.gassom import Encoding, Gassom, GassomConfig
+from aec_nodes.nac import NacConfig, NaturalActorCritic
+from aec_nodes.patches import SCALE_NAMES, vergence_patches
+from aec_nodes.state import StateFormatError
+
+__all__ = ["AgentConfig", "FrameResult", "AecEncoder", "VergencePolicy", "AecAgent"]
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """Everything that defines an agent (hyper-parameters only; learned state is elsewhere).
+
+    Attributes
+    ----------
+    gassom : one config for the three scales' GASSOMs.
+    nac : vergence policy; ``nac.n_features`` must be 3 x ``gassom.n_subspaces``.
+    scaling : feature scaling of the pooled responses, "zscore" | "l2" | "none" (SPEC 6).
+    scaler_rate, scaler_clip, scaler_cap : the running z-score's time constant, clip, norm cap.
+    """
+
+    gassom: GassomConfig = field(default_factory=GassomConfig)
+    nac: NacConfig = field(default_factory=NacConfig)
+    scaling: str = "zscore"
+    scaler_rate: float = 1e-3
+    scaler_clip: float = 5.0
+    scaler_cap: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.scaling not in SCALINGS:
+            raise ValueError(f"expected scaling in {SCALINGS}, got {self.scaling!r}")
+        n = len(SCALE_NAMES) * self.gassom.n_subspaces
+        if self.nac.n_features != n:
+            msg = f"expected nac.n_features == {n} (3 scales x n_subspaces), got {self.nac.n_features}"
+            raise ValueError(msg)
+
+    def to_json(self) -> str:
+        """Canonical JSON of all fields (stored in state files to detect mismatches)."""
+        return json.dumps(dataclasses.asdict(self), sort_keys=True)
+
+    @classmethod
+    def from_json(cls, text: str) -> AgentConfig:
+        """Inverse of :meth:`to_json`."""
+        d = json.loads(text)
+        g = dict(d["gassom"])
+        g["map_shape"] = tuple(g["map_shape"])
+        return cls(gassom=GassomConfig(**g), nac=NacConfig(**d["nac"]),
+                   **{k: v for k, v in d.items() if k not in ("gassom", "nac")})
+
+
+class FrameResult(NamedTuple):
+    """What the encoder makes of one stereo frame.
+
+    pooled : (972,) float32 scaled features for the policy (Eq. 5-6, then SPEC 6 scaling).
+    errors : {"coarse", "medium", "fine"} -> E_s, mean reconstruction error per scale (Eq. 11).
+    reward : -mean(E_s) (Eq. 10).
+    raw : (972,) float32 pooled responses before scaling.
+    """
+
+    pooled: np.ndarray
+    errors: dict[str, float]
+    reward: float
+    raw: np.ndarray
+
+
+def _check_config_json(state: dict[str, Any], cfg: AgentConfig, what: str) -> None:
+    stored = state.get("config")
+    if stored is None:
+        raise StateFormatError(f"expected a {what} state with its config, got keys {sorted(state)}")
+    if json.loads(str(np.asarray(stored))) != json.loads(cfg.to_json()):
+        msg = (f"the {what} state was saved with another configuration: saved {stored}, "
+               f"this {what} has {cfg.to_json()}")
+        raise StateFormatError(msg)
+
+
+class AecEncoder:
+    """Patches, three GASSOMs (coarse, medium, fine), running feature scaler and the reward.
+
+    Parameters
+    ----------
+    config : AgentConfig
+    rng : np.random.Generator for the initial bases.
+    """
+
+    def __init__(self, config: AgentConfig, rng: np.random.Generator) -> None:
+        self.config = config
+        seeds = rng.spawn(len(SCALE_NAMES))
+        self.gassoms: dict[str, Gassom] = {
+            name: Gassom(config.gassom, r) for name, r in zip(SCALE_NAMES, seeds)
+        }
+        self.scaler = RunningScaler(
+            config.nac.n_features, config.scaling, rate=config.scaler_rate,
+            clip=config.scaler_clip, cap=config.scaler_cap,
+        )
+        self.n_frames_ = 0
+
+    @property
+    def coarse_bases(self) -> np.ndarray:
+        """(N, 200, 2) bases of the coarse scale (the saliency response maps use them)."""
+        return self.gassoms["coarse"].bases_
+
+    def encode(self, left: np.ndarray, right: np.ndarray) -> dict[str, tuple[np.ndarray, Encoding]]:
+        """Patches and their encoding per scale, without learning."""
+        patches = vergence_patches(left, right)
+        return {name: (x, self.gassoms[name].encode(x)) for name, x in patches.items()}
+
+    def observe(
+        self,
+        left: np.ndarray,
+        right: np.ndarray,
+        *,
+        learn: bool = True,
+        new_fixation: bool = False,
+    ) -> FrameResult:
+        """Encode one frame; with ``learn`` also update the bases and the feature scaler.
+
+        Parameters
+        ----------
+        left, right : (H, W) greyscale eye images, fixation at the centre.
+        learn : False for evaluation: no state changes at all.
+        new_fixation : the frame starts a fixation (after a saccade or a scene change), so the
+            GASSOM's slowness filter restarts.
+
+        The reward and features come from the bases before this frame's update.
+        """
+        coded = self.encode(left, right)
+        errors = {name: float(enc.errors.mean()) for name, (_, enc) in coded.items()}
+        raw = np.concatenate([enc.responses.mean(axis=0) for _, enc in coded.values()])
+        if learn:
+            for name, (x, enc) in coded.items():
+                g = self.gassoms[name]
+                if new_fixation:
+                    g.reset_sequence()
+                g.partial_fit(x, enc)
+            self.n_frames_ += 1
+        pooled = self.scaler(raw, learn=learn)
+        reward = -float(np.mean(list(errors.values())))
+        return FrameResult(pooled, errors, reward, raw.astype(np.float32))
+
+    def state_dict(self) -> dict[str, Any]:
+        """Bases, filter beliefs and counters of the three GASSOMs, scaler, config."""
+        return {
+            "config": np.array(self.config.to_json()),
+            "n_frames": np.int64(self.n_frames_),
+            "scaler": self.scaler.state_dict(),
+            **{name: g.state_dict() for name, g in self.gassoms.items()},
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> AecEncoder:
+        """Restore :meth:`state_dict` output; rejects a state of another configuration."""
+        _check_config_json(state, self.config, "encoder")
+        for name, g in self.gassoms.items():
+            g.load_state_dict(state[name])
+        self.scaler.load_state_dict(state["scaler"])
+        self.n_frames_ = int(state["n_frames"])
+        return self
+
+
+class VergencePolicy:
+    """Natural actor-critic plus the bookkeeping of "learn only within a fixation".
+
+    Parameters
+    ----------
+    config : AgentConfig
+    rng : np.random.Generator for the initial weights and action sampling.
+    """
+
+    def __init__(self, config: AgentConfig, rng: np.random.Generator) -> None:
+        self.config = config
+        self.nac = NaturalActorCritic(config.nac, rng)
+        self.prev_features_: np.ndarray | None = None
+        self.prev_action_: int | None = None
+        self.last_td_error_: float | None = None
+        self.last_probabilities_: np.ndarray | None = None
+
+    def step(
+        self,
+        features: np.ndarray,
+        reward: float,
+        new_fixation: bool,
+        greedy: bool = False,
+        *,
+        learn: bool = True,
+    ) -> int:
+        """Learn from the transition that led here (if within a fixation), then act.
+
+        Parameters
+        ----------
+        features : (972,) scaled features of the current frame.
+        reward : reward of the current frame (the outcome of the previous action).
+        new_fixation : the current frame follows a saccade: the previous action did not lead
+            here, so no update.
+        greedy : argmax action instead of sampling.
+        learn : False for evaluation: no weights, counters or memory change (sampling, if not
+            greedy, still draws from the policy's generator).
+
+        Returns
+        -------
+        Index into the rig's ``vergence_actions``.
+        """
+        if not learn:
+            return self.nac.act(features, greedy=greedy)[0]
+        if not new_fixation and self.prev_features_ is not None:
+            self.last_td_error_ = self.nac.update(
+                self.prev_features_, self.prev_action_, reward, features
+            )
+        action, p = self.nac.act(features, greedy=greedy)
+        self.prev_features_ = np.array(features, dtype=np.float32)
+        self.prev_action_ = action
+        self.last_probabilities_ = p
+        return action
+
+    def state_dict(self) -> dict[str, Any]:
+        """NAC weights, RNG, counters and the pending transition."""
+        state: dict[str, Any] = {"config": np.array(self.config.to_json()),
+                                 "nac": self.nac.state_dict()}
+        if self.prev_features_ is not None:
+            state["prev_features"] = self.prev_features_.copy()
+            state["prev_action"] = np.int64(self.prev_action_)
+        return state
+
+    def load_state_dict(self, state: dict[str, Any]) -> VergencePolicy:
+        """Restore :meth:`state_dict` output; rejects a state of another configuration."""
+        _check_config_json(state, self.config, "policy")
+        self.nac.load_state_dict(state["nac"])
+        if "prev_features" in state:
+            self.prev_features_ = np.asarray(state["prev_features"], dtype=np.float32).copy()
+            self.prev_action_ = int(state["prev_action"])
+        else:
+            self.prev_features_ = None
+            self.prev_action_ = None
+        return self
+
+
+class AecAgent:
+    """Encoder + vergence policy in one process (the in-process driver's agent).
+
+    Parameters
+    ----------
+    config : AgentConfig (default: paper / SPEC 6 values).
+    seed : seeds independent generators for the encoder and the policy.
+    """
+
+    def __init__(self, config: AgentConfig | None = None, seed: int = 0) -> None:
+        self.config = config or AgentConfig()
+        root = np.random.default_rng(seed)
+        enc_rng, pol_rng = root.spawn(2)
+        self.encoder = AecEncoder(self.config, enc_rng)
+        self.policy = VergencePolicy(self.config, pol_rng)
+
+    def observe(self, left: np.ndarray, right: np.ndarray, *, learn: bool = True,
+                new_fixation: bool = False) -> FrameResult:
+        """:meth:`AecEncoder.observe`."""
+        return self.encoder.observe(left, right, learn=learn, new_fixation=new_fixation)
+
+    def vergence_step(self, result: FrameResult, new_fixation: bool, greedy: bool = False, *,
+                      learn: bool = True) -> int:
+        """:meth:`VergencePolicy.step` on an encoder result."""
+        return self.policy.step(result.pooled, result.reward, new_fixation, greedy, learn=learn)
+
+    def step(self, left: np.ndarray, right: np.ndarray, *, new_fixation: bool,
+             learn: bool = True, greedy: bool = False) -> tuple[int, FrameResult]:
+        """One frame: encode (and learn), then choose the vergence action index."""
+        res = self.observe(left, right, learn=learn, new_fixation=new_fixation)
+        return self.vergence_step(res, new_fixation, greedy, learn=learn), res
+
+    def state_dict(self) -> dict[str, Any]:
+        """Both parts, as saved by :func:`aec_nodes.state.save_state`."""
+        return {"encoder": self.encoder.state_dict(), "policy": self.policy.state_dict()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> AecAgent:
+        """Restore both parts, or just the one present (partial files)."""
+        if "encoder" not in state and "policy" not in state:
+            raise StateFormatError(f"expected 'encoder' and/or 'policy' parts, got {sorted(state)}")
+        if "encoder" in state:
+            self.encoder.load_state_dict(state["encoder"])
+        if "policy" in state:
+            self.policy.load_state_dict(state["policy"])
+        return self

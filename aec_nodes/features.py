@@ -1,0 +1,111 @@
+"""Scaling of the 972 pooled GASSOM responses before the vergence policy (SPEC 6).
+
+The raw pooled energies share one large contrast component and differ with disparity only
+slightly, so a linear softmax on them learns slowly (the feasibility sketch: ~150k frames to
+2 px with L2 normalisation). A running per-feature z-score removes the shared component and
+equalises the features: < 2 px after 5-10k frames. The clip and the norm cap keep the
+natural-gradient steps bounded; without them the sketch's weights diverged to NaN.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["SCALINGS", "RunningScaler"]
+
+SCALINGS = ("zscore", "l2", "none")
+
+
+class RunningScaler:
+    """Per-feature running z-score (``"zscore"``), or plain L2 normalisation (``"l2"``).
+
+    Parameters
+    ----------
+    n_features : feature dimension (972 for three scales of 324 units).
+    mode : "zscore" | "l2" | "none".
+    rate : EMA rate of mean and variance once warmed up; before ``1 / rate`` samples it is
+        ``1 / count`` (a plain running average), so the first frames are not dominated by
+        the initial value.
+    clip : z-scores are clipped to +-clip.
+    cap : after dividing by sqrt(n_features), vectors longer than ``cap`` are shrunk to it.
+
+    Attributes
+    ----------
+    mean_, var_ : (n_features,) float64 running statistics.
+    count_ : number of samples the statistics have seen.
+    """
+
+    def __init__(
+        self,
+        n_features: int,
+        mode: str = "zscore",
+        *,
+        rate: float = 1e-3,
+        clip: float = 5.0,
+        cap: float = 1.0,
+    ) -> None:
+        if mode not in SCALINGS:
+            raise ValueError(f"expected mode in {SCALINGS}, got {mode!r}")
+        if not 0.0 < rate <= 1.0:
+            raise ValueError(f"expected rate in (0, 1], got {rate}")
+        self.n_features = int(n_features)
+        self.mode = mode
+        self.rate = float(rate)
+        self.clip = float(clip)
+        self.cap = float(cap)
+        self.mean_ = np.zeros(self.n_features)
+        self.var_ = np.zeros(self.n_features)
+        self.count_ = 0
+
+    def _check(self, f: np.ndarray) -> np.ndarray:
+        f = np.asarray(f, dtype=np.float64)
+        if f.shape != (self.n_features,):
+            raise ValueError(f"expected features of shape ({self.n_features},), got {f.shape}")
+        return f
+
+    def update(self, f: np.ndarray) -> None:
+        """Fold one feature vector into the running statistics (zscore mode only)."""
+        if self.mode != "zscore":
+            return
+        f = self._check(f)
+        self.count_ += 1
+        r = max(self.rate, 1.0 / self.count_)
+        d = f - self.mean_
+        self.mean_ += r * d
+        self.var_ = (1.0 - r) * (self.var_ + r * d * d)
+
+    def transform(self, f: np.ndarray) -> np.ndarray:
+        """Scaled features, (n_features,) float32, finite for any finite input."""
+        f = self._check(f)
+        if self.mode == "none":
+            return f.astype(np.float32)
+        if self.mode == "l2":
+            n = np.linalg.norm(f)
+            return (f / n if n > 0 else f).astype(np.float32)
+        z = (f - self.mean_) / np.sqrt(self.var_ + 1e-12)
+        z = np.clip(z, -self.clip, self.clip) / np.sqrt(self.n_features)
+        n = np.linalg.norm(z)
+        if n > self.cap:
+            z *= self.cap / n
+        return z.astype(np.float32)
+
+    def __call__(self, f: np.ndarray, *, learn: bool = True) -> np.ndarray:
+        """``update`` (if learning) then ``transform``."""
+        if learn:
+            self.update(f)
+        return self.transform(f)
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """Running statistics and sample count."""
+        return {"mean": self.mean_.copy(), "var": self.var_.copy(),
+                "count": np.int64(self.count_)}
+
+    def load_state_dict(self, state: dict[str, np.ndarray]) -> RunningScaler:
+        """Restore :meth:`state_dict` output."""
+        mean = np.asarray(state["mean"], dtype=np.float64)
+        if mean.shape != (self.n_features,):
+            raise ValueError(f"expected scaler mean of shape ({self.n_features},), got {mean.shape}")
+        self.mean_ = mean.copy()
+        self.var_ = np.asarray(state["var"], dtype=np.float64).copy()
+        self.count_ = int(state["count"])
+        return self

@@ -1,0 +1,173 @@
+"""Discrete natural actor-critic (Bhatnagar et al. 2009, Algorithm 3) for the vergence policy.
+
+Linear softmax policy over ``n_actions`` (paper Eqs. 7-9), linear critic on the same features,
+TD error with an average-reward baseline, natural gradient estimated with compatible features
+``psi = grad log pi(a|s) = (e_a - pi) (x) s``, and actor weight decay. Defaults are the public
+AEC implementation's rates quoted in SPEC 6.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from aec_nodes.state import rng_state, set_rng_state
+
+__all__ = ["NacConfig", "NaturalActorCritic", "softmax"]
+
+
+@dataclass(frozen=True)
+class NacConfig:
+    """Hyper-parameters of the natural actor-critic.
+
+    Attributes
+    ----------
+    n_features, n_actions : 972 pooled responses, 11 vergence actions.
+    critic_rate : step of the critic weights ``v``.
+    natural_rate : step of the advantage (natural-gradient) weights ``w``.
+    actor_rate : step of the policy weights along ``w``.
+    discount : gamma of the TD error.
+    weight_decay : actor weight decay (fraction of ``actor_rate``).
+    reward_rate : EMA rate of the average-reward baseline.
+    temperature : softmax temperature beta (Eq. 8).
+    init_std : std of the random initial policy weights.
+    """
+
+    n_features: int = 972
+    n_actions: int = 11
+    critic_rate: float = 0.75
+    natural_rate: float = 0.025
+    actor_rate: float = 0.5
+    discount: float = 0.3
+    weight_decay: float = 0.01
+    reward_rate: float = 0.01
+    temperature: float = 1.0
+    init_std: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in ("n_features", "n_actions"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= 1):
+                raise ValueError(f"The {name!r} parameter of NacConfig must be an int >= 1. Got {v}.")
+        for name in ("critic_rate", "natural_rate", "actor_rate", "discount", "weight_decay",
+                     "reward_rate", "init_std"):
+            v = getattr(self, name)
+            if not v >= 0:
+                raise ValueError(f"The {name!r} parameter of NacConfig must be >= 0. Got {v}.")
+        if not self.temperature > 0:
+            raise ValueError(f"The 'temperature' parameter of NacConfig must be > 0. Got {self.temperature}.")
+
+
+def softmax(z: np.ndarray) -> np.ndarray:
+    """Numerically stable softmax over the last axis."""
+    z = z - z.max(axis=-1, keepdims=True)
+    e = np.exp(z)
+    return e / e.sum(axis=-1, keepdims=True)
+
+
+class NaturalActorCritic:
+    """Linear softmax policy with a natural-gradient actor and a TD(0) critic.
+
+    Parameters
+    ----------
+    config : NacConfig
+    rng : np.random.Generator for the initial weights and action sampling.
+
+    Attributes
+    ----------
+    theta_ : (n_actions, n_features) float64 policy weights (Eq. 7: z = theta s).
+    w_ : (n_actions, n_features) float64 natural-gradient (advantage) weights.
+    v_ : (n_features,) float64 critic weights.
+    avg_reward_ : float, average-reward baseline J.
+    n_updates_ : number of :meth:`update` calls.
+    rng : the generator (its state is part of the saved state).
+    """
+
+    def __init__(self, config: NacConfig | None = None, rng: np.random.Generator | None = None):
+        self.config = config or NacConfig()
+        if rng is None:
+            raise ValueError("expected an explicit np.random.Generator")
+        self.rng = rng
+        c = self.config
+        self.theta_ = c.init_std * rng.standard_normal((c.n_actions, c.n_features))
+        self.w_ = np.zeros((c.n_actions, c.n_features))
+        self.v_ = np.zeros(c.n_features)
+        self.avg_reward_ = 0.0
+        self.n_updates_ = 0
+
+    def _check(self, s: np.ndarray) -> np.ndarray:
+        s = np.asarray(s, dtype=np.float64)
+        if s.shape != (self.config.n_features,):
+            raise ValueError(f"expected features of shape ({self.config.n_features},), got {s.shape}")
+        return s
+
+    def probabilities(self, features: np.ndarray) -> np.ndarray:
+        """Action probabilities pi(.|s), (n_actions,) float64 (Eqs. 7-9)."""
+        s = self._check(features)
+        return softmax((self.theta_ @ s) / self.config.temperature)
+
+    def act(self, features: np.ndarray, greedy: bool = False) -> tuple[int, np.ndarray]:
+        """Choose an action: sampled from pi (training) or its argmax (evaluation)."""
+        p = self.probabilities(features)
+        if greedy:
+            return int(np.argmax(p)), p
+        return int(self.rng.choice(p.shape[0], p=p)), p
+
+    def value(self, features: np.ndarray) -> float:
+        """Critic estimate V(s)."""
+        return float(self.v_ @ self._check(features))
+
+    def update(
+        self, features: np.ndarray, action: int, reward: float, next_features: np.ndarray
+    ) -> float:
+        """One NAC step for the transition (s, a) -> r, s'; returns the TD error.
+
+        Only call it for transitions within a fixation: across a saccade s' does not follow from
+        (s, a).
+        """
+        c = self.config
+        s = self._check(features)
+        s2 = self._check(next_features)
+        if not 0 <= action < c.n_actions:
+            raise ValueError(f"expected action in [0, {c.n_actions}), got {action}")
+        r = float(reward)
+        if not np.isfinite(r):
+            raise ValueError(f"expected a finite reward, got {reward}")
+        self.avg_reward_ += c.reward_rate * (r - self.avg_reward_)
+        delta = r - self.avg_reward_ + c.discount * (self.v_ @ s2) - self.v_ @ s
+        self.v_ += c.critic_rate * delta * s
+        # psi = (e_a - pi) outer s; w <- w + a_w (delta - psi.w) psi
+        pi = softmax((self.theta_ @ s) / c.temperature)
+        g = -pi
+        g[action] += 1.0
+        psi_w = float(g @ (self.w_ @ s))
+        self.w_ += c.natural_rate * (delta - psi_w) * np.outer(g, s)
+        self.theta_ += c.actor_rate * (self.w_ - c.weight_decay * self.theta_)
+        self.n_updates_ += 1
+        return float(delta)
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """Weights, baseline, counter and RNG state."""
+        return {
+            "theta": self.theta_.copy(),
+            "w": self.w_.copy(),
+            "v": self.v_.copy(),
+            "avg_reward": np.float64(self.avg_reward_),
+            "n_updates": np.int64(self.n_updates_),
+            "rng": rng_state(self.rng),
+        }
+
+    def load_state_dict(self, state: dict[str, np.ndarray]) -> NaturalActorCritic:
+        """Restore :meth:`state_dict` output (shapes must match this config)."""
+        theta = np.asarray(state["theta"], dtype=np.float64)
+        if theta.shape != self.theta_.shape:
+            raise ValueError(f"expected policy weights of shape {self.theta_.shape}, got {theta.shape}")
+        self.theta_ = theta.copy()
+        self.w_ = np.asarray(state["w"], dtype=np.float64).copy()
+        self.v_ = np.asarray(state["v"], dtype=np.float64).copy()
+        self.avg_reward_ = float(state["avg_reward"])
+        self.n_updates_ = int(state["n_updates"])
+        set_rng_state(self.rng, state["rng"])
+        return self
+
