@@ -42,37 +42,27 @@ __all__ = [
 FRAME_PERIOD_NS = 40_000_000
 """One frame of simulated time (40 ms, 25 fps) in integer nanoseconds, so stamps are exact."""
 
+
+def _reliable(depth: int, durability: DurabilityPolicy = DurabilityPolicy.VOLATILE) -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=durability,
+    )
+
+
 # Per-frame data (images, joint states, ground truth, derived arrays): reliable, because a lost
 # frame stalls lock-step training; keep-last 5 so that in real-time mode a briefly slow
 # subscriber lags a few frames instead of blocking the publisher (lock-step has one in flight).
-FRAME_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=5,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+FRAME_QOS = _reliable(5)
 # Commands: reliable with room for every commander's answer to a few frames, so none is lost.
-COMMAND_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+COMMAND_QOS = _reliable(10)
 # /clock: reliable publisher (compatible with rclpy's best-effort time-source subscription and
 # with reliable recorders).
-CLOCK_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+CLOCK_QOS = _reliable(10)
 # State that changes rarely (/head/scene): late joiners get the current value.
-LATCHED_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+LATCHED_QOS = _reliable(1, DurabilityPolicy.TRANSIENT_LOCAL)
 
 _ENCODINGS: dict[str, np.dtype] = {"mono8": np.dtype(np.uint8), "32FC1": np.dtype(np.float32)}
 _HOST_BIG_ENDIAN = sys.byteorder == "big"
