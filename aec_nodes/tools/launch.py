@@ -4,6 +4,7 @@ ros2 launch is not available as a wheel, so this is the project's launcher. A gr
 (``ros_ws/graphs/*.yaml``) looks like::
 
     graph: train_head
+    params_file: ../src/aec_nodes/params/train_head.yaml   # optional, ROS --params-file format
     nodes:
       sim_head:                       # node name (must be the node's default name when composed)
         module: sim_head.head_node    # run as ``python -m module --ros-args ...``
@@ -13,6 +14,10 @@ ros2 launch is not available as a wheel, so this is the project's launcher. A gr
         module: aec_nodes.nodes.encoder_node
         class: EncoderNode
         composable: true              # default; false keeps it a process even when composed
+
+Parameters of a node = its section of ``params_file`` (path relative to the graph file; the same
+file the ros2 launch files of ``ros_ws/src/aec_nodes/launch`` load), updated by its inline
+``params``, then by ``--set`` and ``--initial-state``.
 
 Behaviour: every child runs in its own process group with ``ROS_AUTOMATIC_DISCOVERY_RANGE=
 LOCALHOST`` unless the caller set it (ROS_DOMAIN_ID is inherited); each child's output lines are
@@ -93,10 +98,30 @@ class GraphSpec:
         return tuple(spec.name for spec in self.nodes)
 
 
+def _read_params_file(path: Path) -> dict[str, dict[str, Any]]:
+    """``{node: {param: value}}`` of a ROS 2 params file (``node: {ros__parameters: ...}``)."""
+    if not path.is_file():
+        raise GraphError(f"params_file {path} does not exist")
+    with path.open() as fh:
+        doc = yaml.safe_load(fh) or {}
+    out = {}
+    for node, section in doc.items():
+        if not isinstance(section, Mapping) or not isinstance(
+            section.get("ros__parameters"), Mapping
+        ):
+            msg = f"{path}: expected '{node}: {{ros__parameters: {{...}}}}', got {section!r}"
+            raise GraphError(msg)
+        out[str(node)] = dict(section["ros__parameters"])
+    return out
+
+
 def _parse_graph(doc: Any, source: str) -> GraphSpec:
     if not isinstance(doc, Mapping) or not isinstance(doc.get("nodes"), Mapping):
         msg = f"{source}: expected a mapping with a 'nodes' mapping, got {type(doc).__name__}"
         raise GraphError(msg)
+    from_file = {}
+    if doc.get("params_file"):
+        from_file = _read_params_file(Path(source).parent / doc["params_file"])
     nodes = []
     for name, entry in doc["nodes"].items():
         if not isinstance(entry, Mapping) or not isinstance(entry.get("module"), str):
@@ -110,6 +135,7 @@ def _parse_graph(doc: Any, source: str) -> GraphSpec:
         if not isinstance(params, Mapping):
             msg = f"{source}: node {name!r}: expected 'params' to be a mapping, got {params!r}"
             raise GraphError(msg)
+        params = {**from_file.get(str(name), {}), **params}
         nodes.append(
             NodeSpec(
                 name=str(name),

@@ -1,0 +1,75 @@
+"""All nodes of a graph (head included) on one single-threaded executor in one process.
+
+Composition in Python (STYLE 2): the node objects are created in graph order and spun together,
+so messages between them still go through the middleware (intra-process) and each node keeps its
+own parameters (``--params-file`` sections are keyed by node name). A single thread also keeps
+lock-step runs deterministic. Usage (normally through ``aec-launch --composed``)::
+
+    python -m aec_nodes.nodes.composed <graph.yaml> --ros-args --params-file <params.yaml>
+
+Each graph node needs ``class`` and a key equal to the node's own name, since the class names
+itself and the file's parameter section is looked up by that name.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from collections.abc import Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+from aec_nodes.tools.launch import GraphError, GraphSpec, load_graph
+
+__all__ = ["build_nodes", "main"]
+
+
+def build_nodes(graph: GraphSpec) -> list[Node]:
+    """Instantiate every node of ``graph`` (rclpy must be initialised), in graph order."""
+    nodes: list[Node] = []
+    for spec in graph.nodes:
+        if not spec.cls:
+            msg = f"node {spec.name!r}: expected a 'class' to compose, got none"
+            raise GraphError(msg)
+        cls = getattr(importlib.import_module(spec.module), spec.cls)
+        node = cls()
+        if node.get_name() != spec.name:
+            msg = (
+                f"node {spec.name!r}: {spec.module}.{spec.cls} names itself "
+                f"{node.get_name()!r}; composed graphs must use the node's own name"
+            )
+            node.destroy_node()
+            raise GraphError(msg)
+        nodes.append(node)
+    return nodes
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Entry point: ``python -m aec_nodes.nodes.composed graph.yaml [--ros-args ...]``."""
+    argv = list(sys.argv if args is None else args)
+    ros_args = rclpy.utilities.remove_ros_args(argv)
+    if len(ros_args) != 2:
+        print(f"usage: {ros_args[0]} <graph.yaml> [--ros-args ...]", file=sys.stderr)
+        return 2
+    graph = load_graph(ros_args[1])
+    rclpy.init(args=argv)
+    nodes: list[Node] = []
+    try:
+        executor = SingleThreadedExecutor()
+        nodes = build_nodes(graph)
+        for node in nodes:
+            executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,152 @@
+"""The ``encoder`` node: both eyes -> GASSOM features, reconstruction errors, reward; learns bases.
+
+Subscribes ``/head/left/image_raw`` and ``/head/right/image_raw`` (``mono8``), pairs them by
+exact stamp and runs :meth:`aec_nodes.agent.AecEncoder.observe` on each pair. Publishes, stamped
+with the pair's stamp (README topic table):
+
+- ``/aec/vergence_features``: ``32FC1`` 1 x 972, scaled pooled responses [coarse, medium, fine].
+- ``/aec/reward``: ``32FC1`` 1 x 4, [reward = -E_avg, E_coarse, E_medium, E_fine].
+- ``/aec/saliency_responses``: on the last frame of each fixation only, ``32FC1``
+  (K x rows) x cols, the coarse response maps of K features drawn afresh each fixation (paper:
+  "25 randomly selected feature extractors"), stacked vertically.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import Image
+
+from aec_nodes.agent import AecEncoder, AgentConfig
+from aec_nodes.nodes.common import (
+    spin_node,
+    Checkpointer,
+    LearnerConfig,
+    StampJoiner,
+    declare_config,
+    load_initial,
+    param,
+)
+from aec_nodes.ros_io import (
+    FRAME_QOS,
+    MessageFormatError,
+    array_to_image,
+    image_to_array,
+    stamp_to_frame,
+)
+from aec_nodes.saliency import VARIANTS, feature_subset, response_maps
+from aec_nodes.state import rng_state, set_rng_state
+
+__all__ = ["EncoderConfig", "EncoderNode", "main"]
+
+
+@dataclasses.dataclass(frozen=True)
+class EncoderConfig(LearnerConfig):
+    """Parameters of the ``encoder`` node."""
+
+    frames_per_fixation: int = param(
+        10, "frames per fixation; saliency maps are computed on the last one", low=1, high=10000
+    )
+    n_saliency_features: int = param(
+        25, "K: random coarse features whose response maps feed saliency", low=1, high=324
+    )
+    saliency_variant: str = param(
+        "paper", "response-map variant of aec_nodes.saliency.response_maps",
+        choices=VARIANTS,
+    )  # fmt: skip
+    learn: bool = param(True, "update the GASSOM bases and feature scaler (false: frozen)")
+
+
+class EncoderNode(Node):
+    """Thin ROS shell around :class:`AecEncoder` (see the module docstring for the topics)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("encoder", **kwargs)
+        self.cfg = declare_config(self, EncoderConfig)
+        self.encoder = AecEncoder(AgentConfig(), np.random.default_rng([self.cfg.seed, 0]))
+        # A separate stream for the feature subsets, so saliency never perturbs learning.
+        self._subset_rng = np.random.default_rng([self.cfg.seed, 1])
+        self.checkpoints = Checkpointer(self, self.cfg, self._state_parts)
+        initial = load_initial(self, self.cfg)
+        if initial is not None:
+            self.encoder.load_state_dict(initial["encoder"])
+            set_rng_state(self._subset_rng, initial["node"]["subset_rng"])
+            self.checkpoints.frames = int(initial["node"]["frames"])
+        self.checkpoints.start()
+
+        self._features_pub = self.create_publisher(Image, "/aec/vergence_features", FRAME_QOS)
+        self._reward_pub = self.create_publisher(Image, "/aec/reward", FRAME_QOS)
+        self._responses_pub = self.create_publisher(Image, "/aec/saliency_responses", FRAME_QOS)
+        self._msgs = {"features": Image(), "reward": Image(), "responses": Image()}
+        self._joiner = StampJoiner(("left", "right"), self._on_pair, self._on_repeat)
+        for side in ("left", "right"):
+            self.create_subscription(
+                Image, f"/head/{side}/image_raw",
+                lambda msg, side=side: self._on_image(side, msg), FRAME_QOS,
+            )  # fmt: skip
+
+    def _state_parts(self) -> dict:
+        node = {"subset_rng": rng_state(self._subset_rng), "frames": self.checkpoints.frames}
+        return {"encoder": self.encoder.state_dict(), "node": node}
+
+    def _on_image(self, side: str, msg: Image) -> None:
+        try:
+            pixels = image_to_array(msg, encoding="mono8")
+            frame = stamp_to_frame(msg.header.stamp)
+        except MessageFormatError as exc:
+            self.get_logger().warning(f"dropping /head/{side}/image_raw: {exc}")
+            return
+        self._joiner.put(frame, side, (pixels, msg.header.stamp))
+
+    def _on_pair(self, frame: int, pair: dict) -> None:
+        (left, stamp), (right, _) = pair["left"], pair["right"]
+        if left.shape != right.shape:
+            self.get_logger().warning(
+                f"dropping frame {frame}: expected equal eye sizes, got {left.shape} and {right.shape}"
+            )
+            return
+        result = self.encoder.observe(left, right, learn=self.cfg.learn)
+        errors = result.errors
+        row = np.array(
+            [[result.reward, errors["coarse"], errors["medium"], errors["fine"]]], np.float32
+        )
+        self._publish("features", self._features_pub, result.pooled[None, :], stamp)
+        self._publish("reward", self._reward_pub, row, stamp)
+        if self._last_of_fixation(frame):
+            self._publish_responses(left, right, stamp)
+        self.checkpoints.frame_done(frame)
+
+    def _on_repeat(self, frame: int) -> None:
+        """The head re-sent frame ``frame``: answer again, without learning from it twice."""
+        self._features_pub.publish(self._msgs["features"])
+        self._reward_pub.publish(self._msgs["reward"])
+        if self._last_of_fixation(frame):
+            self._responses_pub.publish(self._msgs["responses"])
+
+    def _last_of_fixation(self, frame: int) -> bool:
+        return frame % self.cfg.frames_per_fixation == self.cfg.frames_per_fixation - 1
+
+    def _publish_responses(self, left: np.ndarray, right: np.ndarray, stamp) -> None:
+        bases = self.encoder.coarse_bases
+        subset = feature_subset(len(bases), self.cfg.n_saliency_features, self._subset_rng)
+        maps = response_maps(left, right, bases[subset], variant=self.cfg.saliency_variant)
+        k, rows, cols = maps.shape
+        self._publish("responses", self._responses_pub, maps.reshape(k * rows, cols), stamp)
+
+    def _publish(self, key: str, pub, pixels: np.ndarray, stamp) -> None:
+        self._msgs[key] = array_to_image(
+            np.ascontiguousarray(pixels, dtype=np.float32), stamp=stamp, out=self._msgs[key]
+        )
+        pub.publish(self._msgs[key])
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point ``aec-encoder``."""
+    spin_node(EncoderNode, args)
+
+
+if __name__ == "__main__":
+    main()

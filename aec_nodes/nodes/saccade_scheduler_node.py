@@ -1,0 +1,197 @@
+"""The ``saccade_scheduler`` node: fixation clock, inhibition of return, saccades, scene changes.
+
+Frame k (from the stamp of ``/head/joint_states``) belongs to fixation ``k // frames_per_fixation``.
+On every frame the node answers with a ``/head/command`` holding ``eyes_tilt`` and
+``eyes_version`` (so the head's lock-step can wait for it). On the last frame of a fixation it
+waits for ``/aec/saliency_map`` of that frame, samples the next target from saliency x IOR
+(:func:`aec_nodes.saccades.sample_target`), converts the target pixel to a gaze change with the
+left ``camera_info`` K and commands it; the head renders the next frame there. It publishes the
+target on ``/aec/fixation`` (x = column, y = row of the left image, z = index of the fixation
+that starts) and, after every ``fixations_per_scene`` fixations, calls ``/head/randomize_scene``
+before commanding the saccade, so the new fixation starts in the new scene.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+import math
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PointStamped
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import CameraInfo, Image, JointState
+from std_srvs.srv import Trigger
+
+from aec_nodes.nodes.common import StampJoiner, declare_config, param, spin_node
+from aec_nodes.ros_io import (
+    COMMAND_QOS,
+    FRAME_QOS,
+    MessageFormatError,
+    image_to_array,
+    joint_state_msg,
+    stamp_to_frame,
+)
+from aec_nodes.saccades import InhibitionOfReturn, pixel_to_gaze_offset, sample_target
+
+__all__ = ["SaccadeSchedulerConfig", "SaccadeSchedulerNode", "main"]
+
+TILT, VERSION = "eyes_tilt", "eyes_version"
+SEED_STREAM = 3  # distinct from the learners' streams when every node gets the same seed
+
+
+@dataclasses.dataclass(frozen=True)
+class SaccadeSchedulerConfig:
+    """Parameters of the ``saccade_scheduler`` node."""
+
+    seed: int = param(0, "seed of the target sampling generator", low=0)
+    frames_per_fixation: int = param(10, "frames per fixation (paper: 10)", low=1, high=10000)
+    fixations_per_scene: int = param(
+        30, "fixations between scene changes (paper: 30; 0 = never change)", low=0
+    )
+    ior_sigma1: float = param(20.0, "IOR width around the last fixation, px (Eq. 20)", low=0.1)
+    ior_sigma2: float = param(10.0, "IOR width around the one before, px (Eq. 21)", low=0.1)
+    randomize_service: str = param("/head/randomize_scene", "std_srvs/Trigger scene change")
+
+
+class SaccadeSchedulerNode(Node):
+    """Thin ROS shell around IOR + target sampling (see the module docstring for the topics)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("saccade_scheduler", **kwargs)
+        self.cfg = declare_config(self, SaccadeSchedulerConfig)
+        self._rng = np.random.default_rng([self.cfg.seed, SEED_STREAM])
+        self._ior = InhibitionOfReturn(sigma1=self.cfg.ior_sigma1, sigma2=self.cfg.ior_sigma2)
+        self._hold: tuple[float, float] | None = None  # (tilt, version) commanded
+        self._K: np.ndarray | None = None
+        self._command = JointState()
+        self._command_pub = self.create_publisher(JointState, "/head/command", COMMAND_QOS)
+        self._fixation_pub = self.create_publisher(PointStamped, "/aec/fixation", FRAME_QOS)
+        self._scene_client = self.create_client(Trigger, self.cfg.randomize_service)
+        self._last_frame = -1  # last frame answered (or being answered)
+        self._scene_pending = False
+        self._joiner = StampJoiner(("joints", "saliency"), self._on_saccade_frame, self._resend)
+        self.create_subscription(JointState, "/head/joint_states", self._on_joints, FRAME_QOS)
+        self.create_subscription(CameraInfo, "/head/left/camera_info", self._on_info, FRAME_QOS)
+        self.create_subscription(Image, "/aec/saliency_map", self._on_saliency, FRAME_QOS)
+
+    def _last_of_fixation(self, frame: int) -> bool:
+        return frame % self.cfg.frames_per_fixation == self.cfg.frames_per_fixation - 1
+
+    def _on_info(self, msg: CameraInfo) -> None:
+        K = np.asarray(msg.k, dtype=np.float64).reshape(3, 3)
+        if not (np.all(np.isfinite(K)) and K[0, 0] > 0 and K[1, 1] > 0):
+            self.get_logger().warning(f"dropping /head/left/camera_info: expected a pinhole K, got {msg.k}")
+            return
+        self._K = K
+
+    def _on_joints(self, msg: JointState) -> None:
+        try:
+            frame = stamp_to_frame(msg.header.stamp)
+            names = list(msg.name)
+            pose = (msg.position[names.index(TILT)], msg.position[names.index(VERSION)])
+        except (MessageFormatError, ValueError, IndexError) as exc:
+            self.get_logger().warning(
+                f"dropping /head/joint_states: expected {TILT} and {VERSION}: {exc}"
+            )
+            return
+        if not all(math.isfinite(p) for p in pose):
+            self.get_logger().warning(f"dropping /head/joint_states frame {frame}: {pose}")
+            return
+        if self._hold is None:
+            self._hold = (float(pose[0]), float(pose[1]))
+        if frame <= self._last_frame and not self._last_of_fixation(frame):
+            if frame == self._last_frame:
+                self._resend(frame)
+            return
+        self._last_frame = max(self._last_frame, frame)
+        if self._last_of_fixation(frame):
+            self._joiner.put(frame, "joints", (pose, msg.header.stamp))
+        else:
+            self._publish_command(self._hold, msg.header.stamp)
+
+    def _on_saliency(self, msg: Image) -> None:
+        try:
+            saliency = image_to_array(msg, encoding="32FC1")
+            frame = stamp_to_frame(msg.header.stamp)
+        except MessageFormatError as exc:
+            self.get_logger().warning(f"dropping /aec/saliency_map: {exc}")
+            return
+        if not (np.all(np.isfinite(saliency)) and saliency.min() >= 0.0):
+            self.get_logger().warning(f"dropping /aec/saliency_map frame {frame}: expected finite values >= 0")
+            return
+        self._joiner.put(frame, "saliency", saliency)
+
+    def _on_saccade_frame(self, frame: int, got: dict) -> None:
+        (tilt, version), stamp = got["joints"]
+        saliency = got["saliency"]
+        if self._K is None:
+            self.get_logger().warning(f"frame {frame}: no camera_info yet; holding gaze")
+            self._publish_command(self._hold, stamp)
+            return
+        centre = (float(self._K[1, 2]), float(self._K[0, 2]))  # (row, col) of the optical axis
+        self._ior.push(centre)  # the fixation that ends now
+        ior = self._ior.mask(saliency.shape)
+        row, col = sample_target(saliency * ior, self._rng, fallback=ior)
+        self._ior.shift(centre[1] - col, centre[0] - row)  # the target moves to the centre
+        d_version, d_tilt = pixel_to_gaze_offset(col, row, self._K)
+        self._hold = (float(tilt + d_tilt), float(version + d_version))
+        fixation = frame // self.cfg.frames_per_fixation + 1
+        point = PointStamped()
+        point.header.stamp = stamp
+        point.header.frame_id = "left_eye"
+        point.point.x, point.point.y, point.point.z = float(col), float(row), float(fixation)
+        self._fixation_pub.publish(point)
+        per_scene = self.cfg.fixations_per_scene
+        if per_scene and fixation % per_scene == 0:
+            self._ior.reset()  # the remembered places are not in the new scene
+            self._change_scene(fixation, stamp)
+        else:
+            self._publish_command(self._hold, stamp)
+
+    def _change_scene(self, fixation: int, stamp) -> None:
+        """Ask the head for a new scene; the saccade is commanded once it answered."""
+        if not self._scene_client.service_is_ready():
+            self.get_logger().error(
+                f"fixation {fixation}: {self.cfg.randomize_service} is not available; "
+                "keeping the scene"
+            )
+            self._publish_command(self._hold, stamp)
+            return
+        hold = self._hold
+        self._scene_pending = True
+        future = self._scene_client.call_async(Trigger.Request())
+
+        def done(fut) -> None:
+            self._scene_pending = False
+            result = fut.result()
+            if result is None or not result.success:
+                reason = "no answer" if result is None else result.message
+                self.get_logger().error(f"scene change at fixation {fixation} failed: {reason}")
+            self._publish_command(hold, stamp)
+
+        future.add_done_callback(done)
+
+    def _resend(self, _frame: int) -> None:
+        """The head re-sent the last frame: answer again (unless the answer is still coming)."""
+        if not self._scene_pending and self._command.name:
+            self._command_pub.publish(self._command)
+
+    def _publish_command(self, hold: tuple[float, float] | None, stamp) -> None:
+        if hold is None:
+            return
+        self._command = joint_state_msg(
+            {TILT: hold[0], VERSION: hold[1]}, stamp=stamp, out=self._command
+        )
+        self._command_pub.publish(self._command)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point ``aec-saccade-scheduler``."""
+    spin_node(SaccadeSchedulerNode, args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,131 @@
+"""The ``saliency`` node: response maps (BAIM kinds) or the left image -> a saliency map.
+
+``kind`` selects the model of :func:`aec_nodes.saliency.make_saliency`:
+
+- ``gbaim`` / ``lbaim`` (binocular, the paper's): input ``/aec/saliency_responses``, the K coarse
+  response maps stacked vertically ((K x rows) x cols ``32FC1``, K = ``n_features``); LBAIM's
+  local histograms are taken around the current fixation, which is the image centre.
+- ``itti`` / ``aim`` (monocular baselines): input ``/head/left/image_raw`` on the last frame of
+  each fixation.
+- ``random``: uniform saliency, clocked by the left image like the monocular kinds.
+
+Output ``/aec/saliency_map``: ``32FC1`` image_height x image_width, stamped like its input.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import Image
+
+from aec_nodes.nodes.common import declare_config, param, spin_node
+from aec_nodes.ros_io import (
+    FRAME_QOS,
+    MessageFormatError,
+    array_to_image,
+    image_to_array,
+    stamp_to_frame,
+)
+from aec_nodes.saliency import KINDS, VARIANTS, SaliencyConfig, make_saliency
+
+__all__ = ["SaliencyNodeConfig", "SaliencyNode", "main"]
+
+BINOCULAR = ("gbaim", "lbaim")
+
+
+@dataclasses.dataclass(frozen=True)
+class SaliencyNodeConfig:
+    """Parameters of the ``saliency`` node."""
+
+    kind: str = param("lbaim", "saliency model", choices=KINDS)
+    variant: str = param(
+        "paper", "BAIM variant; must match the encoder's saliency_variant", choices=VARIANTS
+    )
+    n_features: int = param(25, "K: response maps stacked in /aec/saliency_responses", low=1)
+    frames_per_fixation: int = param(
+        10, "monocular kinds compute on the last frame of each fixation", low=1, high=10000
+    )
+    image_width: int = param(320, "width of the eye images and of the map, px", low=1)
+    image_height: int = param(240, "height of the eye images and of the map, px", low=1)
+
+
+class SaliencyNode(Node):
+    """Thin ROS shell around :func:`make_saliency` (see the module docstring for the topics)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("saliency", **kwargs)
+        self.cfg = declare_config(self, SaliencyNodeConfig)
+        self._model = make_saliency(
+            self.cfg.kind, SaliencyConfig(variant=self.cfg.variant, n_features=self.cfg.n_features)
+        )
+        self._shape = (self.cfg.image_height, self.cfg.image_width)
+        self._centre = (self.cfg.image_height // 2, self.cfg.image_width // 2)
+        self._pub = self.create_publisher(Image, "/aec/saliency_map", FRAME_QOS)
+        self._out = Image()
+        self._last_frame = -1
+        if self.cfg.kind in BINOCULAR:
+            self.create_subscription(
+                Image, "/aec/saliency_responses", self._on_responses, FRAME_QOS
+            )
+        else:
+            self.create_subscription(Image, "/head/left/image_raw", self._on_left, FRAME_QOS)
+
+    def _on_responses(self, msg: Image) -> None:
+        k = self.cfg.n_features
+        try:
+            stacked = image_to_array(msg, encoding="32FC1")
+            frame = stamp_to_frame(msg.header.stamp)
+            if stacked.shape[0] % k:
+                msg_ = f"expected a height that is a multiple of K={k}, got {stacked.shape[0]}"
+                raise MessageFormatError(msg_)
+        except MessageFormatError as exc:
+            self.get_logger().warning(f"dropping /aec/saliency_responses: {exc}")
+            return
+        if self._is_repeat(frame):
+            return
+        maps = stacked.reshape(k, stacked.shape[0] // k, stacked.shape[1])
+        self._publish(self._model(maps=maps, fixation=self._centre), msg)
+
+    def _on_left(self, msg: Image) -> None:
+        try:
+            left = image_to_array(msg, encoding="mono8", shape=self._shape)
+            frame = stamp_to_frame(msg.header.stamp)
+        except MessageFormatError as exc:
+            self.get_logger().warning(f"dropping /head/left/image_raw: {exc}")
+            return
+        last_of_fixation = frame % self.cfg.frames_per_fixation == self.cfg.frames_per_fixation - 1
+        if last_of_fixation and not self._is_repeat(frame):
+            self._publish(self._model(left=left, fixation=self._centre), msg)
+
+    def _is_repeat(self, frame: int) -> bool:
+        """True for a frame already answered (the head re-sent it); re-sends the answer."""
+        if frame > self._last_frame:
+            self._last_frame = frame
+            return False
+        if frame == self._last_frame:
+            self._pub.publish(self._out)
+        return True
+
+    def _publish(self, saliency: np.ndarray, source: Image) -> None:
+        if saliency.shape != self._shape:
+            self.get_logger().error(
+                f"{self.cfg.kind} saliency: expected shape {self._shape}, got {saliency.shape};"
+                " check image_width/image_height"
+            )
+            return
+        self._out = array_to_image(
+            saliency.astype(np.float32, copy=False), stamp=source.header.stamp, out=self._out
+        )
+        self._pub.publish(self._out)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point ``aec-saliency``."""
+    spin_node(SaliencyNode, args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,154 @@
+"""The ``vergence_policy`` node: features + reward + joint states -> vergence command; learns.
+
+Pairs ``/aec/vergence_features``, ``/aec/reward`` and ``/head/joint_states`` by exact stamp and
+runs :meth:`aec_nodes.agent.VergencePolicy.step` (natural actor-critic, updates only within a
+fixation: the first frame of each fixation, from the frame index in the stamp, starts a new one).
+Publishes, stamped with the frame answered:
+
+- ``/head/command``: ``eyes_vergence`` = current vergence + the chosen action (absolute, rad).
+- ``/aec/vergence_policy``: ``32FC1`` 1 x (1 + n_actions), [action index, action probabilities].
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+import math
+
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import Image, JointState
+
+from aec_nodes.agent import AgentConfig, VergencePolicy
+from aec_nodes.nodes.common import (
+    spin_node,
+    Checkpointer,
+    LearnerConfig,
+    StampJoiner,
+    declare_config,
+    load_initial,
+    param,
+)
+from aec_nodes.ros_io import (
+    COMMAND_QOS,
+    FRAME_QOS,
+    MessageFormatError,
+    array_to_image,
+    image_to_array,
+    joint_state_msg,
+    stamp_to_frame,
+)
+
+__all__ = ["VergencePolicyConfig", "VergencePolicyNode", "main"]
+
+N_FEATURES = 972
+VERGENCE = "eyes_vergence"
+SEED_STREAM = 2  # distinct from the other nodes' streams when every node gets the same seed
+
+
+@dataclasses.dataclass(frozen=True)
+class VergencePolicyConfig(LearnerConfig):
+    """Parameters of the ``vergence_policy`` node."""
+
+    frames_per_fixation: int = param(
+        10, "frames per fixation; learning never crosses a fixation boundary", low=1, high=10000
+    )
+    vergence_actions_deg: tuple[float, ...] = param(
+        [-3.2, -1.6, -0.8, -0.4, -0.2, 0.0, 0.2, 0.4, 0.8, 1.6, 3.2],
+        "vergence changes the 11 actions stand for, degrees (the head rig's actions)",
+    )
+    greedy: bool = param(False, "take the most probable action instead of sampling (testing)")
+    learn: bool = param(True, "update the actor-critic (false: frozen policy)")
+
+
+class VergencePolicyNode(Node):
+    """Thin ROS shell around :class:`VergencePolicy` (see the module docstring for the topics)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("vergence_policy", **kwargs)
+        self.cfg = declare_config(self, VergencePolicyConfig)
+        self._deltas = np.radians(np.asarray(self.cfg.vergence_actions_deg, dtype=np.float64))
+        self.policy = VergencePolicy(
+            AgentConfig(n_actions=len(self._deltas)), np.random.default_rng([self.cfg.seed, SEED_STREAM])
+        )
+        self.checkpoints = Checkpointer(self, self.cfg, self._state_parts)
+        initial = load_initial(self, self.cfg)
+        if initial is not None:
+            self.policy.load_state_dict(initial["policy"])
+            self.checkpoints.frames = int(initial["node"]["frames"])
+        self.checkpoints.start()
+
+        self._command_pub = self.create_publisher(JointState, "/head/command", COMMAND_QOS)
+        self._policy_pub = self.create_publisher(Image, "/aec/vergence_policy", FRAME_QOS)
+        self._command, self._policy_msg = JointState(), Image()
+        self._joiner = StampJoiner(
+            ("features", "reward", "joints"), self._on_frame, self._on_repeat
+        )
+        self.create_subscription(Image, "/aec/vergence_features", self._on_features, FRAME_QOS)
+        self.create_subscription(Image, "/aec/reward", self._on_reward, FRAME_QOS)
+        self.create_subscription(JointState, "/head/joint_states", self._on_joints, FRAME_QOS)
+
+    def _state_parts(self) -> dict:
+        return {"policy": self.policy.state_dict(), "node": {"frames": self.checkpoints.frames}}
+
+    def _row(self, topic: str, msg: Image, width: int) -> tuple[int, np.ndarray] | None:
+        try:
+            row = image_to_array(msg, encoding="32FC1", shape=(1, width))
+            frame = stamp_to_frame(msg.header.stamp)
+        except MessageFormatError as exc:
+            self.get_logger().warning(f"dropping {topic}: {exc}")
+            return None
+        if not np.all(np.isfinite(row)):
+            self.get_logger().warning(f"dropping {topic} frame {frame}: non-finite values")
+            return None
+        return frame, row[0]
+
+    def _on_features(self, msg: Image) -> None:
+        got = self._row("/aec/vergence_features", msg, N_FEATURES)
+        if got is not None:
+            self._joiner.put(got[0], "features", got[1])
+
+    def _on_reward(self, msg: Image) -> None:
+        got = self._row("/aec/reward", msg, 4)
+        if got is not None:
+            self._joiner.put(got[0], "reward", float(got[1][0]))
+
+    def _on_joints(self, msg: JointState) -> None:
+        try:
+            frame = stamp_to_frame(msg.header.stamp)
+            vergence = msg.position[list(msg.name).index(VERGENCE)]
+        except (MessageFormatError, ValueError, IndexError) as exc:
+            self.get_logger().warning(f"dropping /head/joint_states: expected {VERGENCE}: {exc}")
+            return
+        if not math.isfinite(vergence):
+            self.get_logger().warning(f"dropping /head/joint_states frame {frame}: {vergence}")
+            return
+        self._joiner.put(frame, "joints", (float(vergence), msg.header.stamp))
+
+    def _on_frame(self, frame: int, got: dict) -> None:
+        vergence, stamp = got["joints"]
+        new_fixation = frame % self.cfg.frames_per_fixation == 0
+        action, probs = self.policy.step(
+            got["features"], got["reward"], new_fixation, greedy=self.cfg.greedy, learn=self.cfg.learn
+        )
+        target = vergence + float(self._deltas[action])
+        self._command = joint_state_msg({VERGENCE: target}, stamp=stamp, out=self._command)
+        self._command_pub.publish(self._command)
+        row = np.concatenate([[float(action)], probs]).astype(np.float32)[None, :]
+        self._policy_msg = array_to_image(row, stamp=stamp, out=self._policy_msg)
+        self._policy_pub.publish(self._policy_msg)
+        self.checkpoints.frame_done(frame)
+
+    def _on_repeat(self, _frame: int) -> None:
+        """The head re-sent the last frame: answer again, without learning from it twice."""
+        self._command_pub.publish(self._command)
+        self._policy_pub.publish(self._policy_msg)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point ``aec-vergence-policy``."""
+    spin_node(VergencePolicyNode, args)
+
+
+if __name__ == "__main__":
+    main()

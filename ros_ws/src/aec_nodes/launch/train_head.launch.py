@@ -1,0 +1,45 @@
+"""ros2 launch aec_nodes train_head.launch.py [saccades:=lbaim] [seed:=0] [record:=true]
+
+The equivalent of ``aec-launch ros_ws/graphs/train_head.yaml`` for a real ROS 2 Jazzy install
+(colcon-built ``ros_ws``): the simulated head, the four aec nodes and the recorder, with the
+parameters of ``share/aec_nodes/params/train_head.yaml`` and sim time. Launch arguments override
+the saccade policy, the seed of every node and whether to record.
+"""
+
+from pathlib import Path
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.conditions import IfCondition
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+
+
+def generate_launch_description() -> LaunchDescription:
+    params = str(Path(get_package_share_directory("aec_nodes")) / "params" / "train_head.yaml")
+    seed = ParameterValue(LaunchConfiguration("seed"), value_type=int)
+    common = {"use_sim_time": True}
+
+    def node(package: str, executable: str, name: str, **extra) -> Node:
+        return Node(
+            package=package, executable=executable, name=name, output="screen",
+            parameters=[params, common, extra], **({} if name != "recorder" else {
+                "condition": IfCondition(LaunchConfiguration("record"))}),
+        )  # fmt: skip
+
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument("saccades", default_value="lbaim",
+                                  description="random | itti | aim | gbaim | lbaim"),
+            DeclareLaunchArgument("seed", default_value="0", description="seed of every node"),
+            DeclareLaunchArgument("record", default_value="true", description="run the recorder"),
+            node("aec_nodes", "recorder", "recorder"),
+            node("aec_nodes", "encoder", "encoder", seed=seed),
+            node("aec_nodes", "saliency", "saliency", kind=LaunchConfiguration("saccades")),
+            node("aec_nodes", "vergence_policy", "vergence_policy", seed=seed),
+            node("aec_nodes", "saccade_scheduler", "saccade_scheduler", seed=seed),
+            node("sim_head", "sim_head_node", "sim_head", seed=seed),
+        ]
+    )

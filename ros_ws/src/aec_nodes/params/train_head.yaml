@@ -1,0 +1,41 @@
+# Parameters of the default experiment (LBAIM saccades, simulated head, lock-step), one section
+# per node in ROS 2 --params-file format. Loaded by ros_ws/graphs/train_head.yaml (aec-launch)
+# and by launch/train_head.launch.py (ros2 launch): one source for both.
+sim_head:
+  ros__parameters:
+    renderer: fast
+    seed: 0
+    mode: lockstep
+    stall_timeout: 2.0
+    scene_split: train
+encoder:
+  ros__parameters:
+    seed: 0
+    frames_per_fixation: 10
+    n_saliency_features: 25
+    saliency_variant: paper
+    checkpoint_dir: ""
+    checkpoint_every_frames: 0
+saliency:
+  ros__parameters:
+    kind: lbaim
+    variant: paper
+    n_features: 25
+    frames_per_fixation: 10
+vergence_policy:
+  ros__parameters:
+    seed: 0
+    frames_per_fixation: 10
+    checkpoint_dir: ""
+    checkpoint_every_frames: 0
+saccade_scheduler:
+  ros__parameters:
+    seed: 0
+    frames_per_fixation: 10
+    fixations_per_scene: 30
+recorder:
+  ros__parameters:
+    output: bags/train_head
+    all: true
+    exclude: "^/rosout$|^/parameter_events$|/depth$"
+    discovery_period: 0.2

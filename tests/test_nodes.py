@@ -1,0 +1,192 @@
+"""Node tests: each aec node in-process with a probe node, on the test session's own domain."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from geometry_msgs.msg import PointStamped  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from sensor_msgs.msg import CameraInfo, Image, JointState  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+
+from aec_nodes.nodes.common import StampJoiner  # noqa: E402
+from aec_nodes.ros_io import (  # noqa: E402
+    COMMAND_QOS,
+    FRAME_QOS,
+    array_to_image,
+    camera_info_msg,
+    frame_stamp,
+    joint_state_msg,
+    stamp_to_frame,
+)
+from aec_nodes.saccades import pixel_to_gaze_offset  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+K = np.array([[250.0, 0.0, 159.5], [0.0, 257.0, 119.5], [0.0, 0.0, 1.0]])
+
+
+def test_stamp_joiner_emits_complete_sets_once_in_order_and_reports_repeats() -> None:
+    done, repeats = [], []
+    joiner = StampJoiner(("a", "b"), lambda k, got: done.append((k, got)), repeats.append)
+    joiner.put(1, "a", "a1")
+    joiner.put(2, "a", "a2")
+    joiner.put(2, "b", "b2")  # frame 1 can no longer complete: dropped
+    joiner.put(1, "b", "b1")  # late: ignored
+    joiner.put(2, "a", "a2 again")
+    joiner.put(2, "b", "b2 again")  # the head re-sent frame 2
+    joiner.put(3, "b", "b3")
+    joiner.put(3, "a", "a3")
+    assert done == [(2, {"a": "a2", "b": "b2"}), (3, {"b": "b3", "a": "a3"})]
+    assert repeats == [2]
+    assert joiner.dropped == 1
+
+
+@pytest.fixture()
+def ros(ros_domain_id: int) -> Iterator[SingleThreadedExecutor]:
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    executor = SingleThreadedExecutor(context=context)
+    try:
+        yield executor
+    finally:
+        for node in list(executor.get_nodes()):
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown()
+        rclpy.shutdown(context=context)
+
+
+def _spin_until(executor, done: Callable[[], bool], timeout: float = 10.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not done():
+        if time.monotonic() > deadline:
+            raise AssertionError("timed out waiting for the node under test")
+        executor.spin_once(timeout_sec=0.02)
+
+
+def _probe(executor, name: str = "probe"):
+    node = rclpy.node.Node(name, context=executor.context)
+    executor.add_node(node)
+    return node
+
+
+def _add(executor, cls, **params):
+    node = cls(
+        context=executor.context,
+        parameter_overrides=[Parameter(k, value=v) for k, v in params.items()],
+    )
+    executor.add_node(node)
+    return node
+
+
+def _wait_matched(executor, pubs, subs=()) -> None:
+    _spin_until(
+        executor,
+        lambda: all(p.get_subscription_count() > 0 for p in pubs)
+        and all(s.get_publisher_count() > 0 for s in subs),
+    )
+
+
+def test_parameters_are_declared_with_ranges_and_choices(ros) -> None:
+    from aec_nodes.nodes.saliency_node import SaliencyNode
+
+    node = _add(ros, SaliencyNode, kind="gbaim")
+    descriptor = node.describe_parameter("frames_per_fixation")
+    assert descriptor.read_only and descriptor.integer_range[0].from_value == 1
+    assert "lbaim" in node.describe_parameter("kind").additional_constraints
+    assert node.cfg.kind == "gbaim"
+    with pytest.raises(ValueError, match="must be one of"):
+        _add(ros, SaliencyNode, kind="bogus")
+    with pytest.raises(rclpy.exceptions.ParameterException):
+        _add(ros, SaliencyNode, n_features=0)
+
+
+def test_saliency_node_drops_malformed_maps_with_the_reason_and_keeps_running(ros, capfd) -> None:
+    from aec_nodes.nodes.saliency_node import SaliencyNode
+
+    _add(ros, SaliencyNode, kind="gbaim", n_features=3)
+    probe = _probe(ros)
+    got: list[Image] = []
+    pub = probe.create_publisher(Image, "/aec/saliency_responses", FRAME_QOS)
+    sub = probe.create_subscription(Image, "/aec/saliency_map", got.append, FRAME_QOS)
+    _wait_matched(ros, [pub], [sub])
+    rng = np.random.default_rng(0)
+    rows, cols = 240 // 4 - 9, 320 // 4 - 9
+    pub.publish(array_to_image(rng.random((3 * rows, cols)).astype(np.uint8), stamp=frame_stamp(9)))
+    pub.publish(array_to_image(rng.random((rows * 3 + 1, cols), np.float32), stamp=frame_stamp(19)))
+    good = array_to_image(rng.random((3 * rows, cols), np.float32), stamp=frame_stamp(29))
+    pub.publish(good)
+    _spin_until(ros, lambda: len(got) >= 1)
+    err = capfd.readouterr().err
+    assert "expected encoding '32FC1', got 'mono8'" in err
+    assert "multiple of K=3" in err
+    assert [stamp_to_frame(m.header.stamp) for m in got] == [29]
+    assert (got[0].height, got[0].width, got[0].encoding) == (240, 320, "32FC1")
+    pub.publish(good)  # the head re-sent frame 29: the same answer again, no recomputation
+    _spin_until(ros, lambda: len(got) >= 2)
+    assert bytes(got[1].data) == bytes(got[0].data)
+
+
+def test_scheduler_holds_gaze_saccades_to_the_salient_pixel_and_changes_scenes(ros) -> None:
+    from aec_nodes.nodes.saccade_scheduler_node import SaccadeSchedulerNode
+
+    _add(ros, SaccadeSchedulerNode, frames_per_fixation=2, fixations_per_scene=2)
+    probe = _probe(ros)
+    commands: list[JointState] = []
+    fixations: list[PointStamped] = []
+    scene_calls: list[int] = []
+
+    def randomize(_req, res):
+        scene_calls.append(len(commands))
+        res.success = True
+        return res
+
+    probe.create_service(Trigger, "/head/randomize_scene", randomize)
+    joints = probe.create_publisher(JointState, "/head/joint_states", FRAME_QOS)
+    info = probe.create_publisher(CameraInfo, "/head/left/camera_info", FRAME_QOS)
+    saliency = probe.create_publisher(Image, "/aec/saliency_map", FRAME_QOS)
+    subs = [
+        probe.create_subscription(JointState, "/head/command", commands.append, COMMAND_QOS),
+        probe.create_subscription(PointStamped, "/aec/fixation", fixations.append, FRAME_QOS),
+    ]
+    _wait_matched(ros, [joints, info, saliency], subs)
+    pose = {"eyes_tilt": 0.01, "eyes_version": -0.02, "eyes_vergence": 0.05}
+    peak = (60, 250)  # (row, col), away from the inhibited centre
+    for frame in range(4):
+        stamp = frame_stamp(frame)
+        info.publish(camera_info_msg(K, width=320, height=240, frame_id="left", stamp=stamp))
+        joints.publish(joint_state_msg(pose, stamp=stamp))
+        if frame % 2 == 1:
+            s = np.zeros((240, 320), np.float32)
+            s[peak] = 1.0
+            saliency.publish(array_to_image(s, stamp=stamp))
+        _spin_until(ros, lambda: len(commands) > frame)
+        cmd = dict(zip(commands[-1].name, commands[-1].position))
+        assert stamp_to_frame(commands[-1].header.stamp) == frame
+        if frame == 0:
+            assert cmd == {"eyes_tilt": 0.01, "eyes_version": -0.02}
+        elif frame % 2 == 1:
+            d_version, d_tilt = pixel_to_gaze_offset(peak[1], peak[0], K)
+            assert cmd["eyes_version"] == pytest.approx(pose["eyes_version"] + d_version)
+            assert cmd["eyes_tilt"] == pytest.approx(pose["eyes_tilt"] + d_tilt)
+            pose = {**pose, "eyes_tilt": cmd["eyes_tilt"], "eyes_version": cmd["eyes_version"]}
+    _spin_until(ros, lambda: len(fixations) >= 2)
+    assert [(f.point.x, f.point.y, f.point.z) for f in fixations] == [
+        (peak[1], peak[0], 1.0),
+        (peak[1], peak[0], 2.0),
+    ]
+    assert [stamp_to_frame(f.header.stamp) for f in fixations] == [1, 3]
+    # one scene change, requested before the command answering frame 3 (the 4th) was sent
+    assert scene_calls == [3]
+    # frame 2 holds the gaze chosen at frame 1
+    held = dict(zip(commands[2].name, commands[2].position))
+    first = dict(zip(commands[1].name, commands[1].position))
+    assert held == first
