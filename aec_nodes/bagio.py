@@ -615,46 +615,48 @@ def _records(bio: BinaryIO, end: int | None = None) -> Iterator[tuple[int, bytes
 def _salvage_messages(path: Path, found: _Salvage) -> Iterator[tuple[int, int, bytes]]:
     """(channel id, log time, data) of every complete message of a possibly truncated MCAP.
 
-    Schemas and channels seen on the way are stored into ``found``; a chunk that does not
-    decompress (cut off or damaged) ends the scan, as everything after it is suspect.
+    Streams the file record by record. Schemas and channels seen on the way are stored into
+    ``found``; a record or chunk that does not parse or decompress (cut off or damaged) ends the
+    scan, as everything after it is suspect.
     """
     from backports import zstd
 
-    with path.open("rb") as bio:
-        if bio.read(8) != _MAGIC:
-            raise BagError(f"{path}: not an MCAP file (bad magic)")
-        pending = [(op, body) for op, body in _records(bio)]
-    stack: list[tuple[int, bytes]] = pending[::-1]
-    while stack:
-        op, body = stack.pop()
+    def parse(op: int, body: bytes) -> Iterator[tuple[int, int, bytes]]:
         rec = BytesIO(body)
+        if op == 0x03:
+            (sid,) = struct.unpack("<H", _read(rec, 2))
+            found.schemas[sid] = (_string(rec), _string(rec), _string(rec))
+        elif op == 0x04:
+            cid, sid = struct.unpack("<HH", _read(rec, 4))
+            topic, encoding = _string(rec), _string(rec)
+            meta_rec = BytesIO(_read(rec, struct.unpack("<I", _read(rec, 4))[0]))
+            meta: dict[str, str] = {}
+            while meta_rec.tell() < len(meta_rec.getbuffer()):
+                key = _string(meta_rec)
+                meta[key] = _string(meta_rec)
+            found.channels[cid] = (sid, topic, encoding, meta)
+        elif op == 0x05:
+            cid, _seq, log_time, _pub = struct.unpack("<HIQQ", _read(rec, 22))
+            yield cid, log_time, rec.read()
+        elif op == 0x06:
+            _s, _e, size, _crc = struct.unpack("<QQQI", _read(rec, 28))
+            compression = _string(rec)
+            (csize,) = struct.unpack("<Q", _read(rec, 8))
+            data = _read(rec, csize)
+            if compression not in ("", "zstd"):
+                raise EOFError
+            raw = zstd.decompress(data) if compression == "zstd" else data
+            if len(raw) != size:
+                raise EOFError
+            for inner_op, inner_body in _records(BytesIO(raw)):
+                yield from parse(inner_op, inner_body)
+
+    with path.open("rb") as bio:
+        bio.seek(len(_MAGIC))
         try:
-            if op == 0x03:
-                (sid,) = struct.unpack("<H", _read(rec, 2))
-                found.schemas[sid] = (_string(rec), _string(rec), _string(rec))
-            elif op == 0x04:
-                cid, sid = struct.unpack("<HH", _read(rec, 4))
-                topic, encoding = _string(rec), _string(rec)
-                meta_rec = BytesIO(_read(rec, struct.unpack("<I", _read(rec, 4))[0]))
-                meta: dict[str, str] = {}
-                while meta_rec.tell() < len(meta_rec.getbuffer()):
-                    key = _string(meta_rec)
-                    meta[key] = _string(meta_rec)
-                found.channels[cid] = (sid, topic, encoding, meta)
-            elif op == 0x05:
-                cid, _seq, log_time, _pub = struct.unpack("<HIQQ", _read(rec, 22))
-                yield cid, log_time, rec.read()
-            elif op == 0x06:
-                _s, _e, size, _crc = struct.unpack("<QQQI", _read(rec, 28))
-                compression = _string(rec)
-                (csize,) = struct.unpack("<Q", _read(rec, 8))
-                data = _read(rec, csize)
-                raw = zstd.decompress(data) if compression == "zstd" else data
-                if compression not in ("", "zstd") or len(raw) != size:
-                    return
-                inner = list(_records(BytesIO(raw)))
-                stack.extend(inner[::-1])
-        except (EOFError, UnicodeDecodeError, zstd.ZstdError):
+            for op, body in _records(bio):
+                yield from parse(op, body)
+        except (EOFError, UnicodeDecodeError, struct.error, zstd.ZstdError):
             return
 
 
@@ -663,6 +665,9 @@ def _recover_file(path: Path, typestore: Typestore) -> tuple[Path, int]:
 
     The original is renamed to ``<name>.truncated``. Returns (that name, messages kept).
     """
+    with path.open("rb") as f:
+        if f.read(8) != _MAGIC:
+            raise BagError(f"{path}: not an MCAP file (bad magic), cannot recover it")
     kept = path.with_name(path.name + ".truncated")
     if kept.exists():
         raise BagError(f"{kept} exists already; move it away before reindexing again")
