@@ -190,3 +190,90 @@ def test_scheduler_holds_gaze_saccades_to_the_salient_pixel_and_changes_scenes(r
     held = dict(zip(commands[2].name, commands[2].position))
     first = dict(zip(commands[1].name, commands[1].position))
     assert held == first
+
+
+def _eyes(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    left = rng.integers(0, 256, (240, 320), dtype=np.uint8)
+    return left, np.roll(left, 2, axis=1)
+
+
+def test_encoder_publishes_stamped_features_rewards_maps_and_checkpoints(ros, capfd, tmp_path) -> None:
+    from aec_nodes.nodes.encoder_node import EncoderNode
+    from aec_nodes.state import load_state
+
+    _add(ros, EncoderNode, frames_per_fixation=2, checkpoint_dir=str(tmp_path),
+         checkpoint_every_frames=2)  # fmt: skip
+    probe = _probe(ros)
+    got: dict[str, list[Image]] = {"features": [], "reward": [], "responses": []}
+    pubs = [probe.create_publisher(Image, f"/head/{s}/image_raw", FRAME_QOS) for s in ("left", "right")]
+    subs = [
+        probe.create_subscription(Image, topic, got[key].append, FRAME_QOS)
+        for key, topic in (("features", "/aec/vergence_features"), ("reward", "/aec/reward"),
+                           ("responses", "/aec/saliency_responses"))
+    ]  # fmt: skip
+    _wait_matched(ros, pubs, subs)
+    rng = np.random.default_rng(1)
+    left, right = _eyes(rng)
+    pubs[0].publish(array_to_image(left, stamp=frame_stamp(0)))
+    pubs[1].publish(array_to_image(right[:100, :100].copy(), stamp=frame_stamp(0)))  # wrong size
+    bad = array_to_image(right.astype(np.float32), stamp=frame_stamp(0))  # wrong encoding
+    pubs[1].publish(bad)
+    for frame in range(1, 4):
+        left, right = _eyes(rng)
+        for pub, eye in zip(pubs, (left, right)):
+            pub.publish(array_to_image(eye, stamp=frame_stamp(frame)))
+    _spin_until(ros, lambda: len(got["reward"]) >= 3 and len(got["responses"]) >= 2, timeout=30)
+    err = capfd.readouterr().err
+    assert "expected equal eye sizes" in err and "expected encoding 'mono8'" in err
+    assert [stamp_to_frame(m.header.stamp) for m in got["reward"]] == [1, 2, 3]
+    assert [stamp_to_frame(m.header.stamp) for m in got["responses"]] == [1, 3]
+    reward = np.frombuffer(got["reward"][0].data, np.float32)
+    assert reward.shape == (4,) and np.all(np.isfinite(reward))
+    assert reward[0] == pytest.approx(-reward[1:].mean(), rel=1e-5)
+    assert (got["features"][0].height, got["features"][0].width) == (1, 972)
+    assert (got["responses"][0].height, got["responses"][0].width) == (25 * 51, 71)
+    names = sorted(p.name for p in tmp_path.glob("encoder_*.npz"))
+    # the start, then after frames 1 and 3 (file names count frames up to the last processed)
+    assert names == ["encoder_00000000.npz", "encoder_00000002.npz", "encoder_00000004.npz"]
+    # frame 0 never paired: only frame 1 was learned from by file 2
+    assert int(load_state(tmp_path / "encoder_00000002.npz")["encoder"]["n_frames"]) == 1
+
+    client = probe.create_client(Trigger, "/encoder/save_state")
+    assert client.wait_for_service(timeout_sec=5)
+    future = client.call_async(Trigger.Request())
+    _spin_until(ros, future.done)
+    assert future.result().success and future.result().message.endswith("encoder_00000004.npz")
+    assert int(load_state(future.result().message)["encoder"]["n_frames"]) == 3
+
+
+def test_vergence_policy_commands_current_plus_the_chosen_action(ros) -> None:
+    from aec_nodes.nodes.vergence_policy_node import VergencePolicyNode
+
+    node = _add(ros, VergencePolicyNode)
+    deltas = np.radians(node.cfg.vergence_actions_deg)
+    probe = _probe(ros)
+    commands: list[JointState] = []
+    policy: list[Image] = []
+    feat = probe.create_publisher(Image, "/aec/vergence_features", FRAME_QOS)
+    rew = probe.create_publisher(Image, "/aec/reward", FRAME_QOS)
+    joints = probe.create_publisher(JointState, "/head/joint_states", FRAME_QOS)
+    subs = [
+        probe.create_subscription(JointState, "/head/command", commands.append, COMMAND_QOS),
+        probe.create_subscription(Image, "/aec/vergence_policy", policy.append, FRAME_QOS),
+    ]
+    _wait_matched(ros, [feat, rew, joints], subs)
+    rng = np.random.default_rng(2)
+    vergence = 0.1
+    for frame in range(3):
+        stamp = frame_stamp(frame)
+        joints.publish(joint_state_msg({"eyes_tilt": 0.0, "eyes_vergence": vergence}, stamp=stamp))
+        rew.publish(array_to_image(np.array([[-0.5, 0.4, 0.5, 0.6]], np.float32), stamp=stamp))
+        feat.publish(array_to_image(rng.standard_normal((1, 972)).astype(np.float32) / 30, stamp=stamp))
+        _spin_until(ros, lambda: len(commands) > frame and len(policy) > frame)
+        row = np.frombuffer(policy[-1].data, np.float32)
+        action = int(row[0])
+        assert row.shape == (12,) and row[1:].sum() == pytest.approx(1.0, abs=1e-5)
+        assert commands[-1].name == ["eyes_vergence"]
+        assert commands[-1].position[0] == pytest.approx(vergence + deltas[action])
+        assert stamp_to_frame(commands[-1].header.stamp) == frame
+        vergence = commands[-1].position[0]

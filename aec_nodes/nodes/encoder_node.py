@@ -42,6 +42,8 @@ from aec_nodes.state import rng_state, set_rng_state
 
 __all__ = ["EncoderConfig", "EncoderNode", "main"]
 
+SUBSET_STREAM = 1  # seed stream of the saliency feature subsets
+
 
 @dataclasses.dataclass(frozen=True)
 class EncoderConfig(LearnerConfig):
@@ -66,9 +68,11 @@ class EncoderNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("encoder", **kwargs)
         self.cfg = declare_config(self, EncoderConfig)
-        self.encoder = AecEncoder(AgentConfig(), np.random.default_rng([self.cfg.seed, 0]))
-        # A separate stream for the feature subsets, so saliency never perturbs learning.
-        self._subset_rng = np.random.default_rng([self.cfg.seed, 1])
+        # The generator AecAgent(seed) gives its encoder, so graph and in-process runs agree;
+        # the feature subsets draw from a stream of their own and never perturb learning.
+        encoder_rng, _ = np.random.default_rng(self.cfg.seed).spawn(2)
+        self.encoder = AecEncoder(AgentConfig(), encoder_rng)
+        self._subset_rng = np.random.default_rng([self.cfg.seed, SUBSET_STREAM])
         self.checkpoints = Checkpointer(self, self.cfg, self._state_parts)
         initial = load_initial(self, self.cfg)
         if initial is not None:
@@ -108,7 +112,8 @@ class EncoderNode(Node):
                 f"dropping frame {frame}: expected equal eye sizes, got {left.shape} and {right.shape}"
             )
             return
-        result = self.encoder.observe(left, right, learn=self.cfg.learn)
+        new_fixation = frame % self.cfg.frames_per_fixation == 0
+        result = self.encoder.observe(left, right, learn=self.cfg.learn, new_fixation=new_fixation)
         errors = result.errors
         row = np.array(
             [[result.reward, errors["coarse"], errors["medium"], errors["fine"]]], np.float32

@@ -43,7 +43,6 @@ __all__ = ["VergencePolicyConfig", "VergencePolicyNode", "main"]
 
 N_FEATURES = 972
 VERGENCE = "eyes_vergence"
-SEED_STREAM = 2  # distinct from the other nodes' streams when every node gets the same seed
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,8 +56,7 @@ class VergencePolicyConfig(LearnerConfig):
         [-3.2, -1.6, -0.8, -0.4, -0.2, 0.0, 0.2, 0.4, 0.8, 1.6, 3.2],
         "vergence changes the 11 actions stand for, degrees (the head rig's actions)",
     )
-    greedy: bool = param(False, "take the most probable action instead of sampling (testing)")
-    learn: bool = param(True, "update the actor-critic (false: frozen policy)")
+    greedy: bool = param(False, "take the most probable action instead of sampling")
 
 
 class VergencePolicyNode(Node):
@@ -68,9 +66,16 @@ class VergencePolicyNode(Node):
         super().__init__("vergence_policy", **kwargs)
         self.cfg = declare_config(self, VergencePolicyConfig)
         self._deltas = np.radians(np.asarray(self.cfg.vergence_actions_deg, dtype=np.float64))
-        self.policy = VergencePolicy(
-            AgentConfig(n_actions=len(self._deltas)), np.random.default_rng([self.cfg.seed, SEED_STREAM])
-        )
+        agent_cfg = AgentConfig()
+        if len(self._deltas) != agent_cfg.nac.n_actions:
+            msg = (
+                f"parameter 'vergence_actions_deg' must list {agent_cfg.nac.n_actions} actions, "
+                f"got {len(self._deltas)}"
+            )
+            raise ValueError(msg)
+        # The generator AecAgent(seed) gives its policy, so graph and in-process runs agree.
+        _, policy_rng = np.random.default_rng(self.cfg.seed).spawn(2)
+        self.policy = VergencePolicy(agent_cfg, policy_rng)
         self.checkpoints = Checkpointer(self, self.cfg, self._state_parts)
         initial = load_initial(self, self.cfg)
         if initial is not None:
@@ -129,7 +134,7 @@ class VergencePolicyNode(Node):
         vergence, stamp = got["joints"]
         new_fixation = frame % self.cfg.frames_per_fixation == 0
         action, probs = self.policy.step(
-            got["features"], got["reward"], new_fixation, greedy=self.cfg.greedy, learn=self.cfg.learn
+            got["features"], got["reward"], new_fixation, self.cfg.greedy
         )
         target = vergence + float(self._deltas[action])
         self._command = joint_state_msg({VERGENCE: target}, stamp=stamp, out=self._command)
