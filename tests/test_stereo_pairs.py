@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import functools
+
 import cv2
+import gymnasium
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
@@ -11,14 +14,18 @@ from sim_head.pairs_dataset import (
     DiskPairs,
     InMemoryPairs,
     StereoPair,
+    TsukubaLikeConfig,
+    TsukubaLikePairs,
     load_pair,
     read_disparity_png,
     read_pfm,
     write_disparity_png,
     write_pair,
+    write_dataset,
     write_pfm,
 )
 from sim_head.stereo_pairs import StereoPairConfig, StereoPairEnv, StereoPairSimulator
+from sim_head.textures import TextureBank
 
 BG_DISPARITY, FG_DISPARITY = 20, 40
 FG_BOX = ((150 / 480, 330 / 480), (250 / 640, 450 / 640))  # near rectangle, fractions of (H, W)
@@ -32,6 +39,7 @@ def _texture(rng: np.random.Generator, shape: tuple[int, int]) -> np.ndarray:
     return np.clip(128 + 40 * smooth, 0, 255).astype(np.uint8)
 
 
+@functools.lru_cache(maxsize=32)  # pairs are never mutated by the tests; blurring costs time
 def _layered_pair(seed: int, name: str = "", shape: tuple[int, int] = (480, 640)) -> StereoPair:
     """A background at disparity 20 px and a near rectangle at 40 px, built by exact shifts.
 
@@ -344,3 +352,82 @@ def test_env_same_seed_same_rollout():
 
     assert rollout(5) == rollout(5)
     assert rollout(5) != rollout(6)
+
+
+# ------------------------------------------------------------------ generated Tsukuba-like set
+
+SMALL = TsukubaLikeConfig(size=(480, 360))
+
+
+@functools.lru_cache(maxsize=1)
+def _bank() -> TextureBank:
+    return TextureBank(("procedural",), n_procedural=(8, 4), size=128)
+
+
+def _generated(seed: int = 1, n_train: int = 3, n_test: int = 2) -> TsukubaLikePairs:
+    return TsukubaLikePairs(n_train, n_test, seed=seed, config=SMALL, bank=_bank())
+
+
+def test_generated_pairs_have_many_depths_and_parallel_camera_disparity():
+    pair = _generated().get("train", 0)
+    assert pair.shape == (360, 480) and pair.left.dtype == np.uint8
+    focal = 240 / np.tan(np.radians(32))  # 64 deg over 480 px
+    far, near = focal * 0.068 / 2.5, focal * 0.068 / 0.5  # background at 2.5 m, nearest plane 0.5 m
+    d = pair.disparity
+    assert np.isfinite(d).all()  # the background fills the view
+    assert np.isclose(np.median(d), far, atol=1e-3)  # most pixels see the background
+    assert d.min() >= far - 1e-3 and d.max() <= near + 1e-3
+    assert len(np.unique(np.round(d))) >= 5  # objects at many depths
+
+
+def test_generated_shift_equal_true_disparity_aligns_windows():
+    sim = StereoPairSimulator(_generated(), seed=0)
+    aligned, off = [], []
+    while len(aligned) < 6:
+        sim.randomize_scene("train")
+        fx, fy = sim.fixation
+        window = sim.pair.disparity[fy - 27 : fy + 28, fx - 27 : fx + 28]
+        if np.ptp(window) > 0.5:
+            continue  # the window straddles an occlusion edge: no single shift aligns it
+        sim.set_fixation(fx, fy, shift=round(sim.true_disparity()))
+        aligned.append(_central_corr(*sim.render()))
+        sim.apply_vergence_delta(4)
+        off.append(_central_corr(*sim.render()))
+    assert min(aligned) >= 0.9
+    assert np.mean(off) < np.mean(aligned) - 0.2
+
+
+def test_generated_set_is_deterministic_and_splits_differ():
+    a, b = _generated(seed=1), _generated(seed=1)
+    np.testing.assert_array_equal(a.render("train", 1).left, b.get("train", 1).left)
+    np.testing.assert_array_equal(a.render("test", 0).disparity, b.get("test", 0).disparity)
+    assert not np.array_equal(a.get("train", 0).left, _generated(seed=2).get("train", 0).left)
+    assert not np.array_equal(a.get("train", 0).left, a.get("test", 0).left)
+    assert a.get("train", 0).name != a.get("test", 0).name
+
+
+def test_write_dataset_round_trips_through_loader(tmp_path):
+    written = write_dataset(tmp_path, 2, seed=1, split="train", config=SMALL, bank=_bank())
+    write_dataset(tmp_path, 1, seed=5, split="test", config=SMALL, bank=_bank(), disparity_format="png")
+    assert [p.parent.name for p in written] == ["train", "train"]
+    ds = DiskPairs(tmp_path)
+    assert ds.count("train") == 2 and ds.count("test") == 1
+    ref = _generated(seed=1)
+    for i in range(2):
+        np.testing.assert_array_equal(ds.get("train", i).left, ref.get("train", i).left)
+        np.testing.assert_array_equal(ds.get("train", i).right, ref.get("train", i).right)
+        np.testing.assert_array_equal(ds.get("train", i).disparity, ref.get("train", i).disparity)
+    test_ref = _generated(seed=5).get("test", 0)
+    np.testing.assert_allclose(ds.get("test", 0).disparity, test_ref.disparity, atol=1 / 512)
+    sim = StereoPairSimulator(ds, seed=0)
+    sim.randomize_scene("test")
+    assert sim.render()[0].shape == (240, 320)
+
+
+def test_registered_env_runs_on_generated_pairs():
+    env = gymnasium.make("sim_head/StereoPairs-v0", n_train=2, n_test=1)
+    obs, info = env.reset(seed=0)
+    assert obs["left"].shape == (240, 320) and np.isfinite(info["true_disparity"])
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    assert reward == -abs(info["retinal_disparity"])
+    env.close()
