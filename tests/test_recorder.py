@@ -1,0 +1,174 @@
+"""Recorder: topic selection, QoS conversion, and the node as a process (SIGINT, SIGKILL)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from rosbags.interfaces import QosReliability
+
+from aec_nodes.bagio import BagError, BagReader, reindex
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _config(**overrides):
+    from aec_nodes.tools.recorder import RecorderConfig
+
+    base = dict(output="x", all_topics=False, topics=(), regex="", exclude="",
+                image_decimation=3, decimate_topics="image_raw$", max_bag_size=0,
+                max_bag_duration=0.0, discovery_period=1.0, flush_interval=1.0, queue_depth=10)
+    base.update(overrides)
+    return RecorderConfig(**base)
+
+
+def test_topic_selection_and_decimation() -> None:
+    cfg = _config(topics=("/a",), regex="^/head/", exclude="ground_truth")
+    assert cfg.selects("/a") and cfg.selects("/head/left/image_raw")
+    assert not cfg.selects("/b") and not cfg.selects("/head/ground_truth/joint_states")
+    everything = _config(all_topics=True, exclude="^/rosout$")
+    assert everything.selects("/anything") and not everything.selects("/rosout")
+    assert cfg.decimation("/head/left/image_raw", "sensor_msgs/msg/Image") == 3
+    assert cfg.decimation("/aec/reward", "sensor_msgs/msg/Image") == 1
+    assert cfg.decimation("/x/image_raw", "std_msgs/msg/String") == 1
+
+
+def test_qos_survives_bag_round_trip() -> None:
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from aec_nodes.tools.recorder import qos_from_bag, qos_to_bag, subscription_qos
+
+    offered = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    bag_qos = qos_to_bag(offered)
+    assert bag_qos.reliability == QosReliability.BEST_EFFORT
+    replay = qos_from_bag([bag_qos])
+    assert replay.reliability == ReliabilityPolicy.BEST_EFFORT
+    assert replay.durability == DurabilityPolicy.TRANSIENT_LOCAL and replay.depth == 5
+    reliable = QoSProfile(depth=1)
+    sub = subscription_qos([offered, reliable], depth=50)
+    assert sub.reliability == ReliabilityPolicy.BEST_EFFORT  # compatible with both publishers
+    assert sub.durability == DurabilityPolicy.VOLATILE and sub.depth == 50
+    assert subscription_qos([reliable], 7).reliability == ReliabilityPolicy.RELIABLE
+
+
+@pytest.fixture
+def publisher(ros_domain_id: int) -> Iterator[dict]:
+    """An in-test node publishing /test/chatter (String) and /test/cam/image_raw every 20 ms."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import Image
+    from std_msgs.msg import String
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("test_publisher", context=ctx)
+    chatter = node.create_publisher(String, "/test/chatter", 10)
+    camera = node.create_publisher(Image, "/test/cam/image_raw", 10)
+    sent = {"n": 0}
+
+    def tick() -> None:
+        chatter.publish(String(data=f"message {sent['n']}"))
+        camera.publish(Image(height=2, width=2, encoding="mono8", step=2, data=bytes(4)))
+        sent["n"] += 1
+
+    node.create_timer(0.02, tick)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    yield sent
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.shutdown(context=ctx)
+    thread.join(timeout=5)
+
+
+def _start_recorder(bag: Path, *params: str) -> subprocess.Popen:
+    args = [sys.executable, "-m", "aec_nodes.tools.recorder", "--ros-args",
+            "-p", f"output:={bag}", "-p", "discovery_period:=0.2", *params]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.Popen(args, cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+
+
+def _wait_for_messages(proc: subprocess.Popen, bag: Path, seconds: float) -> None:
+    """Let the recorder discover and record for ``seconds`` after its first file exists."""
+    deadline = time.monotonic() + 20
+    while not list(bag.glob("*.mcap")):
+        assert proc.poll() is None, proc.communicate()[0]
+        assert time.monotonic() < deadline, "recorder did not start"
+        time.sleep(0.1)
+    time.sleep(seconds)
+
+
+@pytest.mark.ros
+def test_records_topics_and_closes_cleanly_on_sigint(publisher: dict, tmp_path: Path) -> None:
+    bag = tmp_path / "rec"
+    proc = _start_recorder(bag, "-p", "topics:=[/test/chatter, /test/cam/image_raw]",
+                           "-p", "image_decimation:=2")
+    try:
+        _wait_for_messages(proc, bag, 2.5)
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=15)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, out
+    assert (bag / "metadata.yaml").exists()
+    with BagReader(bag) as reader:
+        counts = {t.name: t.count for t in reader.topics}
+        chatter = [msg.data for _, msg in reader.decoded(["/test/chatter"])]
+        stamps = [m.timestamp for m in reader.messages()]
+    assert set(counts) == {"/test/chatter", "/test/cam/image_raw"}  # /rosout not asked for
+    assert counts["/test/chatter"] >= 20
+    # Every message in order, none lost; images decimated to 1 in 2.
+    first = int(chatter[0].split()[1])
+    assert chatter == [f"message {first + i}" for i in range(len(chatter))]
+    assert abs(counts["/test/cam/image_raw"] - counts["/test/chatter"] / 2) <= 2
+    assert stamps == sorted(stamps)
+    assert abs(stamps[0] / 1e9 - time.time()) < 60  # wall-clock receive time
+
+
+@pytest.mark.ros
+def test_sigkilled_recording_is_recovered_by_reindex(publisher: dict, tmp_path: Path) -> None:
+    bag = tmp_path / "killed"
+    proc = _start_recorder(bag, "-p", "all:=true", "-p", "exclude:=^/(rosout|parameter_events)$",
+                           "-p", "flush_interval:=0.2")
+    try:
+        _wait_for_messages(proc, bag, 2.0)
+        proc.send_signal(signal.SIGKILL)
+        proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert not (bag / "metadata.yaml").exists()
+    with pytest.raises(BagError, match="reindex"):
+        BagReader(bag).open()
+    result = reindex(bag)
+    assert result.recovered and result.message_count > 0
+    with BagReader(bag) as reader:
+        chatter = [msg.data for _, msg in reader.decoded(["/test/chatter"])]
+        assert reader.has_metadata
+    assert len(chatter) >= 20  # about 2 s at 50 Hz, minus at most the last 0.2 s flush interval
+    first = int(chatter[0].split()[1])
+    assert chatter == [f"message {first + i}" for i in range(len(chatter))]
+
+
+@pytest.mark.ros
+def test_bad_parameters_exit_with_one_line(ros_domain_id: int, tmp_path: Path) -> None:
+    proc = _start_recorder(tmp_path / "none")  # nothing selected
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode != 0
+    assert "nothing to record" in out and "Traceback" not in out
+    assert not (tmp_path / "none").exists()
