@@ -173,23 +173,17 @@ def test_scheduler_holds_gaze_saccades_to_the_salient_pixel_and_changes_scenes(r
         assert stamp_to_frame(commands[-1].header.stamp) == frame
         if frame == 0:
             assert cmd == {"eyes_tilt": 0.01, "eyes_version": -0.02}
-        elif frame % 2 == 1:
+        elif frame == 1:
             d_version, d_tilt = pixel_to_gaze_offset(peak[1], peak[0], K)
             assert cmd["eyes_version"] == pytest.approx(pose["eyes_version"] + d_version)
             assert cmd["eyes_tilt"] == pytest.approx(pose["eyes_tilt"] + d_tilt)
             pose = {**pose, "eyes_tilt": cmd["eyes_tilt"], "eyes_version": cmd["eyes_version"]}
-    _spin_until(ros, lambda: len(fixations) >= 2)
-    assert [(f.point.x, f.point.y, f.point.z) for f in fixations] == [
-        (peak[1], peak[0], 1.0),
-        (peak[1], peak[0], 2.0),
-    ]
-    assert [stamp_to_frame(f.header.stamp) for f in fixations] == [1, 3]
-    # one scene change, requested before the command answering frame 3 (the 4th) was sent
-    assert scene_calls == [3]
-    # frame 2 holds the gaze chosen at frame 1
-    held = dict(zip(commands[2].name, commands[2].position))
-    first = dict(zip(commands[1].name, commands[1].position))
-    assert held == first
+    # a saccade ends fixation 0; fixation 2 starts in a new scene instead, without a saccade
+    assert [(f.point.x, f.point.y, f.point.z) for f in fixations] == [(peak[1], peak[0], 1.0)]
+    assert stamp_to_frame(fixations[0].header.stamp) == 1
+    assert scene_calls == [3], "the scene must change before the answer to frame 3 is sent"
+    gaze = [dict(zip(c.name, c.position)) for c in commands]
+    assert gaze[1] == gaze[2] == gaze[3], "the gaze chosen at frame 1 is held"
 
 
 def _eyes(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

@@ -7,8 +7,9 @@ waits for ``/aec/saliency_map`` of that frame, samples the next target from sali
 (:func:`aec_nodes.saccades.sample_target`), converts the target pixel to a gaze change with the
 left ``camera_info`` K and commands it; the head renders the next frame there. It publishes the
 target on ``/aec/fixation`` (x = column, y = row of the left image, z = index of the fixation
-that starts) and, after every ``fixations_per_scene`` fixations, calls ``/head/randomize_scene``
-before commanding the saccade, so the new fixation starts in the new scene.
+that starts). Every ``fixations_per_scene`` fixations the next fixation starts in a new scene
+instead of after a saccade (as in the in-process driver): the node calls
+``/head/randomize_scene``, clears the IOR memory and commands the held gaze once the head answered.
 """
 
 from __future__ import annotations
@@ -126,11 +127,19 @@ class SaccadeSchedulerNode(Node):
 
     def _on_saccade_frame(self, frame: int, got: dict) -> None:
         (tilt, version), stamp = got["joints"]
-        saliency = got["saliency"]
+        fixation = frame // self.cfg.frames_per_fixation + 1  # the one that starts next
+        per_scene = self.cfg.fixations_per_scene
+        if per_scene and fixation % per_scene == 0:
+            # A new scene instead of a saccade (as the in-process driver does): nothing seen so
+            # far is in it, so the IOR memory is cleared too.
+            self._ior.reset()
+            self._change_scene(fixation, stamp)
+            return
         if self._K is None:
             self.get_logger().warning(f"frame {frame}: no camera_info yet; holding gaze")
             self._publish_command(self._hold, stamp)
             return
+        saliency = got["saliency"]
         centre = (float(self._K[1, 2]), float(self._K[0, 2]))  # (row, col) of the optical axis
         self._ior.push(centre)  # the fixation that ends now
         ior = self._ior.mask(saliency.shape)
@@ -138,18 +147,12 @@ class SaccadeSchedulerNode(Node):
         self._ior.shift(centre[1] - col, centre[0] - row)  # the target moves to the centre
         d_version, d_tilt = pixel_to_gaze_offset(col, row, self._K)
         self._hold = (float(tilt + d_tilt), float(version + d_version))
-        fixation = frame // self.cfg.frames_per_fixation + 1
         point = PointStamped()
         point.header.stamp = stamp
         point.header.frame_id = "left_eye"
         point.point.x, point.point.y, point.point.z = float(col), float(row), float(fixation)
         self._fixation_pub.publish(point)
-        per_scene = self.cfg.fixations_per_scene
-        if per_scene and fixation % per_scene == 0:
-            self._ior.reset()  # the remembered places are not in the new scene
-            self._change_scene(fixation, stamp)
-        else:
-            self._publish_command(self._hold, stamp)
+        self._publish_command(self._hold, stamp)
 
     def _change_scene(self, fixation: int, stamp) -> None:
         """Ask the head for a new scene; the saccade is commanded once it answered."""
