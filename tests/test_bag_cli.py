@@ -1,0 +1,175 @@
+"""aec-bag as a user runs it: info counts, bad input, and play into a subscriber of the test."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
+from rosbags.interfaces import QosTime
+
+from aec_nodes.bagio import BagReader, BagWriter, jazzy_typestore
+
+ROOT = Path(__file__).resolve().parents[1]
+TS = jazzy_typestore()
+INF = QosTime(9223372036, 854775807)
+BEST_EFFORT = Qos(QosHistory.UNKNOWN, 0, QosReliability.BEST_EFFORT, QosDurability.VOLATILE,
+                  INF, INF, QosLiveliness.AUTOMATIC, INF, False)
+T0 = 5_000_000_000  # bag time of the first message: sim time 5 s
+GAPS_MS = [0, 50, 50, 200, 50, 100, 50, 50, 150, 50]  # uneven, so timing is checked
+
+
+def _bag_cli(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.run([sys.executable, "-m", "aec_nodes.tools.bag", *args], cwd=ROOT,
+                          env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def _make_bag(path: Path, split: int = 0) -> list[tuple[str, int]]:
+    """Strings with uneven gaps, an image after each second one; returns (topic, stamp)."""
+    written = []
+    with BagWriter(path, max_bag_size=split) as w:
+        s = w.add_topic("/chatter", "std_msgs/msg/String")
+        im = w.add_topic("/cam/image_raw", "sensor_msgs/msg/Image", qos=[BEST_EFFORT])
+        t = T0
+        for i, gap in enumerate(GAPS_MS):
+            t += gap * 1_000_000
+            msg = TS.types["std_msgs/msg/String"](data=f"message {i}")
+            w.write(s, t, TS.serialize_cdr(msg, "std_msgs/msg/String"))
+            written.append(("/chatter", t))
+            if i % 2:
+                img = TS.types["sensor_msgs/msg/Image"](
+                    header=TS.types["std_msgs/msg/Header"](
+                        stamp=TS.types["builtin_interfaces/msg/Time"](sec=5, nanosec=i),
+                        frame_id="cam"),
+                    height=4, width=4, encoding="mono8", is_bigendian=0, step=4,
+                    data=np.arange(16, dtype=np.uint8))
+                w.write(im, t + 1000, TS.serialize_cdr(img, "sensor_msgs/msg/Image"))
+                written.append(("/cam/image_raw", t + 1000))
+    return written
+
+
+def _info_counts(stdout: str) -> dict[str, int]:
+    return {m[0]: int(m[1]) for m in re.findall(r"Topic: (\S+)\s*\|.*?Count: (\d+)", stdout)}
+
+
+def test_info_counts_equal_the_bags_own(tmp_path: Path) -> None:
+    bag = tmp_path / "run"
+    _make_bag(bag, split=600)
+    with BagReader(bag) as reader:
+        own = {t.name: t.count for t in reader.topics}
+        total = reader.summary().message_count
+    assert len(list(bag.glob("*.mcap"))) > 1
+
+    out = _bag_cli("info", str(bag))
+    assert out.returncode == 0, out.stderr
+    assert _info_counts(out.stdout) == own
+    assert re.search(rf"Messages:\s+{total}\n", out.stdout)
+    assert "Storage id:        mcap" in out.stdout and "zstd" in out.stdout
+    last_image_after = sum(GAPS_MS) / 1e3 + 1e-6  # the last string has an image 1 us later
+    assert f"Duration:          {last_image_after:.9f}s" in out.stdout
+
+    first = sorted(bag.glob("*_0.mcap"))[0]
+    with BagReader(first) as reader:
+        own_first = {t.name: t.count for t in reader.topics}
+    out = _bag_cli("info", str(first))
+    assert out.returncode == 0 and _info_counts(out.stdout) == own_first
+
+    (bag / "metadata.yaml").unlink()
+    out = _bag_cli("info", str(bag))
+    assert out.returncode == 0 and _info_counts(out.stdout) == own
+    assert "Metadata:" in out.stdout and "reindex" in out.stdout
+    out = _bag_cli("reindex", str(bag))
+    assert out.returncode == 0 and (bag / "metadata.yaml").exists()
+
+
+@pytest.mark.parametrize("case", ["missing", "not_a_bag", "corrupt", "unknown_topic"])
+def test_bad_input_is_one_line_and_nonzero(tmp_path: Path, case: str) -> None:
+    if case == "missing":
+        args = ["info", str(tmp_path / "nope")]
+    elif case == "not_a_bag":
+        (tmp_path / "d").mkdir()
+        (tmp_path / "d" / "readme.txt").write_text("x")
+        args = ["info", str(tmp_path / "d")]
+    elif case == "corrupt":
+        bad = tmp_path / "bad.mcap"
+        bad.write_bytes(b"\x89MCAP0\r\n" + b"\x00" * 100)
+        args = ["info", str(bad)]
+    else:
+        _make_bag(tmp_path / "ok")
+        args = ["play", str(tmp_path / "ok"), "--topics", "/not/there"]
+    out = _bag_cli(*args)
+    assert out.returncode != 0
+    assert "Traceback" not in out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("aec-bag: error: "), out.stderr
+
+
+@pytest.mark.ros
+def test_play_delivers_every_message_in_order_with_relative_timing(
+    ros_domain_id: int, tmp_path: Path
+) -> None:
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import Image
+    from std_msgs.msg import String
+
+    bag = tmp_path / "run"
+    written = _make_bag(bag)
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("play_listener", context=ctx)
+    got: list[tuple[str, object, float]] = []
+    clocks: list[int] = []
+    node.create_subscription(String, "/chatter", lambda m: got.append(
+        ("/chatter", m, time.monotonic())), 100)
+    node.create_subscription(Image, "/cam/image_raw", lambda m: got.append(
+        ("/cam/image_raw", m, time.monotonic())),
+        QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
+    node.create_subscription(Clock, "/clock", lambda m: clocks.append(
+        m.clock.sec * 10**9 + m.clock.nanosec), 100)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "aec_nodes.tools.bag", "play", str(bag), "--clock", "50",
+         "--wait-for-subscribers", "1", "--delay", "0.5"],
+        cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 30
+        while proc.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        end = time.monotonic() + 0.5
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+        out, err = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+    assert proc.returncode == 0, err
+    assert f"played {len(written)} messages" in out
+    assert [t for t, _, _ in got] == [t for t, _ in written]
+    assert [m.data for t, m, _ in got if t == "/chatter"] == [
+        f"message {i}" for i in range(len(GAPS_MS))]
+    images = [m for t, m, _ in got if t == "/cam/image_raw"]
+    assert images[0].encoding == "mono8" and list(images[0].data) == list(range(16))
+    # Relative timing: the wall-clock gaps between chatter messages follow the bag's.
+    arrivals = [a for t, _, a in got if t == "/chatter"]
+    recorded = [s / 1e9 for t, s in written if t == "/chatter"]
+    for (a0, a1), (r0, r1) in zip(zip(arrivals, arrivals[1:]), zip(recorded, recorded[1:])):
+        assert abs((a1 - a0) - (r1 - r0)) < 0.04
+    # /clock carries bag time, monotonic, covering the recording.
+    assert clocks == sorted(clocks) and clocks[0] >= T0 and clocks[-1] == written[-1][1]
