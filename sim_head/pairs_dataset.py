@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 import os
+from abc import ABC, abstractmethod
 import re
 from collections import OrderedDict
 from dataclasses import dataclass, field
@@ -293,7 +294,33 @@ class _LruCache:
         return item
 
 
-class DiskPairs:
+class _IndexedPairs(ABC):
+    """``len``/``count``/``get`` with uniform checks over ``_counts`` and ``_fetch``."""
+
+    _counts: dict[str, int]
+
+    @abstractmethod
+    def _fetch(self, split: str, index: int) -> StereoPair:
+        """The pair, ``index`` already checked."""
+
+    def __len__(self) -> int:
+        return sum(self._counts.values())
+
+    def count(self, split: str) -> int:
+        """Number of pairs in ``split``."""
+        _check_split(split)
+        return self._counts[split]
+
+    def get(self, split: str, index: int) -> StereoPair:
+        """The ``index``-th pair of ``split``."""
+        n = self.count(split)
+        if not 0 <= index < n:
+            msg = f"expected a {split} pair index in [0, {n}), got {index}"
+            raise IndexError(msg)
+        return self._fetch(split, index)
+
+
+class DiskPairs(_IndexedPairs):
     """Pairs read from a dataset root (layouts in the module docstring), decoded on demand.
 
     Parameters
@@ -330,6 +357,7 @@ class DiskPairs:
             dirs = self._pair_dirs(self.root)
             n_test = math.ceil(test_fraction * len(dirs))
             self._dirs = {"train": dirs[: len(dirs) - n_test], "test": dirs[len(dirs) - n_test :]}
+        self._counts = {split: len(dirs) for split, dirs in self._dirs.items()}
         if not self._dirs["train"] and not self._dirs["test"]:
             msg = f"{self.root}: no pair directories (left.png or im0.png) found"
             raise FileNotFoundError(msg)
@@ -342,28 +370,15 @@ class DiskPairs:
             p for p in folder.iterdir() if (p / "left.png").exists() or (p / "im0.png").exists()
         )
 
-    def __len__(self) -> int:
-        return sum(len(d) for d in self._dirs.values())
-
-    def count(self, split: str) -> int:
-        """Number of pairs in ``split``."""
-        _check_split(split)
-        return len(self._dirs[split])
-
     def names(self, split: str) -> tuple[str, ...]:
         """Pair directory names of ``split``, in index order."""
         _check_split(split)
         return tuple(p.name for p in self._dirs[split])
 
-    def get(self, split: str, index: int) -> StereoPair:
-        """The ``index``-th pair of ``split``."""
-        _check_split(split)
-        dirs = self._dirs[split]
-        if not 0 <= index < len(dirs):
-            msg = f"expected a {split} pair index in [0, {len(dirs)}), got {index}"
-            raise IndexError(msg)
+    def _fetch(self, split: str, index: int) -> StereoPair:
+        path = self._dirs[split][index]
         return self._cache.get(
-            (split, index), lambda: load_pair(dirs[index], disparity_scale=self.disparity_scale)
+            (split, index), lambda: load_pair(path, disparity_scale=self.disparity_scale)
         )
 
     def max_shape(self) -> tuple[int, int]:
@@ -375,28 +390,15 @@ class DiskPairs:
         return max(s[0] for s in shapes), max(s[1] for s in shapes)
 
 
-class InMemoryPairs:
+class InMemoryPairs(_IndexedPairs):
     """Pairs already in memory, e.g. from another loader or built by a test."""
 
     def __init__(self, train: list[StereoPair], test: list[StereoPair]) -> None:
         self._pairs = {"train": list(train), "test": list(test)}
+        self._counts = {split: len(pairs) for split, pairs in self._pairs.items()}
 
-    def __len__(self) -> int:
-        return sum(len(p) for p in self._pairs.values())
-
-    def count(self, split: str) -> int:
-        """Number of pairs in ``split``."""
-        _check_split(split)
-        return len(self._pairs[split])
-
-    def get(self, split: str, index: int) -> StereoPair:
-        """The ``index``-th pair of ``split``."""
-        _check_split(split)
-        pairs = self._pairs[split]
-        if not 0 <= index < len(pairs):
-            msg = f"expected a {split} pair index in [0, {len(pairs)}), got {index}"
-            raise IndexError(msg)
-        return pairs[index]
+    def _fetch(self, split: str, index: int) -> StereoPair:
+        return self._pairs[split][index]
 
     def max_shape(self) -> tuple[int, int]:
         """Largest (H, W) over all pairs."""
@@ -474,7 +476,7 @@ class TsukubaLikeConfig:
         return disparity
 
 
-class TsukubaLikePairs:
+class TsukubaLikePairs(_IndexedPairs):
     """A generated, fixed set of Tsukuba-like pairs (module docstring), rendered on demand.
 
     Pair ``i`` of a split is a pure function of ``(seed, split, i)`` and the config: its planes
@@ -491,7 +493,8 @@ class TsukubaLikePairs:
     bank : TextureBank, optional
         Default: procedural 1/f plus scikit-image photographs.
     cache_size : int
-        Rendered pairs kept in memory.
+        Rendered pairs kept in memory (about 1.8 MB each at 640x480; the default holds a
+        20-pair test split plus a few training pairs, so evaluation passes do not re-render).
     """
 
     def __init__(
@@ -502,7 +505,7 @@ class TsukubaLikePairs:
         seed: int = 0,
         config: TsukubaLikeConfig | None = None,
         bank: TextureBank | None = None,
-        cache_size: int = 4,
+        cache_size: int = 24,
     ) -> None:
         if n_train < 0 or n_test < 0:
             msg = f"expected n_train, n_test >= 0, got {n_train}, {n_test}"
@@ -513,20 +516,7 @@ class TsukubaLikePairs:
         self.bank = bank or TextureBank()
         self._cache = _LruCache(cache_size)
 
-    def __len__(self) -> int:
-        return sum(self._counts.values())
-
-    def count(self, split: str) -> int:
-        """Number of pairs in ``split``."""
-        _check_split(split)
-        return self._counts[split]
-
-    def get(self, split: str, index: int) -> StereoPair:
-        """The ``index``-th pair of ``split`` (rendered once, then cached)."""
-        _check_split(split)
-        if not 0 <= index < self._counts[split]:
-            msg = f"expected a {split} pair index in [0, {self._counts[split]}), got {index}"
-            raise IndexError(msg)
+    def _fetch(self, split: str, index: int) -> StereoPair:
         return self._cache.get((split, index), lambda: self.render(split, index))
 
     def render(self, split: str, index: int) -> StereoPair:

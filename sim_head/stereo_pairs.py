@@ -256,6 +256,7 @@ class StereoPairSimulator:
         ``test_inputs_per_disparity`` fixations are drawn (from a child of ``rng``, so the caller
         may use ``rng`` between set-ups); calling a yielded set-up loads its pair and sets the
         fixation and the shift so the retinal disparity is the condition's initial disparity.
+        Set-ups come grouped by test pair, each pair with all its fixations and disparities.
         """
         local = np.random.default_rng(rng.integers(2**63))
         n_test = self.source.count("test")
@@ -263,8 +264,9 @@ class StereoPairSimulator:
             msg = "expected test pairs in the source for the test protocol, got none"
             raise ValueError(msg)
         d_lo, d_hi = min(self.config.test_disparities), max(self.config.test_disparities)
-        for _ in range(self.config.test_inputs_per_disparity):
-            index = int(local.integers(n_test))
+        # pair-major order: consecutive set-ups share a pair, so each is loaded once per pass
+        indices = np.sort(local.integers(n_test, size=self.config.test_inputs_per_disparity))
+        for index in map(int, indices):
             pair = self._checked("test", index)
             fx, fy = self._random_fixation(local, pair, (d_lo, d_hi), relative=True)
             for d in self.config.test_disparities:
@@ -427,3 +429,60 @@ class StereoPairEnv(gymnasium.Env):
         reward = -abs(error) if np.isfinite(error) else 0.0
         truncated = self._steps >= self.episode_frames
         return self._obs(), float(reward), False, truncated, self.sim.ground_truth()
+
+
+def _central_corr(left: np.ndarray, right: np.ndarray, size: int = 55) -> float:
+    h, w = left.shape
+    y0, x0 = h // 2 - size // 2, w // 2 - size // 2
+    a = left[y0 : y0 + size, x0 : x0 + size].astype(np.float64).ravel()
+    b = right[y0 : y0 + size, x0 : x0 + size].astype(np.float64).ravel()
+    return float(np.corrcoef(a, b)[0, 1])
+
+
+def main(n_pairs: int = 5, n_frames: int = 200, seed: int = 0) -> None:
+    """Benchmark: ``python -m sim_head.stereo_pairs`` prints ``name: value`` lines.
+
+    Generation costs on the default 640x480 Tsukuba-like set (first use, with texture loading,
+    and warm), the per-frame eye-window cost, and how well
+    ``shift = round(true disparity)`` aligns the central 55x55 windows (median correlation over
+    random fixations, aligned and 4 px off; fixations on occlusion edges included).
+    """
+    import time
+
+    from sim_head.pairs_dataset import TsukubaLikePairs
+
+    source = TsukubaLikePairs(n_train=n_pairs, n_test=1, seed=seed)
+    gen_ms = []
+    for i in range(n_pairs):
+        t0 = time.perf_counter()
+        source.get("train", i)
+        gen_ms.append(1e3 * (time.perf_counter() - t0))
+    warm_ms = []  # textures now cached by the bank: the steady-state cost of a new pair
+    for i in range(n_pairs):
+        t0 = time.perf_counter()
+        source.render("train", i)
+        warm_ms.append(1e3 * (time.perf_counter() - t0))
+    rng = np.random.default_rng(seed)
+    sim = StereoPairSimulator(source, seed=seed)
+    render_ms, aligned, off = [], [], []
+    for k in range(n_frames):
+        if k % 10 == 0:
+            sim.randomize_scene("train")
+        sim.set_fixation(*sim.fixation, shift=round(sim.true_disparity()))
+        t0 = time.perf_counter()
+        left, right = sim.render()
+        render_ms.append(1e3 * (time.perf_counter() - t0))
+        if k % 10 == 0:
+            aligned.append(_central_corr(left, right))
+            sim.apply_vergence_delta(4)
+            off.append(_central_corr(*sim.render()))
+        sim.saccade_to_pixel(*rng.integers((60, 60), (260, 180)))
+    print(f"pair_generate_ms_median: {np.median(gen_ms):.1f}")
+    print(f"pair_generate_warm_ms_median: {np.median(warm_ms):.1f}")
+    print(f"eye_render_ms_median: {np.median(render_ms):.3f}")
+    print(f"aligned_corr_median: {np.median(aligned):.3f}")
+    print(f"off_by_4px_corr_median: {np.median(off):.3f}")
+
+
+if __name__ == "__main__":
+    main()

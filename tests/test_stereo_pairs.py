@@ -316,6 +316,8 @@ def test_bad_inputs():
     tiny = _layered_pair(0, shape=(200, 300))
     with pytest.raises(ValueError, match="at least 220x220"):
         StereoPairSimulator(InMemoryPairs([tiny], []))
+    with pytest.raises(IndexError, match="train pair index in \\[0, 3\\), got 3"):
+        _source().get("train", 3)
     with pytest.raises(ValueError, match="at least one train pair"):
         StereoPairSimulator(InMemoryPairs([], [tiny]))
 
