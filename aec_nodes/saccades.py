@@ -6,14 +6,14 @@ Coordinates: image positions are ``(row, col)`` full-resolution pixels of the le
 
 Our eye images are always centred on the current fixation, so after a saccade every remembered
 fixation moves in the image: the scheduler calls :meth:`InhibitionOfReturn.shift` with the
-image displacement ``(du, dv) = (cx - u_target, cy - v_target)``. Typical use per saccade::
+image displacement ``(du, dv) = (cx - u_target, cy - v_target)``. Typical use at the end of
+each fixation (what the saccade scheduler node does)::
 
-    target = sample_target(S * ior.mask(S.shape), rng, fallback=ior.mask(S.shape))
-    rig.saccade_to_pixel(u=target[1], v=target[0])
-    ior.shift(du=cx - target[1], dv=cy - target[0])
-    ior.push((cy, cx))            # the new current fixation, now at the centre
-
-(At start-up the scheduler pushes the initial fixation, the image centre.)
+    ior.push((cy, cx))            # the fixation that ends now, at the image centre
+    mask = ior.mask(S.shape)
+    row, col = sample_target(S * mask, rng, fallback=mask)
+    ior.shift(du=cx - col, dv=cy - row)   # the target becomes the new centre
+    d_version, d_tilt = pixel_to_gaze_offset(col, row, K)
 
 Gaze signs (REP 103, iCub): version positive turns the eyes to the *left* (a counter-clockwise
 yaw about the up axis), tilt positive turns them *up*. A target right of the image centre

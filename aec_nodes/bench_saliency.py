@@ -1,0 +1,168 @@
+"""Saliency benchmark figures: LBAIM time per map and the paper's Fig. 4 (CC of k-feature maps).
+
+``python -m aec_nodes.bench_saliency [--bases FILE] [--curve]`` prints ``name: value`` lines;
+:func:`figures` is what ``python -m aec_nodes.bench`` collects.
+
+Scenes are synthetic stereo pairs (the sim is not needed): a 1/f background and three 1/f
+rectangles, each layer shifted between the eyes by its own disparity (-12..12 px, painted back
+to front), so the binocular features see both texture and depth edges. Bases are the trained
+coarse GASSOM bases when ``--bases`` gives a state file (:func:`aec_nodes.state.save_state`
+output with ``encoder/coarse/bases``) or an .npz with a ``bases`` (324, 200, 2) array; otherwise
+random orthonormal subspaces, and the ``bases:`` line says so. Fig. 4's CC (Eq. 18) is taken
+over the patch grid (one value per coarse patch, the zero padding excluded), with LBAIM at the
+image centre, the policy the paper's system uses.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from aec_nodes.aim_basis import pink_noise
+from aec_nodes.saliency import (
+    COARSE_FACTOR,
+    correlation_coefficient,
+    feature_subset,
+    make_saliency,
+    response_maps,
+)
+
+__all__ = ["stereo_scene", "random_bases", "load_bases", "saliency_ms", "fig4_curve", "figures",
+           "main"]
+
+H, W = 240, 320
+N_SUBSPACES = 324
+FIXATION = (H / 2, W / 2)
+
+
+def stereo_scene(rng: np.random.Generator, shape: tuple[int, int] = (H, W)) -> tuple[
+        np.ndarray, np.ndarray]:
+    """A uint8 stereo pair of four 1/f layers at different disparities (see module docstring)."""
+    h, w = shape
+    left = np.zeros(shape, np.float32)
+    right = np.zeros(shape, np.float32)
+    layers = [(slice(0, h), slice(0, w))]
+    for _ in range(3):
+        rh, rw = rng.integers(h // 5, h // 2), rng.integers(w // 5, w // 2)
+        r0, c0 = rng.integers(0, h - rh), rng.integers(16, w - rw - 16)
+        layers.append((slice(r0, r0 + rh), slice(c0, c0 + rw)))
+    for rows, cols in layers:
+        d = int(rng.integers(-12, 13))
+        tex = pink_noise(shape, rng)
+        left[rows, cols] = tex[rows, cols]
+        shifted = slice(max(cols.start - d, 0), min(cols.stop - d, w))
+        src = slice(shifted.start + d, shifted.stop + d)
+        right[rows, shifted] = tex[rows, src]
+    return (left * 255).astype(np.uint8), (right * 255).astype(np.uint8)
+
+
+def random_bases(rng: np.random.Generator, n: int = N_SUBSPACES) -> np.ndarray:
+    """(n, 200, 2) random orthonormal 2-d subspaces (the untrained GASSOM initialisation)."""
+    return np.linalg.qr(rng.standard_normal((n, 200, 2)))[0].astype(np.float32)
+
+
+def load_bases(path: str | Path) -> np.ndarray:
+    """Coarse bases (N, 200, 2) from a state file or an .npz holding a ``bases`` array."""
+    from aec_nodes.state import StateFormatError, load_state
+
+    try:
+        bases = load_state(path)["encoder"]["coarse"]["bases"]
+    except StateFormatError:
+        with np.load(path) as data:
+            if "bases" not in data.files:
+                raise ValueError(f"expected a state file or an .npz with 'bases' in {path}, "
+                                 f"got keys {data.files}") from None
+            bases = data["bases"]
+    except KeyError as exc:
+        raise ValueError(f"expected encoder/coarse/bases in the state file {path}") from exc
+    return np.asarray(bases, dtype=np.float32)
+
+
+def saliency_ms(bases: np.ndarray, rng: np.random.Generator, repeats: int = 30,
+                n_features: int = 25) -> float:
+    """Median ms of one LBAIM map of a 320x240 pair: subset + response maps + saliency."""
+    left, right = stereo_scene(rng)
+    lbaim = make_saliency("lbaim")
+    times = []
+    for _ in range(repeats + 2):
+        t0 = time.perf_counter()
+        idx = feature_subset(len(bases), n_features, rng)
+        lbaim(maps=response_maps(left, right, bases[idx]), fixation=FIXATION, left=left)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times[2:]) * 1e3)  # the first calls warm BLAS and caches up
+
+
+def _patch_values(s: np.ndarray, grid: tuple[int, int]) -> np.ndarray:
+    """One value per coarse patch from a full-resolution BAIM map (drops the zero padding)."""
+    start = 5 * COARSE_FACTOR  # 5 coarse pixels of padding before the first patch
+    return s[start::COARSE_FACTOR, start::COARSE_FACTOR][: grid[0], : grid[1]]
+
+
+def fig4_curve(
+    ks: list[int] | np.ndarray,
+    *,
+    bases: np.ndarray | None = None,
+    n_scenes: int = 6,
+    n_draws: int = 5,
+    kind: str = "lbaim",
+    seed: int = 0,
+) -> dict[str, np.ndarray]:
+    """Fig. 4: CC between k-random-feature and all-feature BAIM maps.
+
+    Returns
+    -------
+    {"k": (n,), "cc_mean": (n,), "cc_ci95": (n,) half-width of the 95% interval of the mean}
+    over ``n_scenes`` scenes x ``n_draws`` random subsets per k.
+    """
+    rng = np.random.default_rng(seed)
+    b = random_bases(rng) if bases is None else np.asarray(bases, dtype=np.float32)
+    sal = make_saliency(kind)
+    ks = np.asarray(ks, dtype=int)
+    if ks.min() < 1 or ks.max() > len(b):
+        raise ValueError(f"expected ks in [1, {len(b)}], got {ks.min()}..{ks.max()}")
+    ccs = np.zeros((len(ks), n_scenes * n_draws))
+    for s in range(n_scenes):
+        left, right = stereo_scene(rng)
+        maps = response_maps(left, right, b)
+        grid = maps.shape[1:]
+        full = _patch_values(sal(maps=maps, fixation=FIXATION), grid)
+        for i, k in enumerate(ks):
+            for d in range(n_draws):
+                sub = sal(maps=maps[feature_subset(len(b), int(k), rng)], fixation=FIXATION)
+                ccs[i, s * n_draws + d] = correlation_coefficient(_patch_values(sub, grid), full)
+    n = ccs.shape[1]
+    return {"k": ks, "cc_mean": ccs.mean(axis=1),
+            "cc_ci95": 1.96 * ccs.std(axis=1, ddof=1) / np.sqrt(n) if n > 1 else np.zeros(len(ks))}
+
+
+def figures(bases: np.ndarray | None = None, seed: int = 0) -> dict[str, float]:
+    """``saliency_ms_median`` (target <= 15) and ``fig4_cc_25_features`` (target >= 0.9)."""
+    rng = np.random.default_rng(seed)
+    b = random_bases(rng) if bases is None else bases
+    cc = fig4_curve([25], bases=b, seed=seed + 1)["cc_mean"][0]
+    return {"saliency_ms_median": saliency_ms(b, rng), "fig4_cc_25_features": float(cc)}
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Print the figures; ``--curve`` adds Fig. 4's CC for k = 1..324 (log-spaced)."""
+    ap = argparse.ArgumentParser(description="saliency benchmark (Fig. 4, LBAIM time)")
+    ap.add_argument("--bases", type=Path, help="state file or .npz with trained coarse bases")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--curve", action="store_true", help="also print the Fig. 4 curve")
+    a = ap.parse_args(argv)
+    bases = None if a.bases is None else load_bases(a.bases)
+    print(f"bases: {'random-orthonormal' if bases is None else a.bases}")
+    for name, value in figures(bases, a.seed).items():
+        print(f"{name}: {value:.4g}")
+    if a.curve:
+        ks = np.unique(np.round(np.logspace(0, np.log10(N_SUBSPACES), 12)).astype(int))
+        curve = fig4_curve(ks, bases=bases, seed=a.seed + 1)
+        for k, m, ci in zip(curve["k"], curve["cc_mean"], curve["cc_ci95"]):
+            print(f"fig4_cc_k{k}: {m:.4f} +- {ci:.4f}")
+
+
+if __name__ == "__main__":
+    main()
