@@ -54,6 +54,7 @@ __all__ = [
     "load_graph",
     "apply_overrides",
     "apply_initial_state",
+    "graph_document",
     "ros_params_document",
     "run_graph",
     "main",
@@ -316,7 +317,7 @@ def run_graph(graph: GraphSpec, *, composed: bool = False) -> int:
                 in_one = [s for s in graph.nodes if s.composable]
                 separate = [s for s in graph.nodes if not s.composable]
                 graph_file = Path(tmp) / "graph.yaml"
-                graph_file.write_text(yaml.safe_dump(_graph_document(graph, in_one)))
+                graph_file.write_text(yaml.safe_dump(graph_document(graph, in_one)))
                 argv = [
                     sys.executable, "-m", "aec_nodes.nodes.composed", str(graph_file),
                     "--ros-args", "--params-file", str(params_file),
@@ -351,11 +352,15 @@ def run_graph(graph: GraphSpec, *, composed: bool = False) -> int:
     return status
 
 
-def _graph_document(graph: GraphSpec, nodes: Sequence[NodeSpec]) -> dict[str, Any]:
+def graph_document(graph: GraphSpec, nodes: Sequence[NodeSpec] | None = None) -> dict[str, Any]:
+    """The YAML document of ``graph`` (or of its ``nodes`` only), parameters inline."""
+    nodes = graph.nodes if nodes is None else nodes
     return {
         "graph": graph.name,
         "nodes": {
-            s.name: {"module": s.module, "class": s.cls, "params": s.params} for s in nodes
+            s.name: {"module": s.module, "class": s.cls, "params": s.params,
+                     "composable": s.composable}
+            for s in nodes
         },
     }
 

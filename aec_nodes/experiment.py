@@ -1,0 +1,316 @@
+"""The main job (README quick start, line 1): train the default experiment over the ROS graph.
+
+``python -m aec_nodes.experiment [--frames N] [--saccades lbaim] [--env head] [--seed S]
+[--run-name NAME] [--composed]`` starts ``ros_ws/graphs/train_head.yaml`` through the launcher
+(head in lock-step, the four aec nodes, the recorder), prints live progress (frames, frames/s,
+reward, the RMSE of the newest checkpoint), stops the graph after N frames and evaluates the run.
+
+Everything of a run lands in ``bags/<run-name>/``::
+
+    bag/                     rosbag2 MCAP bag (recorder node)
+    checkpoints/             encoder_<frames:08d>.npz, vergence_policy_<frames:08d>.npz
+    launch.log               the launcher's prefixed node logs
+    learning_curve.png       Fig. 5: vergence RMSE at the checkpoints
+    summary.json             RMSE before/after, per checkpoint, throughput
+
+The RMSE is the paper's vergence test (:func:`aec_nodes.vergence_eval.evaluate_vergence`) on
+the checkpoints, with an in-process simulator of the same kind; live checkpoints use a quick
+subset of the test conditions, the summary the full protocol at the first and last checkpoint.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["ExperimentConfig", "RewardMonitor", "evaluate_checkpoint", "run_experiment", "main"]
+
+ROOT = Path(__file__).resolve().parents[1]
+GRAPH = ROOT / "ros_ws" / "graphs" / "train_head.yaml"
+SACCADE_KINDS = ("random", "itti", "aim", "gbaim", "lbaim")
+DEFAULT_FRAMES = 20_000  # about 10 minutes here (see README: graph throughput)
+EVAL_SEED = 12345  # same test conditions at every checkpoint
+QUICK_CONDITIONS = 20
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """One run: budget, saccade policy, scene, seed, where it goes."""
+
+    frames: int = DEFAULT_FRAMES
+    saccades: str = "lbaim"
+    env: str = "head"
+    seed: int = 0
+    run_name: str = ""
+    n_checkpoints: int = 10
+    composed: bool = False
+    bags_dir: Path = ROOT / "bags"
+
+    def __post_init__(self) -> None:
+        if self.frames < self.n_checkpoints or self.frames % self.n_checkpoints:
+            msg = f"expected --frames a positive multiple of {self.n_checkpoints}, got {self.frames}"
+            raise ValueError(msg)
+        if self.saccades not in SACCADE_KINDS:
+            raise ValueError(f"expected --saccades in {SACCADE_KINDS}, got {self.saccades!r}")
+        if self.env != "head":
+            msg = f"expected --env head (the graph's simulator), got {self.env!r}"
+            raise ValueError(msg)
+
+    @property
+    def name(self) -> str:
+        return self.run_name or f"{self.saccades}_{self.env}_seed{self.seed}_{time.strftime('%Y%m%d-%H%M%S')}"
+
+    @property
+    def checkpoint_every(self) -> int:
+        return self.frames // self.n_checkpoints
+
+
+def graph_overrides(cfg: ExperimentConfig, run_dir: Path) -> list[str]:
+    """``--set`` arguments that turn the default graph into this run."""
+    ckpt = run_dir / "checkpoints"
+    sets = [f"recorder.output={run_dir / 'bag'}", f"saliency.kind={cfg.saccades}"]
+    for node in ("sim_head", "encoder", "vergence_policy", "saccade_scheduler"):
+        sets.append(f"{node}.seed={cfg.seed}")
+    for node in ("encoder", "vergence_policy"):
+        sets += [f"{node}.checkpoint_dir={ckpt}", f"{node}.checkpoint_every_frames={cfg.checkpoint_every}"]
+    return sets
+
+
+def evaluate_checkpoint(
+    encoder: Path, policy: Path, *, seed: int, max_conditions: int | None
+) -> tuple[float, str]:
+    """Vergence RMSE (and its unit) of an encoder + policy checkpoint pair, in-process sim."""
+    from aec_nodes.agent import AecAgent
+    from aec_nodes.state import load_state
+    from aec_nodes.training import make_rig
+    from aec_nodes.vergence_eval import evaluate_vergence
+
+    agent = AecAgent(seed=seed)
+    agent.load_state_dict(
+        {"encoder": load_state(encoder)["encoder"], "policy": load_state(policy)["policy"]}
+    )
+    rig = make_rig("head", seed=seed)
+    result = evaluate_vergence(
+        agent, rig, np.random.default_rng(EVAL_SEED), max_conditions=max_conditions
+    )
+    return result.rmse, result.unit
+
+
+def _pairs(ckpt_dir: Path) -> dict[int, tuple[Path, Path]]:
+    """Frames -> (encoder, policy) checkpoint files present for both learners."""
+    out = {}
+    for enc in sorted(ckpt_dir.glob("encoder_[0-9]*.npz")):
+        frames = int(enc.stem.split("_")[-1])
+        pol = ckpt_dir / f"vergence_policy_{frames:08d}.npz"
+        if pol.exists():
+            out[frames] = (enc, pol)
+    return out
+
+
+class RewardMonitor:
+    """In-process rclpy subscriber of /aec/reward: frame index (from the stamp) and reward."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import Image
+
+        from aec_nodes.ros_io import stamp_to_frame
+
+        self._rclpy = rclpy
+        self.context = rclpy.context.Context()
+        rclpy.init(context=self.context, args=[])
+        self.node = rclpy.node.Node("experiment_monitor", context=self.context)
+        self.frame = -1
+        self._rewards: list[float] = []
+        qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+        def on_reward(msg: Image) -> None:
+            self.frame = max(self.frame, stamp_to_frame(msg.header.stamp))
+            self._rewards.append(float(np.frombuffer(msg.data, np.float32)[0]))
+
+        self.node.create_subscription(Image, "/aec/reward", on_reward, qos)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=max(0.0, min(0.1, end - time.monotonic())))
+
+    def take_rewards(self) -> list[float]:
+        out, self._rewards = self._rewards, []
+        return out
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self._rclpy.shutdown(context=self.context)
+
+
+def _stop(launcher: subprocess.Popen, timeout: float = 60.0) -> int:
+    if launcher.poll() is None:
+        launcher.send_signal(signal.SIGINT)
+        try:
+            launcher.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            launcher.kill()
+            launcher.wait()
+    return launcher.returncode
+
+
+def _plot_curve(path: Path, frames: Sequence[int], rmse: Sequence[float], unit: str, title: str) -> None:
+    """Fig. 5-style learning curve (matplotlib Agg, imported here only)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.5), dpi=120)
+    ax.plot(frames, rmse, "o-")
+    ax.set_xlabel("training frames")
+    ax.set_ylabel(f"vergence RMSE ({unit})")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def run_experiment(cfg: ExperimentConfig, *, out=sys.stdout) -> dict:
+    """Train over the graph, then evaluate; returns the summary (also in summary.json).
+
+    Raises
+    ------
+    RuntimeError
+        The graph stopped before the budget was reached (a node died): the log's tail says why.
+    """
+    run_dir = cfg.bags_dir / cfg.name
+    if run_dir.exists():
+        raise FileExistsError(f"{run_dir} exists already, not overwriting; pick another --run-name")
+    (run_dir / "checkpoints").mkdir(parents=True)
+    os.environ.setdefault("ROS_DOMAIN_ID", str(random.Random(os.getpid()).randint(120, 220)))
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+    def say(text: str) -> None:
+        print(text, file=out, flush=True)
+
+    say(f"[experiment] run {cfg.name}: {cfg.frames} frames, saccades {cfg.saccades}, env "
+        f"{cfg.env}, seed {cfg.seed}, ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} -> {run_dir}")  # fmt: skip
+    argv = [sys.executable, "-m", "aec_nodes.tools.launch", str(GRAPH)]
+    for item in graph_overrides(cfg, run_dir):
+        argv += ["--set", item]
+    if cfg.composed:
+        argv.append("--composed")
+    log_path = run_dir / "launch.log"
+    monitor = RewardMonitor()
+    ckpt_dir = run_dir / "checkpoints"
+    live: dict[int, float] = {}
+    t_start = time.monotonic()
+    with log_path.open("w") as log:
+        launcher = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT)
+        try:
+            t_first = f_first = None
+            while True:
+                monitor.spin_for(2.0)
+                if launcher.poll() is not None:
+                    break
+                frame = monitor.frame + 1
+                rewards = monitor.take_rewards()
+                if frame > 0 and t_first is None:
+                    t_first, f_first = time.monotonic(), frame
+                fps = (frame - f_first) / (time.monotonic() - t_first) if t_first and frame > f_first else 0.0
+                pending = [f for f in _pairs(ckpt_dir) if f not in live]
+                if pending:
+                    enc, pol = _pairs(ckpt_dir)[pending[-1]]
+                    live[pending[-1]], unit = evaluate_checkpoint(
+                        enc, pol, seed=cfg.seed, max_conditions=QUICK_CONDITIONS
+                    )
+                newest = f"{live[max(live)]:.3f} @ {max(live)}" if live else "-"
+                reward = f"{np.mean(rewards):+.4f}" if rewards else "-"
+                say(f"[experiment] frames {frame}/{cfg.frames}  {fps:6.1f} frames/s  "
+                    f"reward {reward}  rmse(quick) {newest}")  # fmt: skip
+                if cfg.frames in _pairs(ckpt_dir):
+                    break
+        finally:
+            status = _stop(launcher)
+            monitor.close()
+    wall = time.monotonic() - t_start
+    pairs = _pairs(ckpt_dir)
+    if cfg.frames not in pairs:
+        tail = "".join(log_path.read_text().splitlines(keepends=True)[-30:])
+        msg = f"the graph stopped (status {status}) before {cfg.frames} frames; {log_path}:\n{tail}"
+        raise RuntimeError(msg)
+    say(f"[experiment] trained {cfg.frames} frames in {wall:.0f} s; evaluating {len(pairs)} checkpoints")
+    curve: dict[int, float] = {}
+    unit = "deg"
+    for frames, (enc, pol) in sorted(pairs.items()):
+        full = frames in (min(pairs), cfg.frames)
+        curve[frames], unit = evaluate_checkpoint(
+            enc, pol, seed=cfg.seed, max_conditions=None if full else QUICK_CONDITIONS
+        )
+        say(f"[experiment] checkpoint {frames:>7}: vergence RMSE {curve[frames]:.3f} {unit}"
+            + ("" if full else f" ({QUICK_CONDITIONS} conditions)"))  # fmt: skip
+    png = run_dir / "learning_curve.png"
+    _plot_curve(png, list(curve), list(curve.values()), unit, f"{cfg.saccades} saccades, {cfg.env}")
+    summary = {
+        "run": cfg.name,
+        "frames": cfg.frames,
+        "saccades": cfg.saccades,
+        "env": cfg.env,
+        "seed": cfg.seed,
+        "wall_seconds": round(wall, 1),
+        "frames_per_second": round(cfg.frames / wall, 1),
+        "rmse_unit": unit,
+        "rmse_before": curve[min(curve)],
+        "rmse_after": curve[cfg.frames],
+        "rmse_curve": {str(k): v for k, v in curve.items()},
+        "bag": str(run_dir / "bag"),
+        "learning_curve": str(png),
+    }
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    say("")
+    say(f"== {cfg.name} ==")
+    say(f"vergence RMSE before: {summary['rmse_before']:.3f} {unit}")
+    say(f"vergence RMSE after:  {summary['rmse_after']:.3f} {unit}  ({cfg.frames} frames)")
+    say(f"throughput: {summary['frames_per_second']} frames/s (wall, incl. start-up)")
+    say(f"bag: {summary['bag']}\nlearning curve: {png}\nsummary: {run_dir / 'summary.json'}")
+    return summary
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point ``aec-experiment``."""
+    parser = argparse.ArgumentParser(prog="aec-experiment", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--frames", type=int, default=DEFAULT_FRAMES, help="training budget")
+    parser.add_argument("--saccades", default="lbaim", choices=SACCADE_KINDS)
+    parser.add_argument("--env", default="head", choices=("head",))
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--run-name", default="", help="folder under bags/ (default: from options)")
+    parser.add_argument("--composed", action="store_true", help="all nodes in one process")
+    args = parser.parse_args(argv)
+    try:
+        cfg = ExperimentConfig(
+            frames=args.frames, saccades=args.saccades, env=args.env, seed=args.seed,
+            run_name=args.run_name, composed=args.composed,
+        )  # fmt: skip
+        summary = run_experiment(cfg)
+    except (ValueError, FileExistsError, RuntimeError) as exc:
+        print(f"[experiment] error: {exc}", file=sys.stderr)
+        return 1
+    return 0 if math.isfinite(summary["rmse_after"]) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,263 @@
+"""The whole graph as processes (head, four aec nodes, recorder) on the session's own domain.
+
+Each run trains until both learners wrote the checkpoint at ``FRAMES`` frames, then the launcher
+is stopped with SIGINT; the bag is checked with rosbags and the mcap reader after shutdown.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from collections import Counter, defaultdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+pytest.importorskip("rclpy")
+pytest.importorskip("sim_head.head")
+
+from aec_nodes.state import load_state  # noqa: E402
+from aec_nodes.tools.launch import apply_overrides, graph_document, load_graph  # noqa: E402
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+ROOT = Path(__file__).resolve().parents[1]
+FRAMES = 120
+FPF, PER_SCENE = 10, 4  # saccades every 10 frames, a new scene every 40
+TABLE_TOPICS = {
+    "/clock", "/head/left/image_raw", "/head/right/image_raw", "/head/left/camera_info",
+    "/head/right/camera_info", "/head/joint_states", "/head/command",
+    "/head/ground_truth/joint_states", "/head/ground_truth/fixation_point", "/head/scene",
+    "/aec/vergence_features", "/aec/reward", "/aec/saliency_responses", "/aec/saliency_map",
+    "/aec/vergence_policy", "/aec/fixation",
+}  # fmt: skip
+PER_FRAME = [
+    "/head/left/image_raw", "/head/right/image_raw", "/head/left/camera_info",
+    "/head/joint_states", "/head/ground_truth/joint_states", "/aec/vergence_features",
+    "/aec/reward", "/aec/vergence_policy",
+]  # fmt: skip
+
+
+def _children(tag: str) -> list[int]:
+    """Pids of live processes whose command line mentions ``tag`` (the launcher's temp dir)."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+                state = next(
+                    line for line in (entry / "status").read_text().splitlines()
+                    if line.startswith("State:")
+                )  # fmt: skip
+            except (OSError, StopIteration):
+                continue
+            if tag in cmdline and "Z (zombie)" not in state:
+                pids.append(int(entry.name))
+    return pids
+
+
+class GraphRun:
+    """One launcher process on a graph written to ``tmp``; ``tag`` finds its children."""
+
+    def __init__(self, tmp: Path, seed: int = 0, *extra: str) -> None:
+        self.tmp = tmp
+        self.bag = tmp / "bag"
+        self.ckpt = tmp / "ckpt"
+        self.tag = f"aec-launch-g{uuid.uuid4().hex[:10]}-"
+        graph = load_graph(ROOT / "ros_ws" / "graphs" / "train_head.yaml")
+        graph = apply_overrides(graph, [
+            f"recorder.output={self.bag}", "sim_head.stall_timeout=1.0",
+            f"saccade_scheduler.fixations_per_scene={PER_SCENE}",
+            *(f"{n}.seed={seed}" for n in ("sim_head", "encoder", "vergence_policy", "saccade_scheduler")),
+            *(f"{n}.frames_per_fixation={FPF}" for n in ("encoder", "saliency", "vergence_policy", "saccade_scheduler")),
+            *(f"{n}.checkpoint_dir={self.ckpt}" for n in ("encoder", "vergence_policy")),
+            *(f"{n}.checkpoint_every_frames={FRAMES}" for n in ("encoder", "vergence_policy")),
+            *extra,
+        ])  # fmt: skip
+        doc = graph_document(graph)
+        doc["graph"] = self.tag[len("aec-launch-") : -1]
+        path = tmp / "graph.yaml"
+        path.write_text(yaml.safe_dump(doc))
+        self.log = (tmp / "launch.log").open("w")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "aec_nodes.tools.launch", str(path)],
+            stdout=self.log, stderr=subprocess.STDOUT, cwd=ROOT,
+        )  # fmt: skip
+
+    def wait_checkpoints(self, frames: int, timeout: float = 120.0) -> None:
+        want = [self.ckpt / f"{n}_{frames:08d}.npz" for n in ("encoder", "vergence_policy")]
+        deadline = time.monotonic() + timeout
+        while not all(p.exists() for p in want):
+            assert self.proc.poll() is None, f"launcher ended early:\n{self.output()}"
+            assert time.monotonic() < deadline, f"no checkpoint at {frames}:\n{self.output()}"
+            time.sleep(0.1)
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 60.0) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+        code = self.proc.wait(timeout=timeout)
+        self.log.close()
+        return code
+
+    def output(self) -> str:
+        self.log.flush()
+        return (self.tmp / "launch.log").read_text()
+
+
+def _read_bag(bag: Path) -> dict[str, list]:
+    """topic -> [(header stamp ns or None, message)] via rosbags; also checks the mcap reader."""
+    from mcap.reader import make_reader
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    out: dict[str, list] = defaultdict(list)
+    with Reader(bag) as reader:
+        for conn, _t, raw in reader.messages():
+            msg = store.deserialize_cdr(raw, conn.msgtype)
+            header = getattr(msg, "header", None)
+            stamp = None if header is None else header.stamp.sec * 10**9 + header.stamp.nanosec
+            if conn.topic == "/head/scene":
+                stamp = msg.stamp.sec * 10**9 + msg.stamp.nanosec
+            out[conn.topic].append((stamp, msg))
+    mcap_counts: Counter[str] = Counter()
+    for path in sorted(bag.glob("*.mcap")):
+        with path.open("rb") as fh:
+            for _schema, channel, _message in make_reader(fh).iter_messages():
+                mcap_counts[channel.topic] += 1
+    assert mcap_counts == Counter({t: len(v) for t, v in out.items()})
+    return out
+
+
+def _frames(entries: list) -> list[int]:
+    return [s // 40_000_000 for s, _ in entries]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory, ros_domain_id: int):
+    """Two runs with the same seed, one after the other (determinism), checked after shutdown."""
+    done = []
+    for i in range(2):
+        run = GraphRun(tmp_path_factory.mktemp(f"run{i}"), seed=3)
+        try:
+            run.wait_checkpoints(FRAMES)
+        finally:
+            code = run.stop()
+        done.append((run, code))
+    return done
+
+
+def test_graph_runs_cleanly_and_records_every_topic_with_consistent_stamps(runs) -> None:
+    run, code = runs[0]
+    assert code == 0, run.output()
+    assert not _children(run.tag), "a node outlived the launcher"
+    topics = _read_bag(run.bag)
+    assert TABLE_TOPICS <= set(topics), f"missing {TABLE_TOPICS - set(topics)}"
+    per_frame = {t: _frames(topics[t]) for t in PER_FRAME}
+    for topic, frames in per_frame.items():
+        assert [s % 40_000_000 for s, _ in topics[topic]] == [0] * len(frames), topic
+    # the head's frames are contiguous; every derived per-frame topic covers the same frames
+    head = sorted(set(per_frame["/head/joint_states"]))
+    assert head == list(range(head[0], head[-1] + 1)) and head[-1] >= FRAMES - 1
+    lo, hi = max(min(f) for f in per_frame.values()), FRAMES - 1
+    for topic, frames in per_frame.items():
+        assert set(range(lo, hi + 1)) <= set(frames), f"{topic} misses frames in {lo}..{hi}"
+    rewards = np.array([np.frombuffer(bytes(m.data), np.float32) for _, m in topics["/aec/reward"]])
+    assert rewards.shape[1] == 4 and np.all(np.isfinite(rewards))
+    # a command per joint per frame, stamped with the frame it answers
+    answered = Counter()
+    for stamp, msg in topics["/head/command"]:
+        for name in msg.name:
+            answered[(stamp // 40_000_000, name)] += 1
+    for frame in range(lo, hi + 1):
+        for joint in ("eyes_tilt", "eyes_version", "eyes_vergence"):
+            assert answered[(frame, joint)] >= 1, (frame, joint)
+
+
+def test_saccades_every_fixation_and_scenes_on_schedule(runs) -> None:
+    topics = _read_bag(runs[0][0].bag)
+    maps = _frames(topics["/aec/saliency_map"])
+    assert maps and all(f % FPF == FPF - 1 for f in maps)
+    responses = _frames(topics["/aec/saliency_responses"])
+    assert responses == maps
+    # saccades end every fixation but those after which a new scene starts
+    fixations = [(f, int(m.point.z)) for f, (_, m) in zip(_frames(topics["/aec/fixation"]), topics["/aec/fixation"])]
+    for frame, index in fixations:
+        assert frame % FPF == FPF - 1 and index == frame // FPF + 1 and index % PER_SCENE
+    ends = {f for f in maps if f < FRAMES - 1}
+    expected = {f for f in ends if (f // FPF + 1) % PER_SCENE}
+    assert expected <= {f for f, _ in fixations}
+    scenes = [(s // 40_000_000, m.frame_id) for s, m in topics["/head/scene"]]
+    changes = [f for f, _ in scenes if f > 0]
+    assert changes[: (FRAMES - 1) // (FPF * PER_SCENE)] == list(
+        range(FPF * PER_SCENE, FRAMES, FPF * PER_SCENE)
+    )
+    # the gaze moves at saccades only: version changes between frames k and k+1 only at k = 9 mod 10
+    joints = {f: dict(zip(m.name, m.position)) for f, (_, m) in zip(_frames(topics["/head/joint_states"]), topics["/head/joint_states"])}
+    moved = [f for f in sorted(joints) if f + 1 in joints and joints[f + 1]["eyes_version"] != joints[f]["eyes_version"]]
+    assert moved and all(f % FPF == FPF - 1 for f in moved)
+
+
+def test_same_seed_gives_identical_weights_and_command_streams(runs) -> None:
+    (a, _), (b, _) = runs
+    for node, part in (("encoder", "encoder"), ("vergence_policy", "policy")):
+        sa = load_state(a.ckpt / f"{node}_{FRAMES:08d}.npz")[part]
+        sb = load_state(b.ckpt / f"{node}_{FRAMES:08d}.npz")[part]
+        flat_a, flat_b = _flatten(sa), _flatten(sb)
+        assert flat_a.keys() == flat_b.keys()
+        for key in flat_a:
+            np.testing.assert_array_equal(flat_a[key], flat_b[key], err_msg=f"{node}: {key}")
+
+    def commands(run) -> dict[int, list]:
+        by_frame = defaultdict(list)
+        for stamp, msg in _read_bag(run.bag)["/head/command"]:
+            if stamp // 40_000_000 < FRAMES:
+                by_frame[stamp // 40_000_000].extend(zip(msg.name, msg.position))
+        return {f: sorted(set(v)) for f, v in by_frame.items()}
+
+    ca, cb = commands(a), commands(b)
+    common = sorted(set(ca) & set(cb))
+    assert len(common) >= FRAMES - 20, "the recorder missed too much of a run"
+    assert [ca[f] for f in common] == [cb[f] for f in common]
+
+
+def _flatten(tree: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in tree.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}/"))
+        else:
+            out[f"{prefix}{k}"] = np.asarray(v)
+    return out
+
+
+def test_killing_a_node_stops_the_graph_nonzero_with_a_readable_bag(tmp_path, ros_domain_id) -> None:
+    run = GraphRun(tmp_path, seed=1, "encoder.checkpoint_every_frames=20",
+                   "vergence_policy.checkpoint_every_frames=20")  # fmt: skip
+    try:
+        run.wait_checkpoints(20)
+        victims = [p for p in _children(run.tag) if _cmdline(p).find("encoder_node") >= 0]
+        assert len(victims) == 1
+        os.kill(victims[0], signal.SIGKILL)
+        code = run.proc.wait(timeout=60)
+    finally:
+        run.stop()
+    out = run.output()
+    assert code == 1, out
+    assert "encoder died" in out
+    assert not _children(run.tag)
+    topics = _read_bag(run.bag)
+    assert len(topics["/head/joint_states"]) >= 20
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+    except OSError:
+        return ""
