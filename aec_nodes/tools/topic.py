@@ -315,7 +315,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("list", help="list the topics of the graph")
     p.add_argument("-t", "--show-types", action="store_true", help="also print each type")
-    common(p, wait=2.0)
+    common(p, wait=4.0)
     p.set_defaults(func=_cmd_list)
 
     p = sub.add_parser("info", help="type, publisher and subscription counts of a topic")
