@@ -201,6 +201,27 @@ class StereoPairSimulator:
         right = _window(self.pair.right, self._fx - self._shift, self._fy, w, h, mode)
         return left, right
 
+    def saccade_view(self) -> tuple[np.ndarray, np.ndarray, int]:
+        """The paper's saccade input: the largest equally sized, aligned sub-windows of the pair.
+
+        Left columns ``[max(s, 0), W + min(s, 0))`` and right columns ``[max(-s, 0), W - max(s, 0))``
+        for shift ``s``, so a scene point at the current retinal disparity sits at the same pixel
+        in both (the caller down-samples them x4 for the coarse saliency maps).
+
+        Returns
+        -------
+        left, right : (H, W - |s|) uint8
+        x0 : int
+            Left-image column of the sub-windows' column 0. Sub-window pixel ``(c, r)`` is eye
+            pixel ``(c + x0 - fx + W_eye // 2, r - fy + H_eye // 2)`` for :meth:`saccade_to_pixel`.
+        """
+        s = self._shift
+        cols = self.pair.shape[1]
+        x0 = max(s, 0)
+        left = self.pair.left[:, x0 : cols + min(s, 0)]
+        right = self.pair.right[:, max(-s, 0) : cols - x0]
+        return left, right, x0
+
     def apply_vergence_delta(self, delta: float) -> None:
         """Change the shift by ``delta`` pixels (rounded), clamped to ``shift_limits``."""
         delta = float(delta)
@@ -257,6 +278,8 @@ class StereoPairSimulator:
         may use ``rng`` between set-ups); calling a yielded set-up loads its pair and sets the
         fixation and the shift so the retinal disparity is the condition's initial disparity.
         Set-ups come grouped by test pair, each pair with all its fixations and disparities.
+        Shifts are whole pixels, so where the true disparity is fractional the initial retinal
+        disparity is the condition's value minus that fraction (at most 0.5 px off).
         """
         local = np.random.default_rng(rng.integers(2**63))
         n_test = self.source.count("test")

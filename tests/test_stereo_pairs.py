@@ -240,6 +240,21 @@ def test_saccade_keeps_shift_and_clamps():
     assert sim.fixation == (640 - 110 - 25, 110) and sim.shift == -25
 
 
+@pytest.mark.parametrize("shift", [BG_DISPARITY, -7])
+def test_saccade_view_is_the_largest_aligned_pair(shift):
+    sim = _sim()
+    sim.set_fixation(550, 400, shift=shift)
+    left, right, x0 = sim.saccade_view()
+    assert left.shape == right.shape == (480, 640 - abs(shift))
+    assert x0 == max(shift, 0)
+    # the left fixation sits at the same column of both sub-windows
+    c, r = sim.fixation[0] - x0, sim.fixation[1]
+    assert left[r, c] == sim.pair.left[r, sim.fixation[0]]
+    assert right[r, c] == sim.pair.right[r, sim.fixation[0] - shift]
+    if shift == BG_DISPARITY:  # zero retinal disparity on the background: identical there
+        np.testing.assert_array_equal(left[:100, :200], right[:100, :200])
+
+
 def test_shift_clamped_to_limits():
     sim = _sim(shift_limits=(-10, 50))
     for _ in range(10):
