@@ -189,7 +189,6 @@ class VergencePolicy:
         self.prev_features_: np.ndarray | None = None
         self.prev_action_: int | None = None
         self.last_td_error_: float | None = None
-        self.last_probabilities_: np.ndarray | None = None
 
     def step(
         self,
@@ -199,7 +198,7 @@ class VergencePolicy:
         greedy: bool = False,
         *,
         learn: bool = True,
-    ) -> int:
+    ) -> tuple[int, np.ndarray]:
         """Learn from the transition that led here (if within a fixation), then act.
 
         Parameters
@@ -214,10 +213,11 @@ class VergencePolicy:
 
         Returns
         -------
-        Index into the rig's ``vergence_actions``.
+        action : index into the rig's ``vergence_actions``.
+        probabilities : (n_actions,) the policy's distribution at this frame.
         """
         if not learn:
-            return self.nac.act(features, greedy=greedy)[0]
+            return self.nac.act(features, greedy=greedy)
         if not new_fixation and self.prev_features_ is not None:
             self.last_td_error_ = self.nac.update(
                 self.prev_features_, self.prev_action_, reward, features
@@ -225,8 +225,7 @@ class VergencePolicy:
         action, p = self.nac.act(features, greedy=greedy)
         self.prev_features_ = np.array(features, dtype=np.float32)
         self.prev_action_ = action
-        self.last_probabilities_ = p
-        return action
+        return action, p
 
     def state_dict(self) -> dict[str, Any]:
         """NAC weights, RNG, counters and the pending transition."""
@@ -272,15 +271,15 @@ class AecAgent:
         return self.encoder.observe(left, right, learn=learn, new_fixation=new_fixation)
 
     def vergence_step(self, result: FrameResult, new_fixation: bool, greedy: bool = False, *,
-                      learn: bool = True) -> int:
-        """:meth:`VergencePolicy.step` on an encoder result."""
+                      learn: bool = True) -> tuple[int, np.ndarray]:
+        """:meth:`VergencePolicy.step` on an encoder result: (action index, probabilities)."""
         return self.policy.step(result.pooled, result.reward, new_fixation, greedy, learn=learn)
 
     def step(self, left: np.ndarray, right: np.ndarray, *, new_fixation: bool,
              learn: bool = True, greedy: bool = False) -> tuple[int, FrameResult]:
         """One frame: encode (and learn), then choose the vergence action index."""
         res = self.observe(left, right, learn=learn, new_fixation=new_fixation)
-        return self.vergence_step(res, new_fixation, greedy, learn=learn), res
+        return self.vergence_step(res, new_fixation, greedy, learn=learn)[0], res
 
     def state_dict(self) -> dict[str, Any]:
         """Both parts, as saved by :func:`aec_nodes.state.save_state`."""

@@ -89,6 +89,15 @@ def _axis_sq(n: int) -> np.ndarray:
     return (idx[:, None] - idx[None, :]) ** 2
 
 
+def _gauss(sq: np.ndarray, sigma: float) -> np.ndarray:
+    """``exp(-sq / (2 sigma^2))`` with values below 1e-20 set to 0.
+
+    The tails would otherwise be float32 subnormals, which make the map products ~30x slower.
+    """
+    g = np.exp(-sq / (2.0 * sigma * sigma))
+    return np.where(g > 1e-20, g, 0.0)
+
+
 def _apply_map_kernel(p: np.ndarray, k_r: np.ndarray, k_c: np.ndarray) -> np.ndarray:
     """``p @ kron(k_r, k_c)`` for p (n, R*C) without forming the (RC, RC) kernel."""
     n = p.shape[0]
@@ -142,8 +151,8 @@ class Gassom:
         rows, cols = c.map_shape
         self._sq_r = _axis_sq(rows)
         self._sq_c = _axis_sq(cols)
-        g_r = np.exp(-self._sq_r / (2.0 * c.transition_sigma**2))
-        g_c = np.exp(-self._sq_c / (2.0 * c.transition_sigma**2))
+        g_r = _gauss(self._sq_r, c.transition_sigma)
+        g_c = _gauss(self._sq_c, c.transition_sigma)
         self._trans_r = (g_r / g_r.sum(axis=1, keepdims=True)).astype(np.float32)
         self._trans_c = (g_c / g_c.sum(axis=1, keepdims=True)).astype(np.float32)
         # log emission = gain * Proj + const for unit-length inputs
@@ -239,8 +248,8 @@ class Gassom:
         n = x.shape[0]
         post = self.posterior(enc)
         width = self.neighbourhood_width()
-        k_r = np.exp(self._sq_r * (-0.5 / (width * width))).astype(np.float32)
-        k_c = np.exp(self._sq_c * (-0.5 / (width * width))).astype(np.float32)
+        k_r = _gauss(self._sq_r, width).astype(np.float32)
+        k_c = _gauss(self._sq_c, width).astype(np.float32)
         h = _apply_map_kernel(post, k_r, k_c)  # posterior spread on the map, winner weight ~1
         res_sq = np.maximum(enc.sq_norms[:, None] - enc.responses, 0.0)
         norms = np.sqrt(res_sq * enc.sq_norms[:, None])

@@ -1,0 +1,232 @@
+"""Learning benchmark: does vergence emerge from random weights? (paper Fig. 5)
+
+``python -m aec_nodes.bench_learning --frames N --saccades lbaim|random|... --env head|pairs|synthetic
+--seed S --out DIR`` trains from scratch with the in-process driver and prints one
+``name: value`` line per result: ``rmse_at_<frames>`` at every checkpoint, then
+``rmse_untrained``, ``rmse_final``, ``frames_to_rmse_below_1`` (first checkpoint under 1 rig
+unit, ``none`` if never). It writes ``learning_curve.csv`` and ``learning_curve.png`` to DIR.
+
+``--env synthetic`` is :class:`SyntheticPlaneRig`: one frontoparallel 1/f texture per fixation
+at a random true disparity, eyes as shifted windows. It needs no simulator and renders in
+microseconds, so it isolates the learning maths (the SPEC 6 feasibility-sketch set-up).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from collections.abc import Callable, Iterator
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["pink_texture", "SyntheticPlaneRig", "main"]
+
+VERGENCE_ACTIONS_PX = (-16.0, -8.0, -4.0, -2.0, -1.0, 0.0, 1.0, 2.0, 4.0, 8.0, 16.0)
+
+
+def pink_texture(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
+    """A 1/f ("pink") noise texture, uint8 full range: natural-image amplitude spectrum."""
+    h, w = shape
+    fy = np.fft.fftfreq(h)[:, None]
+    fx = np.fft.rfftfreq(w)[None, :]
+    f = np.sqrt(fx * fx + fy * fy)
+    f[0, 0] = 1.0
+    spec = np.fft.rfft2(rng.standard_normal((h, w))) / f
+    spec[0, 0] = 0.0
+    img = np.fft.irfft2(spec, s=(h, w))
+    lo, hi = np.percentile(img, [0.5, 99.5])
+    return (np.clip((img - lo) / (hi - lo), 0, 1) * 255).astype(np.uint8)
+
+
+class SyntheticPlaneRig:
+    """A ``StereoRig`` of frontoparallel 1/f planes: the fastest vergence-learning testbed.
+
+    Every fixation (saccade or scene change) shows a new random texture of the split at a new
+    random integer true disparity ``d``; the eyes are windows of it, the right one displaced
+    by the retinal disparity ``shift - d`` pixels. Vergence (the shift) is kept across
+    saccades, so a saccade leaves a random retinal disparity as on a real head. Saccade
+    targets are ignored (the plane is uniform).
+
+    Parameters
+    ----------
+    seed : generator for textures and fixations.
+    eye_size : (H, W) of the eye images.
+    disparity_range : true disparities, uniform integers in [-r, r].
+    shift_limit : |shift| is clamped to this many pixels.
+    n_train, n_test : texture bank sizes (disjoint).
+    test_disparities : initial retinal disparities of the Fig. 5 test.
+    test_inputs : test textures/positions per initial disparity.
+    """
+
+    vergence_actions: tuple[float, ...] = VERGENCE_ACTIONS_PX
+    vergence_unit: str = "px"
+
+    def __init__(
+        self,
+        seed: int = 0,
+        *,
+        eye_size: tuple[int, int] = (240, 320),
+        disparity_range: int = 20,
+        shift_limit: int = 40,
+        n_train: int = 16,
+        n_test: int = 8,
+        test_disparities: tuple[int, ...] = tuple(range(-20, 21, 2)),
+        test_inputs: int = 20,
+    ) -> None:
+        self.eye_size = eye_size
+        self.disparity_range = int(disparity_range)
+        self.shift_limit = int(shift_limit)
+        self.test_disparities = tuple(int(d) for d in test_disparities)
+        self.test_inputs = int(test_inputs)
+        self._margin = self.shift_limit + self.disparity_range
+        h, w = eye_size
+        tex_shape = (h + 64, w + 2 * self._margin + 64)
+        bank_rng = np.random.default_rng([seed, 7])
+        self._textures = {
+            "train": [pink_texture(tex_shape, bank_rng) for _ in range(n_train)],
+            "test": [pink_texture(tex_shape, bank_rng) for _ in range(n_test)],
+        }
+        self.reset(seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        """New generator (if seeded), zero shift, a random training fixation."""
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        self.shift = 0
+        self.randomize_scene("train")
+
+    def _place(self, rng: np.random.Generator, split: str) -> tuple[int, int, int, int]:
+        tex = int(rng.integers(len(self._textures[split])))
+        t = self._textures[split][tex]
+        h, w = self.eye_size
+        y = int(rng.integers(0, t.shape[0] - h + 1))
+        x = int(rng.integers(self._margin, t.shape[1] - w - self._margin + 1))
+        d = int(rng.integers(-self.disparity_range, self.disparity_range + 1))
+        return tex, y, x, d
+
+    def _set(self, split: str, tex: int, y: int, x: int, d: int) -> None:
+        self.split, self.texture, self.y, self.x, self.disparity = split, tex, y, x, d
+
+    def randomize_scene(self, split: str = "train") -> None:
+        """New texture, position and true disparity from ``split``; the shift is kept."""
+        if split not in self._textures:
+            raise ValueError(f"expected split 'train' or 'test', got {split!r}")
+        self._set(split, *self._place(self._rng, split))
+
+    def saccade_to_pixel(self, u: float, v: float) -> None:
+        """A new plane (the target pixel is irrelevant on a uniform plane); shift kept."""
+        self.randomize_scene(self.split)
+
+    def apply_vergence_delta(self, delta: float) -> None:
+        """Shift += delta (rounded), clamped to +-shift_limit."""
+        if not np.isfinite(delta):
+            raise ValueError(f"expected a finite vergence delta in px, got {delta}")
+        self.shift = int(np.clip(self.shift + round(float(delta)), -self.shift_limit,
+                                 self.shift_limit))
+
+    def vergence_error(self) -> float:
+        """Retinal disparity ``shift - true disparity``, px."""
+        return float(self.shift - self.disparity)
+
+    def render(self) -> tuple[np.ndarray, np.ndarray]:
+        """(left, right) uint8 windows, the right one displaced by the retinal disparity."""
+        t = self._textures[self.split][self.texture]
+        h, w = self.eye_size
+        r = self.shift - self.disparity
+        left = t[self.y : self.y + h, self.x : self.x + w]
+        right = t[self.y : self.y + h, self.x + r : self.x + r + w]
+        return left, right
+
+    def test_conditions(self, rng: np.random.Generator) -> Iterator[Callable[[], None]]:
+        """``test_inputs`` random test planes, each at every initial retinal disparity."""
+        for _ in range(self.test_inputs):
+            tex, y, x, d = self._place(rng, "test")
+            for r0 in self.test_disparities:
+                yield partial(self._condition, tex, y, x, d, r0)
+
+    def _condition(self, tex: int, y: int, x: int, d: int, r0: int) -> None:
+        self._set("test", tex, y, x, d)
+        self.shift = d + r0
+
+
+def _plot(path: Path, frames: list[int], rmse: list[float], unit: str, title: str) -> None:
+    try:
+        import matplotlib
+    except ImportError:  # pragma: no cover - matplotlib is in requirements.txt
+        print("matplotlib is not installed: pip install matplotlib (skipping the PNG)",
+              file=sys.stderr)
+        return
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    ax.plot(frames, rmse, "o-")
+    ax.set_xlabel("training frames")
+    ax.set_ylabel(f"vergence RMSE ({unit})")
+    ax.set_yscale("log")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point ``python -m aec_nodes.bench_learning``."""
+    from aec_nodes.agent import AecAgent, AgentConfig
+    from aec_nodes.training import SACCADE_KINDS, SaccadeChooser, Trainer, TrainingConfig, make_rig
+
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--frames", type=int, default=20000)
+    p.add_argument("--saccades", choices=SACCADE_KINDS, default="random")
+    p.add_argument("--env", choices=("head", "pairs", "synthetic"), default="synthetic")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, default=Path("bags/bench_learning"))
+    p.add_argument("--scaling", choices=("zscore", "l2", "none"), default="zscore")
+    p.add_argument("--checkpoints", type=int, default=10)
+    p.add_argument("--eval-conditions", type=int, default=210,
+                   help="test conditions at intermediate checkpoints (0 = full protocol)")
+    p.add_argument("--final-eval-conditions", type=int, default=0,
+                   help="test conditions at the last checkpoint (0 = full protocol)")
+    p.add_argument("--progress-every", type=int, default=5000)
+    args = p.parse_args(argv)
+
+    rig = make_rig(args.env, seed=args.seed)
+    agent = AecAgent(AgentConfig(scaling=args.scaling), seed=args.seed)
+    cfg = TrainingConfig(
+        frames=args.frames, n_checkpoints=args.checkpoints,
+        eval_conditions=args.eval_conditions or None,
+        final_eval_conditions=args.final_eval_conditions or None,
+        progress_every=args.progress_every,
+    )
+    chooser = SaccadeChooser(args.saccades, np.random.default_rng([args.seed, 1]))
+    trainer = Trainer(rig, agent, cfg, saccades=chooser, log=sys.stderr)
+    checkpoints = trainer.run()
+
+    frames = [c.frame for c in checkpoints]
+    rmse = [c.rmse for c in checkpoints]
+    for f, r in zip(frames, rmse):
+        print(f"rmse_at_{f}: {r:.4f}")
+    print(f"rmse_untrained: {rmse[0]:.4f}")
+    print(f"rmse_final: {rmse[-1]:.4f}")
+    below = next((f for f, r in zip(frames, rmse) if r < 1.0), None)
+    print(f"frames_to_rmse_below_1: {below if below is not None else 'none'}")
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    stem = f"{args.env}_{args.saccades}_{args.scaling}_seed{args.seed}"
+    with open(args.out / f"learning_curve_{stem}.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["frame", f"rmse_{rig.vergence_unit}", "conditions"])
+        for c in checkpoints:
+            w.writerow([c.frame, f"{c.rmse:.6f}", len(c.evaluation.final_errors)])
+    _plot(args.out / f"learning_curve_{stem}.png", frames, rmse, rig.vergence_unit,
+          f"{args.env}, {args.saccades} saccades, {args.scaling} features, seed {args.seed}")
+    print(f"curve: {args.out / f'learning_curve_{stem}.png'}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
