@@ -33,8 +33,8 @@ from __future__ import annotations
 
 import math
 import os
-from abc import ABC, abstractmethod
 import re
+from abc import ABC, abstractmethod
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,20 +49,20 @@ from sim_head.scene import SceneConfig, random_scene
 from sim_head.textures import TextureBank
 
 __all__ = [
-    "StereoPair",
-    "PairSource",
+    "SPLITS",
     "DiskPairs",
     "InMemoryPairs",
+    "PairSource",
+    "StereoPair",
     "TsukubaLikeConfig",
     "TsukubaLikePairs",
-    "read_pfm",
-    "write_pfm",
-    "read_disparity_png",
-    "write_disparity_png",
     "load_pair",
-    "write_pair",
+    "read_disparity_png",
+    "read_pfm",
     "write_dataset",
-    "SPLITS",
+    "write_disparity_png",
+    "write_pair",
+    "write_pfm",
 ]
 
 SPLITS = ("train", "test")
@@ -88,7 +88,9 @@ class StereoPair:
     def __post_init__(self) -> None:
         for label, img in (("left", self.left), ("right", self.right)):
             if img.ndim != 2 or img.dtype != np.uint8:
-                msg = f"{self.name}: expected {label} image as 2-D uint8, got {img.dtype} {img.shape}"
+                msg = (
+                    f"{self.name}: expected {label} image as 2-D uint8, got {img.dtype} {img.shape}"
+                )
                 raise ValueError(msg)
         if self.left.shape != self.right.shape or self.disparity.shape != self.left.shape:
             msg = (
@@ -167,7 +169,9 @@ def read_disparity_png(path: str | os.PathLike, scale: float = 256.0) -> np.ndar
     return disparity
 
 
-def write_disparity_png(path: str | os.PathLike, disparity: np.ndarray, scale: float = 256.0) -> None:
+def write_disparity_png(
+    path: str | os.PathLike, disparity: np.ndarray, scale: float = 256.0
+) -> None:
     """Write disparities as a 16-bit PNG of ``round(d * scale)``; NaN/inf -> 0 (unknown).
 
     Raises if a known disparity is not in ``(0, 65535 / scale]``: the format cannot hold it.
@@ -221,7 +225,9 @@ def load_pair(directory: str | os.PathLike, *, disparity_scale: float = 256.0) -
     if disp_path.suffix == ".pfm":
         disparity = read_pfm(disp_path)
         if disparity.ndim != 2:
-            msg = f"{disp_path}: expected a single-channel (Pf) disparity PFM, got {disparity.shape}"
+            msg = (
+                f"{disp_path}: expected a single-channel (Pf) disparity PFM, got {disparity.shape}"
+            )
             raise ValueError(msg)
         disparity[~np.isfinite(disparity)] = np.nan
     else:
@@ -229,7 +235,9 @@ def load_pair(directory: str | os.PathLike, *, disparity_scale: float = 256.0) -
     return StereoPair(_read_grey(left_path), _read_grey(right_path), disparity, directory.name)
 
 
-def write_pair(directory: str | os.PathLike, pair: StereoPair, *, disparity_format: str = "pfm") -> Path:
+def write_pair(
+    directory: str | os.PathLike, pair: StereoPair, *, disparity_format: str = "pfm"
+) -> Path:
     """Write a pair in the project's layout (``left.png, right.png, disp_left.<format>``)."""
     if disparity_format not in ("pfm", "png"):
         msg = f"expected disparity_format 'pfm' or 'png', got {disparity_format!r}"
@@ -446,7 +454,10 @@ class TsukubaLikeConfig:
             msg = f"expected size (W, H) of ints >= 2, got {self.size}"
             raise ValueError(msg)
         if not (0.0 < self.hfov_deg < 180.0 and self.baseline_m > 0.0):
-            msg = f"expected hfov_deg in (0, 180) and baseline_m > 0, got {self.hfov_deg}, {self.baseline_m}"
+            msg = (
+                "expected hfov_deg in (0, 180) and baseline_m > 0, got "
+                f"{self.hfov_deg}, {self.baseline_m}"
+            )
             raise ValueError(msg)
 
     @property
@@ -458,14 +469,18 @@ class TsukubaLikeConfig:
     def camera(self) -> CameraModel:
         """Intrinsics of both cameras (vertical field of view from square pixels)."""
         vfov = 2.0 * math.degrees(math.atan(self.size[1] / 2.0 / self.focal_px))
-        return CameraModel(width=self.size[0], height=self.size[1], hfov_deg=self.hfov_deg, vfov_deg=vfov)
+        return CameraModel(
+            width=self.size[0], height=self.size[1], hfov_deg=self.hfov_deg, vfov_deg=vfov
+        )
 
     def camera_poses(self) -> tuple[CameraPose, CameraPose]:
         """Left and right parallel cameras at ``y = +-b/2`` of the head frame, looking along +x."""
         # optical x = image right = -y, optical y = image down = -z, optical z = forward = +x
         rotation = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
         half = self.baseline_m / 2.0
-        return CameraPose(rotation, np.array([0.0, half, 0.0])), CameraPose(rotation, np.array([0.0, -half, 0.0]))
+        return CameraPose(rotation, np.array([0.0, half, 0.0])), CameraPose(
+            rotation, np.array([0.0, -half, 0.0])
+        )
 
     def disparity_from_depth(self, depth: np.ndarray) -> np.ndarray:
         """Left-image disparity ``f * b / z`` in pixels; NaN where nothing was hit."""
@@ -553,10 +568,16 @@ def write_dataset(
     """
     _check_split(split)
     pairs = TsukubaLikePairs(
-        n if split == "train" else 0, n if split == "test" else 0, seed=seed, config=config, bank=bank
+        n if split == "train" else 0,
+        n if split == "test" else 0,
+        seed=seed,
+        config=config,
+        bank=bank,
     )
     out = []
     for i in range(n):
         pair = pairs.render(split, i)
-        out.append(write_pair(Path(root) / split / pair.name, pair, disparity_format=disparity_format))
+        out.append(
+            write_pair(Path(root) / split / pair.name, pair, disparity_format=disparity_format)
+        )
     return out

@@ -21,11 +21,12 @@ itself is clamped to ``shift_limits``.
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from functools import partial
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium
 import numpy as np
@@ -33,9 +34,21 @@ from gymnasium import spaces
 
 from sim_head.pairs_dataset import SPLITS, DiskPairs, PairSource, StereoPair
 
-__all__ = ["StereoPairConfig", "StereoPairSimulator", "StereoPairEnv", "VERGENCE_ACTIONS_PX"]
+__all__ = ["VERGENCE_ACTIONS_PX", "StereoPairConfig", "StereoPairEnv", "StereoPairSimulator"]
 
-VERGENCE_ACTIONS_PX: tuple[float, ...] = (-16.0, -8.0, -4.0, -2.0, -1.0, 0.0, 1.0, 2.0, 4.0, 8.0, 16.0)
+VERGENCE_ACTIONS_PX: tuple[float, ...] = (
+    -16.0,
+    -8.0,
+    -4.0,
+    -2.0,
+    -1.0,
+    0.0,
+    1.0,
+    2.0,
+    4.0,
+    8.0,
+    16.0,
+)
 
 
 @dataclass(frozen=True)
@@ -84,7 +97,10 @@ class StereoPairConfig:
             )
             raise ValueError(msg)
         if self.reset_disparity_range[0] > self.reset_disparity_range[1]:
-            msg = f"expected reset_disparity_range (lo, hi) with lo <= hi, got {self.reset_disparity_range}"
+            msg = (
+                "expected reset_disparity_range (lo, hi) with lo <= hi, got "
+                f"{self.reset_disparity_range}"
+            )
             raise ValueError(msg)
 
 
@@ -98,8 +114,10 @@ def _window(image: np.ndarray, cx: int, cy: int, w: int, h: int, pad_mode: str) 
     sx1, sy1 = max(min(x0 + w, cols), sx0), max(min(y0 + h, rows), sy0)
     inside = image[sy0:sy1, sx0:sx1]
     pads = ((sy0 - y0, y0 + h - sy1), (sx0 - x0, x0 + w - sx1))
-    if pad_mode == "reflect" and inside.size and all(
-        p <= n - 1 for pair, n in zip(pads, inside.shape) for p in pair
+    if (
+        pad_mode == "reflect"
+        and inside.size
+        and all(p <= n - 1 for pair, n in zip(pads, inside.shape) for p in pair)
     ):
         return np.pad(inside, pads, mode="reflect")
     return np.pad(inside, pads, mode="constant")
@@ -121,7 +139,9 @@ class StereoPairSimulator:
     vergence_actions: tuple[float, ...] = VERGENCE_ACTIONS_PX
     vergence_unit: str = "px"
 
-    def __init__(self, source: PairSource, config: StereoPairConfig | None = None, seed: int = 0) -> None:
+    def __init__(
+        self, source: PairSource, config: StereoPairConfig | None = None, seed: int = 0
+    ) -> None:
         self.source = source
         self.config = config or StereoPairConfig()
         self._rng = np.random.default_rng(seed)
@@ -134,7 +154,11 @@ class StereoPairSimulator:
 
     @classmethod
     def from_directory(
-        cls, root: str | os.PathLike, config: StereoPairConfig | None = None, seed: int = 0, **kwargs: Any
+        cls,
+        root: str | os.PathLike,
+        config: StereoPairConfig | None = None,
+        seed: int = 0,
+        **kwargs: Any,
     ) -> StereoPairSimulator:
         """A simulator over a dataset on disk (``kwargs`` go to :class:`DiskPairs`)."""
         return cls(DiskPairs(root, **kwargs), config, seed)
@@ -190,7 +214,7 @@ class StereoPairSimulator:
         self.randomize_scene("train")
         lo, hi = self.config.reset_disparity_range
         offset = int(self._rng.integers(lo, hi + 1))
-        self._set_shift(int(round(self.true_disparity())) + offset)
+        self._set_shift(round(self.true_disparity()) + offset)
         self._fx, self._fy = self._clamp_fixation(self._fx, self._fy)
 
     def render(self) -> tuple[np.ndarray, np.ndarray]:
@@ -204,9 +228,10 @@ class StereoPairSimulator:
     def saccade_view(self) -> tuple[np.ndarray, np.ndarray, int]:
         """The paper's saccade input: the largest equally sized, aligned sub-windows of the pair.
 
-        Left columns ``[max(s, 0), W + min(s, 0))`` and right columns ``[max(-s, 0), W - max(s, 0))``
-        for shift ``s``, so a scene point at the current retinal disparity sits at the same pixel
-        in both (the caller down-samples them x4 for the coarse saliency maps).
+        Left columns ``[max(s, 0), W + min(s, 0))`` and right columns
+        ``[max(-s, 0), W - max(s, 0))`` for shift ``s``, so a scene point at the current
+        retinal disparity sits at the same pixel in both (the caller down-samples them x4 for
+        the coarse saliency maps).
 
         Returns
         -------
@@ -228,7 +253,7 @@ class StereoPairSimulator:
         if not np.isfinite(delta):
             msg = f"expected a finite vergence delta in px, got {delta}"
             raise ValueError(msg)
-        self._set_shift(self._shift + int(round(delta)))
+        self._set_shift(self._shift + round(delta))
 
     def saccade_to_pixel(self, u: float, v: float) -> None:
         """Move the left fixation to pixel (u, v) of the current left eye image; shift kept.
@@ -240,18 +265,18 @@ class StereoPairSimulator:
             msg = f"expected finite saccade target pixel (u, v), got ({u}, {v})"
             raise ValueError(msg)
         w, h = self.config.eye_size
-        fx = self._fx + int(round(u)) - w // 2
-        fy = self._fy + int(round(v)) - h // 2
+        fx = self._fx + round(u) - w // 2
+        fy = self._fy + round(v) - h // 2
         self._fx, self._fy = self._clamp_fixation(fx, fy)
 
     def set_fixation(self, fx: float, fy: float, shift: float) -> None:
         """Absolute left fixation (x, y) and shift in pixels (rounded, then clamped)."""
-        values = np.array([fx, fy, shift], dtype=np.float64)
-        if not np.all(np.isfinite(values)):
-            msg = f"expected finite fixation x, y and shift, got {tuple(values)}"
+        fx, fy, shift = float(fx), float(fy), float(shift)
+        if not all(map(math.isfinite, (fx, fy, shift))):
+            msg = f"expected finite fixation x, y and shift, got ({fx}, {fy}, {shift})"
             raise ValueError(msg)
-        self._set_shift(int(round(values[2])))
-        self._fx, self._fy = self._clamp_fixation(int(round(values[0])), int(round(values[1])))
+        self._set_shift(round(shift))
+        self._fx, self._fy = self._clamp_fixation(round(fx), round(fy))
 
     def randomize_scene(self, split: str = "train") -> None:
         """Switch to another random pair of ``split`` and a random fixation; the shift is kept."""
@@ -299,7 +324,7 @@ class StereoPairSimulator:
     def _set_condition(self, index: int, fx: int, fy: int, disparity: int) -> None:
         self._load("test", index)
         self._fx, self._fy = fx, fy
-        self._set_shift(int(round(self.true_disparity())) + disparity)
+        self._set_shift(round(self.true_disparity()) + disparity)
 
     def _checked(self, split: str, index: int) -> StereoPair:
         pair = self.source.get(split, index)
@@ -323,7 +348,9 @@ class StereoPairSimulator:
         lo, hi = self._shift_bounds(self.pair)
         self._shift = int(min(max(shift, lo), hi))
 
-    def _fixation_box(self, pair: StereoPair, shift_lo: int, shift_hi: int) -> tuple[int, int, int, int]:
+    def _fixation_box(
+        self, pair: StereoPair, shift_lo: int, shift_hi: int
+    ) -> tuple[int, int, int, int]:
         """Inclusive (x_lo, x_hi, y_lo, y_hi) keeping both coarse windows inside for the shifts."""
         rows, cols = pair.shape
         half = self.config.coarse_window // 2
@@ -335,7 +362,11 @@ class StereoPairSimulator:
         return int(min(max(fx, x_lo), x_hi)), int(min(max(fy, y_lo), y_hi))
 
     def _random_fixation(
-        self, rng: np.random.Generator, pair: StereoPair, shifts: tuple[int, int], relative: bool = False
+        self,
+        rng: np.random.Generator,
+        pair: StereoPair,
+        shifts: tuple[int, int],
+        relative: bool = False,
     ) -> tuple[int, int]:
         """A uniform fixation with known disparity whose coarse windows fit for ``shifts``.
 
@@ -350,15 +381,16 @@ class StereoPairSimulator:
             if not np.isfinite(d):
                 continue
             if relative:
-                lo, hi = int(round(d)) + shifts[0], int(round(d)) + shifts[1]
+                lo, hi = round(d) + shifts[0], round(d) + shifts[1]
                 box = self._fixation_box(pair, lo, hi)
                 if lo < b_lo or hi > b_hi or not box[0] <= fx <= box[1]:
                     continue
             return fx, fy
         kind = "retinal disparities" if relative else "shifts"
         msg = (
-            f"{pair.name}: found no fixation with known disparity whose {self.config.coarse_window} px "
-            f"windows fit for {kind} {shifts} in {self.config.max_fixation_tries} tries"
+            f"{pair.name}: found no fixation with known disparity whose "
+            f"{self.config.coarse_window} px windows fit for {kind} {shifts} in "
+            f"{self.config.max_fixation_tries} tries"
         )
         raise ValueError(msg)
 
@@ -384,7 +416,7 @@ class StereoPairEnv(gymnasium.Env):
     episode_frames : int
     """
 
-    metadata = {"render_modes": []}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
 
     def __init__(
         self,
@@ -440,7 +472,9 @@ class StereoPairEnv(gymnasium.Env):
         self._steps = 0
         return self._obs(), self.sim.ground_truth()
 
-    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+    def step(
+        self, action: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         """Fixate ``[fix_x, fix_y, shift]`` and return the new eye images."""
         action = np.asarray(action, dtype=np.float64)
         if action.shape != (3,) or not np.all(np.isfinite(action)):

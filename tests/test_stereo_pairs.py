@@ -1,4 +1,4 @@
-"""Stereo-pair environment: disk formats, loader, sub-window eyes, Fig. 5 protocol, Gymnasium env."""
+"""Stereo-pair environment: disk formats, loader, sub-window eyes, Fig. 5 protocol, Gym env."""
 
 from __future__ import annotations
 
@@ -19,9 +19,9 @@ from sim_head.pairs_dataset import (
     load_pair,
     read_disparity_png,
     read_pfm,
+    write_dataset,
     write_disparity_png,
     write_pair,
-    write_dataset,
     write_pfm,
 )
 from sim_head.stereo_pairs import StereoPairConfig, StereoPairEnv, StereoPairSimulator
@@ -123,7 +123,10 @@ def test_disparity_png_round_trip_and_range(tmp_path):
 
 
 def test_loader_reads_written_dataset_both_layouts(tmp_path):
-    pairs = {"train": [_layered_pair(1, "a"), _layered_pair(2, "b")], "test": [_layered_pair(3, "c")]}
+    pairs = {
+        "train": [_layered_pair(1, "a"), _layered_pair(2, "b")],
+        "test": [_layered_pair(3, "c")],
+    }
     for split, items in pairs.items():
         for fmt, pair in zip(("pfm", "png"), items):
             write_pair(tmp_path / split / pair.name, pair, disparity_format=fmt)
@@ -309,10 +312,12 @@ def test_test_conditions_follow_fig5_protocol():
         setup()
         assert sim.split == "test"
         assert sim.vergence_error() == disparities[k % len(disparities)]
-        left, right = sim.render()
-        assert left.shape == (240, 320)
+        assert sim.render()[0].shape == (240, 320)
         seen.append((sim.pair.name, sim.fixation))
-    again = [(s(), (sim.pair.name, sim.fixation))[1] for s in sim.test_conditions(np.random.default_rng(1))]
+    again = [
+        (s(), (sim.pair.name, sim.fixation))[1]
+        for s in sim.test_conditions(np.random.default_rng(1))
+    ]
     assert again == seen
 
 
@@ -425,7 +430,9 @@ def test_generated_set_is_deterministic_and_splits_differ():
 
 def test_write_dataset_round_trips_through_loader(tmp_path):
     written = write_dataset(tmp_path, 2, seed=1, split="train", config=SMALL, bank=_bank())
-    write_dataset(tmp_path, 1, seed=5, split="test", config=SMALL, bank=_bank(), disparity_format="png")
+    write_dataset(
+        tmp_path, 1, seed=5, split="test", config=SMALL, bank=_bank(), disparity_format="png"
+    )
     assert [p.parent.name for p in written] == ["train", "train"]
     ds = DiskPairs(tmp_path)
     assert ds.count("train") == 2 and ds.count("test") == 1
@@ -445,6 +452,6 @@ def test_registered_env_runs_on_generated_pairs():
     env = gymnasium.make("sim_head/StereoPairs-v0", n_train=2, n_test=1)
     obs, info = env.reset(seed=0)
     assert obs["left"].shape == (240, 320) and np.isfinite(info["true_disparity"])
-    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    _, reward, *_, info = env.step(env.action_space.sample())
     assert reward == -abs(info["retinal_disparity"])
     env.close()
