@@ -1,0 +1,122 @@
+"""Agent parts and state files: exact resume, partial files, rejected files, flat images."""
+
+import numpy as np
+import pytest
+
+from aec_nodes.agent import AecAgent, AgentConfig
+from aec_nodes.bench_learning import SyntheticPlaneRig
+from aec_nodes.gassom import GassomConfig
+from aec_nodes.nac import NacConfig
+from aec_nodes.state import StateFormatError, load_state, save_state
+
+SMALL = AgentConfig(gassom=GassomConfig(n_subspaces=16, map_shape=(4, 4)),
+                    nac=NacConfig(n_features=48))
+
+
+def _run(agent, rig, frames, start):
+    actions = []
+    for k in range(start, start + frames):
+        left, right = rig.render()
+        a, res = agent.step(left, right, new_fixation=k % 10 == 0)
+        rig.apply_vergence_delta(rig.vergence_actions[a])
+        if k % 10 == 9:
+            rig.saccade_to_pixel(160, 120)
+        actions.append(a)
+    return actions
+
+
+def _flat(state, prefix=""):
+    out = {}
+    for k, v in state.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}/"))
+        else:
+            out[prefix + k] = np.asarray(v)
+    return out
+
+
+def _assert_same(a, b):
+    fa, fb = _flat(a), _flat(b)
+    assert fa.keys() == fb.keys()
+    for k in fa:
+        assert np.array_equal(fa[k], fb[k]), k
+
+
+def test_save_load_continue_equals_uninterrupted(tmp_path):
+    rig_a = SyntheticPlaneRig(seed=3, n_train=2, n_test=1)
+    whole = AecAgent(SMALL, seed=1)
+    acts_whole = _run(whole, rig_a, 25, 0)
+
+    rig_b = SyntheticPlaneRig(seed=3, n_train=2, n_test=1)
+    first = AecAgent(SMALL, seed=1)
+    acts = _run(first, rig_b, 15, 0)
+    path = save_state(tmp_path / "agent", first.state_dict())
+    resumed = AecAgent(SMALL, seed=99).load_state_dict(load_state(path))
+    acts += _run(resumed, rig_b, 10, 15)
+
+    assert acts == acts_whole
+    _assert_same(resumed.state_dict(), whole.state_dict())
+
+
+def test_partial_files_restore_one_part(tmp_path):
+    src = AecAgent(SMALL, seed=1)
+    rig = SyntheticPlaneRig(seed=0, n_train=2, n_test=1)
+    _run(src, rig, 12, 0)
+    enc_path = save_state(tmp_path / "enc.npz", {"encoder": src.encoder.state_dict()})
+    dst = AecAgent(SMALL, seed=2)
+    policy_before = dst.policy.state_dict()
+    dst.load_state_dict(load_state(enc_path))
+    _assert_same(dst.encoder.state_dict(), src.encoder.state_dict())
+    _assert_same(dst.policy.state_dict(), policy_before)
+
+
+def test_incompatible_files_are_rejected(tmp_path):
+    agent = AecAgent(SMALL, seed=0)
+    path = save_state(tmp_path / "a.npz", agent.state_dict())
+    other = AecAgent(AgentConfig(gassom=SMALL.gassom, nac=SMALL.nac, scaling="l2"), seed=0)
+    with pytest.raises(StateFormatError, match="another configuration"):
+        other.load_state_dict(load_state(path))
+    bad = tmp_path / "old.npz"
+    np.savez(bad, __format__=np.array("aec-state"), __version__=np.array(0))
+    with pytest.raises(StateFormatError, match="version 0"):
+        load_state(bad)
+    np.savez(tmp_path / "foreign.npz", x=np.zeros(3))
+    with pytest.raises(StateFormatError, match="not an"):
+        load_state(tmp_path / "foreign.npz")
+    (tmp_path / "junk.npz").write_text("not a zip")
+    with pytest.raises(StateFormatError, match="readable"):
+        load_state(tmp_path / "junk.npz")
+
+
+def test_flat_and_constant_images_give_finite_outputs():
+    agent = AecAgent(SMALL, seed=0)
+    flat = np.full((240, 320), 77, np.uint8)
+    for k in range(12):
+        a, res = agent.step(flat, flat, new_fixation=k % 10 == 0)
+        assert 0 <= a < 11
+        assert np.isfinite(res.pooled).all() and np.isfinite(res.reward)
+    assert all(np.isfinite(g.bases_).all() for g in agent.encoder.gassoms.values())
+
+
+def test_evaluation_mode_changes_nothing():
+    agent = AecAgent(SMALL, seed=0)
+    rig = SyntheticPlaneRig(seed=0, n_train=2, n_test=1)
+    _run(agent, rig, 11, 0)
+    before = agent.state_dict()
+    left, right = rig.render()
+    for k in range(5):
+        agent.step(left, right, new_fixation=k == 0, learn=False, greedy=True)
+    _assert_same(agent.state_dict(), before)
+
+
+def test_encoder_features_are_scaled_per_spec():
+    agent = AecAgent(SMALL, seed=0)
+    rig = SyntheticPlaneRig(seed=1, n_train=2, n_test=1)
+    norms = []
+    for k in range(30):
+        left, right = rig.render()
+        res = agent.observe(left, right, new_fixation=k % 10 == 0)
+        norms.append(np.linalg.norm(res.pooled))
+        assert res.reward == pytest.approx(-np.mean(list(res.errors.values())))
+        rig.saccade_to_pixel(0, 0)
+    assert max(norms) <= 1.0 + 1e-6 and max(norms) > 0.05
