@@ -229,7 +229,29 @@ def _qos_text(qos: Sequence[Qos]) -> str:
     return _dump_yaml(dump_qos_v9(list(qos))).strip() if qos else ""
 
 
-class BagWriter(Writer):
+class _OpenClose:
+    """``with obj:`` = ``obj.open()`` ... ``obj.close()``, for the writer and the reader."""
+
+    def open(self) -> None:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        raise NotImplementedError
+
+    def __enter__(self) -> Self:
+        self.open()
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+
+class BagWriter(_OpenClose, Writer):
     """rosbag2 MCAP bag writer: version 9, zstd chunks, QoS metadata, split by size or duration.
 
     Parameters
@@ -271,18 +293,6 @@ class BagWriter(Writer):
         self._topics: dict[int, _TopicStats] = {}
         self._by_topic: dict[str, Connection] = {}
         self._last_flush = time.monotonic()
-
-    def __enter__(self) -> Self:
-        self.open()
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
 
     @property
     def bytes_written(self) -> int:
@@ -391,7 +401,7 @@ def _parse_qos_text(text: str) -> list[Qos]:
         return []
 
 
-class BagReader:
+class BagReader(_OpenClose):
     """Reads a bag directory (with or without metadata.yaml) or a bare ``.mcap`` file.
 
     ``messages`` yields :class:`Message` in receive-time order across split files;
@@ -420,18 +430,6 @@ class BagReader:
         self.typestore = typestore if typestore is not None else jazzy_typestore()
         self._readers: list[Reader] = []
         self._registered: set[str] = set()
-
-    def __enter__(self) -> Self:
-        self.open()
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
 
     def _hint(self) -> str:
         return f"if the recording was cut off, run `aec-bag reindex {self.path}`"

@@ -81,6 +81,7 @@ def publisher(ros_domain_id: int) -> Iterator[dict]:
         sent["n"] += 1
 
     node.create_timer(0.02, tick)
+    sent["subscribers"] = chatter.get_subscription_count
     executor = SingleThreadedExecutor(context=ctx)
     executor.add_node(node)
     thread = threading.Thread(target=executor.spin, daemon=True)
@@ -100,13 +101,13 @@ def _start_recorder(bag: Path, *params: str) -> subprocess.Popen:
                             stderr=subprocess.STDOUT, text=True)
 
 
-def _wait_for_messages(proc: subprocess.Popen, bag: Path, seconds: float) -> None:
-    """Let the recorder discover and record for ``seconds`` after its first file exists."""
-    deadline = time.monotonic() + 20
-    while not list(bag.glob("*.mcap")):
+def _wait_for_messages(proc: subprocess.Popen, publisher: dict, seconds: float) -> None:
+    """Record for ``seconds`` once the recorder has subscribed (DDS discovery can take 3 s)."""
+    deadline = time.monotonic() + 30
+    while publisher["subscribers"]() < 1:
         assert proc.poll() is None, proc.communicate()[0]
-        assert time.monotonic() < deadline, "recorder did not start"
-        time.sleep(0.1)
+        assert time.monotonic() < deadline, "recorder did not subscribe"
+        time.sleep(0.05)
     time.sleep(seconds)
 
 
@@ -116,7 +117,7 @@ def test_records_topics_and_closes_cleanly_on_sigint(publisher: dict, tmp_path: 
     proc = _start_recorder(bag, "-p", "topics:=[/test/chatter, /test/cam/image_raw]",
                            "-p", "image_decimation:=2")
     try:
-        _wait_for_messages(proc, bag, 2.5)
+        _wait_for_messages(proc, publisher, 2.0)
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=15)
     finally:
@@ -145,7 +146,7 @@ def test_sigkilled_recording_is_recovered_by_reindex(publisher: dict, tmp_path: 
     proc = _start_recorder(bag, "-p", "all:=true", "-p", "exclude:=^/(rosout|parameter_events)$",
                            "-p", "flush_interval:=0.2")
     try:
-        _wait_for_messages(proc, bag, 2.0)
+        _wait_for_messages(proc, publisher, 2.0)
         proc.send_signal(signal.SIGKILL)
         proc.communicate(timeout=10)
     finally:
