@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ExperimentConfig", "RewardMonitor", "evaluate_checkpoint", "run_experiment", "main"]
+__all__ = ["ExperimentConfig", "RewardMonitor", "default_ros_env", "evaluate_checkpoint", "run_experiment", "main"]
 
 ROOT = Path(__file__).resolve().parents[1]
 GRAPH = ROOT / "ros_ws" / "graphs" / "train_head.yaml"
@@ -117,6 +117,13 @@ def _pairs(ckpt_dir: Path) -> dict[int, tuple[Path, Path]]:
         if pol.exists():
             out[frames] = (enc, pol)
     return out
+
+
+def default_ros_env() -> None:
+    """Unless the user chose them: a ROS_DOMAIN_ID of this run's own (so parallel runs on one
+    machine never cross-talk; printed, so the topics can be watched) and localhost discovery."""
+    os.environ.setdefault("ROS_DOMAIN_ID", str(random.Random(os.getpid()).randint(120, 220)))
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 
 class RewardMonitor:
@@ -201,8 +208,7 @@ def run_experiment(cfg: ExperimentConfig, *, out=sys.stdout) -> dict:
     if run_dir.exists():
         raise FileExistsError(f"{run_dir} exists already, not overwriting; pick another --run-name")
     (run_dir / "checkpoints").mkdir(parents=True)
-    os.environ.setdefault("ROS_DOMAIN_ID", str(random.Random(os.getpid()).randint(120, 220)))
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    default_ros_env()
 
     def say(text: str) -> None:
         print(text, file=out, flush=True)

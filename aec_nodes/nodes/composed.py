@@ -7,7 +7,8 @@ lock-step runs deterministic. Usage (normally through ``aec-launch --composed``)
 
     python -m aec_nodes.nodes.composed <graph.yaml> --ros-args --params-file <params.yaml>
 
-Each graph node needs ``class`` and a key equal to the node's own name, since the class names
+Nodes with a ``close()`` method (the recorder) are closed before they are destroyed. Each graph
+node needs ``class`` and a key equal to the node's own name, since the class names
 itself and the file's parameter section is looked up by that name.
 """
 
@@ -66,6 +67,9 @@ def main(args: Sequence[str] | None = None) -> int:
         pass
     finally:
         for node in nodes:
+            close = getattr(node, "close", None)
+            if callable(close):  # nodes holding files (the recorder) finish them first
+                close()
             node.destroy_node()
         rclpy.try_shutdown()
     return 0

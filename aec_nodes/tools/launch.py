@@ -20,7 +20,7 @@ file the ros2 launch files of ``ros_ws/src/aec_nodes/launch`` load), updated by 
 ``params``, then by ``--set`` and ``--initial-state``.
 
 Behaviour: every child runs in its own process group with ``ROS_AUTOMATIC_DISCOVERY_RANGE=
-LOCALHOST`` unless the caller set it (ROS_DOMAIN_ID is inherited); each child's output lines are
+LOCALHOST`` and one BLAS thread unless the caller set them (ROS_DOMAIN_ID is inherited); each child's output lines are
 prefixed ``[node]``; Ctrl-C/SIGTERM stops all groups (SIGINT, then SIGTERM, then SIGKILL); when
 any child exits the rest are stopped and the launcher exits with status 1 if that child failed,
 else 0. Children also get SIGTERM if the launcher itself dies (``PR_SET_PDEATHSIG``), so no
@@ -205,9 +205,18 @@ def ros_params_document(nodes: Sequence[NodeSpec]) -> dict[str, Any]:
     }
 
 
+_BLAS_THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 def _child_env() -> dict[str, str]:
+    """The children's environment: the caller's, plus localhost discovery and one BLAS thread
+    per process (unless set): a graph is several busy processes, and a BLAS pool in each
+    oversubscribes the cores (measured here: a GASSOM frame 6x slower with 2 threads per node
+    on a loaded 2-core machine)."""
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    for var in _BLAS_THREADS:
+        env.setdefault(var, "1")
     env["PYTHONUNBUFFERED"] = "1"
     env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
     return env

@@ -1,0 +1,166 @@
+"""Throughput of the whole training graph in lock-step, against the in-process driver.
+
+``python -m aec_nodes.bench_graph [--frames 300] [--warmup 40] [--saccades lbaim] [--profile]``
+
+Runs ``ros_ws/graphs/train_head.yaml`` without the recorder (the head renders with the fast
+renderer, the four aec nodes learn) for ``warmup + frames`` frames, once as one process per node
+and once composed on one executor, and times the same schedule with the in-process driver
+(:class:`aec_nodes.training.Trainer`, same seed and scene). Prints ``name: value`` lines::
+
+    graph_processes_fps: X      graph_composed_fps: Y      in_process_fps: Z
+
+``--profile`` also runs the composed graph inside this process under cProfile and prints where
+the time goes (top functions by own time).
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import pstats
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from aec_nodes.experiment import GRAPH, ROOT, RewardMonitor, default_ros_env
+from aec_nodes.tools.launch import (
+    GraphSpec,
+    apply_overrides,
+    graph_document,
+    load_graph,
+    ros_params_document,
+)
+
+__all__ = ["benchmark_graph", "bench_graph", "bench_in_process", "profile_composed", "main"]
+
+
+def benchmark_graph(saccades: str, seed: int) -> GraphSpec:
+    """The training graph without the recorder, for ``saccades`` and ``seed``."""
+    graph = load_graph(GRAPH)
+    graph = GraphSpec(graph.name, tuple(n for n in graph.nodes if n.name != "recorder"))
+    sets = [f"saliency.kind={saccades}", "sim_head.stall_timeout=1.0"]
+    sets += [f"{n}.seed={seed}" for n in ("sim_head", "encoder", "vergence_policy", "saccade_scheduler")]
+    return apply_overrides(graph, sets)
+
+
+def _timed(monitor: RewardMonitor, warmup: int, frames: int, alive, timeout: float) -> float:
+    """Frames/s between the first reward of frame ``warmup`` and of frame ``warmup + frames``."""
+    deadline = time.monotonic() + timeout
+    t0 = None
+    while monitor.frame < warmup + frames:
+        monitor.spin_for(0.05)
+        if t0 is None and monitor.frame >= warmup:
+            t0, f0 = time.perf_counter(), monitor.frame
+        if not alive() or time.monotonic() > deadline:
+            msg = f"the graph stopped or stalled at frame {monitor.frame}"
+            raise RuntimeError(msg)
+    return (monitor.frame - f0) / (time.perf_counter() - t0)
+
+
+def bench_graph(graph: GraphSpec, *, composed: bool, warmup: int, frames: int) -> float:
+    """Lock-step frames/s of ``graph`` started by the launcher (processes or composed)."""
+    with tempfile.TemporaryDirectory(prefix="aec-bench-") as tmp:
+        path = Path(tmp) / "graph.yaml"
+        path.write_text(yaml.safe_dump(graph_document(graph)))
+        argv = [sys.executable, "-m", "aec_nodes.tools.launch", str(path)]
+        log = (Path(tmp) / "launch.log").open("w")
+        launcher = subprocess.Popen(argv + (["--composed"] if composed else []), stdout=log,
+                                    stderr=subprocess.STDOUT, cwd=ROOT)  # fmt: skip
+        monitor = RewardMonitor()
+        try:
+            return _timed(monitor, warmup, frames, lambda: launcher.poll() is None, 300.0)
+        except RuntimeError as exc:
+            log.flush()
+            raise RuntimeError(f"{exc}:\n{(Path(tmp) / 'launch.log').read_text()[-3000:]}") from None
+        finally:
+            monitor.close()
+            launcher.terminate()
+            launcher.wait(timeout=60)
+            log.close()
+
+
+def bench_in_process(saccades: str, seed: int, *, warmup: int, frames: int) -> float:
+    """Frames/s of the in-process driver on the same schedule (no ROS)."""
+    from aec_nodes.training import SaccadeChooser, Trainer, TrainingConfig, default_agent, make_rig
+
+    trainer = Trainer(
+        make_rig("head", seed=seed), default_agent(seed),
+        TrainingConfig(frames=warmup + frames, progress_every=0),
+        saccades=SaccadeChooser(saccades, np.random.default_rng([seed, 1])), log=None,
+    )  # fmt: skip
+    for _ in range(warmup):
+        trainer.frame_step()
+    t0 = time.perf_counter()
+    for _ in range(frames):
+        trainer.frame_step()
+    return frames / (time.perf_counter() - t0)
+
+
+def profile_composed(graph: GraphSpec, *, warmup: int, frames: int, top: int = 25) -> str:
+    """cProfile of the composed graph spun in this process; the report's text."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from aec_nodes.nodes.composed import build_nodes
+
+    with tempfile.TemporaryDirectory(prefix="aec-bench-") as tmp:
+        params = Path(tmp) / "params.yaml"
+        params.write_text(yaml.safe_dump(ros_params_document(graph.nodes)))
+        rclpy.init(args=["bench", "--ros-args", "--params-file", str(params)])
+        nodes = build_nodes(graph)
+        executor = SingleThreadedExecutor()
+        for node in nodes:
+            executor.add_node(node)
+        encoder = next(n for n in nodes if n.get_name() == "encoder")
+        try:
+            while encoder.checkpoints.frames < warmup:
+                executor.spin_once(timeout_sec=0.1)
+            profiler = cProfile.Profile()
+            profiler.enable()
+            t0 = time.perf_counter()
+            while encoder.checkpoints.frames < warmup + frames:
+                executor.spin_once(timeout_sec=0.1)
+            elapsed = time.perf_counter() - t0
+            profiler.disable()
+        finally:
+            for node in nodes:
+                node.destroy_node()
+            rclpy.try_shutdown()
+    text = io.StringIO()
+    text.write(f"profiled_composed_fps: {frames / elapsed:.1f}\n")
+    pstats.Stats(profiler, stream=text).sort_stats("tottime").print_stats(top)
+    return text.getvalue()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m aec_nodes.bench_graph", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--frames", type=int, default=300, help="timed frames per run")
+    parser.add_argument("--warmup", type=int, default=40, help="untimed frames first")
+    parser.add_argument("--saccades", default="lbaim")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--profile", action="store_true", help="also cProfile the composed graph")
+    args = parser.parse_args(argv)
+    default_ros_env()
+    graph = benchmark_graph(args.saccades, args.seed)
+    runs = dict(warmup=args.warmup, frames=args.frames)
+    x = bench_graph(graph, composed=False, **runs)
+    print(f"graph_processes_fps: {x:.1f}", flush=True)
+    y = bench_graph(graph, composed=True, **runs)
+    print(f"graph_composed_fps: {y:.1f}", flush=True)
+    z = bench_in_process(args.saccades, args.seed, **runs)
+    print(f"in_process_fps: {z:.1f}", flush=True)
+    print(f"composed_over_in_process: {y / z:.2f}")
+    if args.profile:
+        print(profile_composed(graph, **runs))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
