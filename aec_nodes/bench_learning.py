@@ -83,13 +83,20 @@ class SyntheticPlaneRig:
         self.test_inputs = int(test_inputs)
         self._margin = self.shift_limit + self.disparity_range
         h, w = eye_size
-        tex_shape = (h + 64, w + 2 * self._margin + 64)
-        bank_rng = np.random.default_rng([seed, 7])
-        self._textures = {
-            "train": [pink_texture(tex_shape, bank_rng) for _ in range(n_train)],
-            "test": [pink_texture(tex_shape, bank_rng) for _ in range(n_test)],
-        }
+        self._tex_shape = (h + 64, w + 2 * self._margin + 64)
+        self._bank_seed = seed
+        self._counts = {"train": int(n_train), "test": int(n_test)}
+        self._cache: dict[tuple[str, int], np.ndarray] = {}
         self.reset(seed)
+
+    def _texture(self, split: str, index: int) -> np.ndarray:
+        """Texture ``index`` of ``split``: a pure function of (seed, split, index), made lazily."""
+        key = (split, index)
+        t = self._cache.get(key)
+        if t is None:
+            rng = np.random.default_rng([self._bank_seed, 7, split == "test", index])
+            t = self._cache[key] = pink_texture(self._tex_shape, rng)
+        return t
 
     def reset(self, seed: int | None = None) -> None:
         """New generator (if seeded), zero shift, a random training fixation."""
@@ -99,8 +106,8 @@ class SyntheticPlaneRig:
         self.randomize_scene("train")
 
     def _place(self, rng: np.random.Generator, split: str) -> tuple[int, int, int, int]:
-        tex = int(rng.integers(len(self._textures[split])))
-        t = self._textures[split][tex]
+        tex = int(rng.integers(self._counts[split]))
+        t = self._texture(split, tex)
         h, w = self.eye_size
         y = int(rng.integers(0, t.shape[0] - h + 1))
         x = int(rng.integers(self._margin, t.shape[1] - w - self._margin + 1))
@@ -112,13 +119,13 @@ class SyntheticPlaneRig:
 
     def randomize_scene(self, split: str = "train") -> None:
         """New texture, position and true disparity from ``split``; the shift is kept."""
-        if split not in self._textures:
+        if split not in self._counts:
             raise ValueError(f"expected split 'train' or 'test', got {split!r}")
         self._set(split, *self._place(self._rng, split))
 
     def saccade_to_pixel(self, u: float, v: float) -> None:
         """A new plane (the target pixel is irrelevant on a uniform plane); shift kept."""
-        self.randomize_scene(self.split)
+        self._set(self.split, *self._place(self._rng, self.split))
 
     def apply_vergence_delta(self, delta: float) -> None:
         """Shift += delta (rounded), clamped to +-shift_limit."""
@@ -133,7 +140,7 @@ class SyntheticPlaneRig:
 
     def render(self) -> tuple[np.ndarray, np.ndarray]:
         """(left, right) uint8 windows, the right one displaced by the retinal disparity."""
-        t = self._textures[self.split][self.texture]
+        t = self._texture(self.split, self.texture)
         h, w = self.eye_size
         r = self.shift - self.disparity
         left = t[self.y : self.y + h, self.x : self.x + w]

@@ -1,0 +1,114 @@
+"""In-process driver: schedule, evaluation leaves training untouched, determinism."""
+
+import io
+
+import numpy as np
+import pytest
+
+from aec_nodes.agent import AecAgent, AgentConfig
+from aec_nodes.bench_learning import SyntheticPlaneRig, main
+from aec_nodes.gassom import GassomConfig
+from aec_nodes.nac import NacConfig
+from aec_nodes.training import SaccadeChooser, Trainer, TrainingConfig
+from aec_nodes.vergence_eval import evaluate_vergence
+
+SMALL = AgentConfig(gassom=GassomConfig(n_subspaces=16, map_shape=(4, 4)),
+                    nac=NacConfig(n_features=48))
+
+
+class CountingRig(SyntheticPlaneRig):
+    """Records the schedule events the driver causes."""
+
+    def __init__(self, **kw):
+        self.events = []
+        super().__init__(**kw)
+
+    def saccade_to_pixel(self, u, v):
+        self.events.append("saccade")
+        super().saccade_to_pixel(u, v)
+
+    def randomize_scene(self, split="train"):
+        self.events.append(f"scene:{split}")
+        super().randomize_scene(split)
+
+
+def _rig(**kw):
+    return CountingRig(seed=0, n_train=2, n_test=1, test_inputs=1,
+                       test_disparities=(-4, 0, 4), **kw)
+
+
+def test_schedule_saccades_scene_changes_and_checkpoints():
+    rig = _rig()
+    rig.events.clear()
+    cfg = TrainingConfig(frames=60, frames_per_fixation=10, fixations_per_scene=3,
+                         n_checkpoints=2, eval_conditions=None, progress_every=0)
+    trainer = Trainer(rig, AecAgent(SMALL, seed=0), cfg, log=None)
+    cps = trainer.run()
+    assert [c.frame for c in cps] == [0, 30, 60]
+    assert all(np.isfinite(c.rmse) and len(c.evaluation.final_errors) == 3 for c in cps)
+    # every evaluation ends with a new training scene; fixations 1, 2 after it saccade, and
+    # fixation 3 (a scene change by the schedule) coincides with the next evaluation
+    assert rig.events == ["scene:train", "saccade", "saccade"] * 2 + ["scene:train"]
+    assert trainer.frame_ == 60
+    assert len(trainer.fixation_errors_) == 6
+
+
+def test_evaluation_leaves_agent_state_untouched():
+    agent = AecAgent(SMALL, seed=0)
+    rig = _rig()
+    trainer = Trainer(rig, agent, TrainingConfig(frames=20, n_checkpoints=1, progress_every=0),
+                      log=None)
+    for _ in range(15):
+        trainer.frame_step()
+    before = agent.encoder.coarse_bases.copy(), agent.policy.nac.theta_.copy(), \
+        agent.policy.nac.rng.bit_generator.state, agent.encoder.scaler.count_
+    ev = evaluate_vergence(agent, rig, np.random.default_rng(0))
+    after = agent.encoder.coarse_bases, agent.policy.nac.theta_, \
+        agent.policy.nac.rng.bit_generator.state, agent.encoder.scaler.count_
+    assert np.array_equal(before[0], after[0]) and np.array_equal(before[1], after[1])
+    assert before[2] == after[2] and before[3] == after[3]
+    assert ev.unit == "px" and ev.initial_errors.tolist() == [-4.0, 0.0, 4.0]
+
+
+def test_same_seed_same_run():
+    def run():
+        agent = AecAgent(SMALL, seed=5)
+        t = Trainer(_rig(), agent, TrainingConfig(frames=30, n_checkpoints=1, progress_every=10),
+                    log=io.StringIO())
+        cps = t.run()
+        return [c.rmse for c in cps], agent.policy.nac.theta_.copy(), t.log.getvalue()
+
+    (r1, th1, log1), (r2, th2, _) = run(), run()
+    assert r1 == r2 and np.array_equal(th1, th2)
+    assert "frames 10 fps" in log1 and "checkpoint frame 30" in log1
+
+
+def test_saccade_chooser_inhibits_return_and_validates():
+    chooser = SaccadeChooser("random", np.random.default_rng(0))
+    img = np.zeros((240, 320), np.uint8)
+    bases = np.zeros((16, 200, 2), np.float32)
+    targets = [chooser.choose(img, img, bases) for _ in range(50)]
+    assert all(0 <= u < 320 and 0 <= v < 240 for u, v in targets)
+    # the current fixation (image centre) is inhibited: no target lands right on it
+    assert min(np.hypot(u - 160, v - 120) for u, v in targets) > 2
+    with pytest.raises(ValueError, match="saccade policy"):
+        SaccadeChooser("nope", np.random.default_rng(0))
+
+
+def test_bench_learning_prints_results_and_writes_curve(tmp_path, capsys):
+    main(["--frames", "20", "--checkpoints", "1", "--env", "synthetic", "--eval-conditions",
+          "3", "--final-eval-conditions", "3", "--out", str(tmp_path), "--progress-every", "0"])
+    out = capsys.readouterr().out
+    lines = dict(line.split(": ") for line in out.strip().splitlines())
+    assert {"rmse_at_0", "rmse_at_20", "rmse_untrained", "rmse_final",
+            "frames_to_rmse_below_1"} <= lines.keys()
+    assert float(lines["rmse_final"]) >= 0
+    assert list(tmp_path.glob("*.csv")) and list(tmp_path.glob("*.png"))
+
+
+def test_scene_changes_every_fixations_per_scene():
+    rig = _rig()
+    rig.events.clear()
+    cfg = TrainingConfig(frames=60, fixations_per_scene=2, n_checkpoints=1, progress_every=0)
+    Trainer(rig, AecAgent(SMALL, seed=0), cfg, log=None).run()
+    assert rig.events == ["scene:train", "saccade"] * 3 + ["scene:train"]
