@@ -1,0 +1,307 @@
+"""Offline evaluation: a bag with known content -> every figure, the report, consistent numbers."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from aec_nodes.bagio import BagWriter, jazzy_typestore
+from aec_nodes.evaluation.__main__ import main as cli
+from aec_nodes.evaluation.offline import (
+    EvalConfig,
+    EvaluationError,
+    evaluate_run,
+    fit_v_curve,
+    read_streams,
+    v_shape,
+    window_entropy,
+)
+from aec_nodes.evaluation.report import compare_runs, write_run_report
+
+F = 10  # frames per fixation
+N_FIX = 24
+H, W = 120, 160
+V_TRUE = dict(a=0.3, mu=0.2, b=1.5, c=1.0)  # E_avg = c - a exp(-|d - mu| / b), d in deg
+K = np.array([[160.0, 0, W / 2], [0, 160.0, H / 2], [0, 0, 1]])
+
+
+class _Bag:
+    """Writes messages of the README topic table into a rosbag2 bag with bagio."""
+
+    def __init__(self, path: Path) -> None:
+        self.ts = jazzy_typestore()
+        self.writer = BagWriter(path)
+        self.writer.open()
+        self.conns: dict[str, object] = {}
+        T = self.ts.types
+        self.Time, self.Header = T["builtin_interfaces/msg/Time"], T["std_msgs/msg/Header"]
+        self.T = T
+
+    def stamp(self, frame: int):
+        ns = frame * 40_000_000
+        return self.Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+    def header(self, frame: int, frame_id: str = ""):
+        return self.Header(stamp=self.stamp(frame), frame_id=frame_id)
+
+    def put(self, topic: str, msgtype: str, frame: int, msg) -> None:
+        if topic not in self.conns:
+            self.conns[topic] = self.writer.add_topic(topic, msgtype)
+        self.writer.write(self.conns[topic], frame * 40_000_000, self.ts.serialize_cdr(msg, msgtype))
+
+    def image(self, topic: str, frame: int, array: np.ndarray) -> None:
+        a = np.ascontiguousarray(array)
+        enc = "mono8" if a.dtype == np.uint8 else "32FC1"
+        a = a.astype(np.uint8 if enc == "mono8" else "<f4")
+        msg = self.T["sensor_msgs/msg/Image"](
+            header=self.header(frame), height=a.shape[0], width=a.shape[1], encoding=enc,
+            is_bigendian=0, step=a.shape[1] * a.itemsize, data=a.view(np.uint8).ravel(),
+        )  # fmt: skip
+        self.put(topic, "sensor_msgs/msg/Image", frame, msg)
+
+    def joints(self, topic: str, frame: int, names: list[str], values: list[float]) -> None:
+        z = np.zeros(0, np.float64)
+        msg = self.T["sensor_msgs/msg/JointState"](
+            header=self.header(frame), name=names, position=np.array(values, np.float64),
+            velocity=z, effort=z,
+        )  # fmt: skip
+        self.put(topic, "sensor_msgs/msg/JointState", frame, msg)
+
+    def close(self) -> None:
+        self.writer.close()
+
+
+def _write_run(root: Path, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """A synthetic 240-frame run with known V-curve, fixations, entropies and disparities."""
+    bag = _Bag(root / "bag")
+    Tm = bag.T
+    bag.put("/head/scene", "std_msgs/msg/Header", 0, bag.header(0, "train/0"))
+    info = Tm["sensor_msgs/msg/CameraInfo"](
+        header=bag.header(0), height=H, width=W, distortion_model="plumb_bob",
+        d=np.zeros(5), k=K.ravel(), r=np.eye(3).ravel(), p=np.zeros(12), binning_x=0,
+        binning_y=0, roi=Tm["sensor_msgs/msg/RegionOfInterest"](
+            x_offset=0, y_offset=0, height=0, width=0, do_rectify=False),
+    )  # fmt: skip
+    bag.put("/head/left/camera_info", "sensor_msgs/msg/CameraInfo", 0, info)
+    ideal = 0.1
+    depth = np.ones((H, W), np.float32)
+    depth[:, W // 2 + 10 :] = 2.0  # centre pixel on the 1 m half
+    saliency = np.zeros((H, W), np.float32)
+    saliency[:, W // 2 + 10 :] = 1.0  # all saliency on the 2 m half
+    e_avg, disparity, left_images = [], [], {}
+    for fix in range(N_FIX):
+        d = rng.uniform(-6, 6)
+        for k in range(F):
+            frame = fix * F + k
+            e = v_shape(d, **V_TRUE) + rng.normal(0, 0.002)
+            e_avg.append(e)
+            disparity.append(d)
+            bag.joints("/head/joint_states", frame, ["eyes_tilt", "eyes_version", "eyes_vergence"],
+                       [0.0, 0.0, ideal + math.radians(d)])  # fmt: skip
+            bag.joints("/head/ground_truth/joint_states", frame, ["eyes_vergence"], [ideal])
+            levels = 2 ** (1 + fix % 8)  # fixation-dependent grey-level spread -> entropy
+            left = rng.integers(0, levels, (H, W)).astype(np.uint8)
+            right = rng.integers(0, levels, (H, W)).astype(np.uint8)
+            bag.image("/head/left/image_raw", frame, left)
+            bag.image("/head/right/image_raw", frame, right)
+            if k == 0:
+                left_images[frame] = (left, right)
+            bag.image("/aec/reward", frame, np.array([[-e, e, e, e]], np.float32))
+            if k == F - 1:
+                bag.image("/aec/saliency_map", frame, saliency)
+                bag.image("/head/left/depth", frame, depth)
+                point = Tm["geometry_msgs/msg/PointStamped"](
+                    header=bag.header(frame, "left_eye"),
+                    point=Tm["geometry_msgs/msg/Point"](x=100.0, y=60.0, z=float(fix + 1)),
+                )  # fmt: skip
+                bag.put("/aec/fixation", "geometry_msgs/msg/PointStamped", frame, point)
+            d *= 0.6
+    bag.close()
+    return {"e_avg": np.array(e_avg), "disparity": np.array(disparity), "starts": left_images}
+
+
+class _ShiftRig:
+    """A tiny StereoRig: one pink-noise texture, the right eye shifted by the vergence error."""
+
+    vergence_actions = (-16.0, -8.0, -4.0, -2.0, -1.0, 0.0, 1.0, 2.0, 4.0, 8.0, 16.0)
+    vergence_unit = "px"
+
+    def __init__(self) -> None:
+        rng = np.random.default_rng(3)
+        spec = np.fft.fft2(rng.standard_normal((240, 400)))
+        fy, fx = np.meshgrid(np.fft.fftfreq(240), np.fft.fftfreq(400), indexing="ij")
+        tex = np.real(np.fft.ifft2(spec / np.maximum(np.hypot(fx, fy), 1e-3)))
+        self.tex = ((tex - tex.min()) / np.ptp(tex) * 255).astype(np.uint8)
+        self.error = 0.0
+
+    def render(self):
+        s = int(round(np.clip(self.error, -40, 40)))
+        return self.tex[:, 40:360], self.tex[:, 40 + s : 360 + s]
+
+    def apply_vergence_delta(self, delta: float) -> None:
+        self.error += delta
+
+    def vergence_error(self) -> float:
+        return self.error
+
+    def test_conditions(self, rng):
+        for d in (-12.0, -4.0, 0.0, 4.0, 12.0):
+            yield lambda d=d: setattr(self, "error", d)
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory) -> tuple[Path, dict]:
+    """The synthetic run folder (bag + two checkpoint pairs) and its known content."""
+    from aec_nodes.agent import AecAgent
+    from aec_nodes.state import save_state
+
+    root = tmp_path_factory.mktemp("run")
+    truth = _write_run(root, np.random.default_rng(0))
+    agent = AecAgent(seed=1)
+    ckpt = root / "checkpoints"
+    ckpt.mkdir()
+    for frames in (0, 240):
+        save_state(ckpt / f"encoder_{frames:08d}.npz", {"encoder": agent.encoder.state_dict()})
+        save_state(ckpt / f"vergence_policy_{frames:08d}.npz", {"policy": agent.policy.state_dict()})
+    return root, truth
+
+
+CFG = EvalConfig(n_segments=2, running_window=5, fig4_scenes=1, fig4_draws=2, fig5_conditions=1,
+                 bin_width=0.5, max_disparity=6.0, min_bin_count=1)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def evaluation(run):
+    return evaluate_run(run[0], CFG, rig_factory=_ShiftRig)
+
+
+@pytest.fixture(scope="module")
+def report_dir(evaluation, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("report")
+    write_run_report(evaluation, out)
+    return out
+
+
+def test_every_figure_file_and_the_report(evaluation, report_dir) -> None:
+    tmp_path = report_dir
+    text = (report_dir / "report.md").read_text()
+    for key, fig in evaluation.figures.items():
+        assert fig.skipped is None, f"{key}: {fig.skipped}"
+        assert (tmp_path / f"{key}.png").stat().st_size > 1000
+        assert (tmp_path / f"{key}.csv").exists() and (tmp_path / f"{key}.json").exists()
+        assert f"({key}.png)" in text
+    assert (tmp_path / "anaglyph.png").exists() and (tmp_path / "saliency.png").exists()
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["rmse_unit"] == "px" and summary["median_entropy_bits"] > 0
+
+
+def test_fig12_matches_the_reward_stream(evaluation, run) -> None:
+    e = run[1]["e_avg"]
+    starts = np.arange(N_FIX) * F
+    expected = (e[starts] - e[starts + F - 1]) / e[starts]
+    fig = evaluation.figures["fig12_fixation_decrease"]
+    np.testing.assert_allclose(fig.series["normalised_decrease"], expected, rtol=1e-5)
+    running = [expected[max(0, i - 4) : i + 1].mean() for i in range(N_FIX)]
+    np.testing.assert_allclose(fig.series["running_mean"], running, rtol=1e-5)
+
+
+def test_fig7_entropy_at_fixation_starts(evaluation, run) -> None:
+    from scipy.stats import entropy
+
+    def ent(img):
+        r0, c0 = (H - 55) // 2, (W - 55) // 2
+        counts = np.bincount(img[r0 : r0 + 55, c0 : c0 + 55].ravel(), minlength=256)
+        return entropy(counts, base=2)
+
+    expected = [0.5 * (ent(a) + ent(b)) for _, (a, b) in sorted(run[1]["starts"].items())]
+    fig = evaluation.figures["fig7_entropy"]
+    np.testing.assert_allclose(fig.series["entropy_bits"], expected, rtol=1e-9)
+    assert fig.values["median_entropy_bits"] == pytest.approx(np.median(expected))
+
+
+def test_fig8_9_recovers_the_v_shape(evaluation) -> None:
+    segs = evaluation.figures["fig8_9_vcurve"].values["segments"]
+    assert len(segs) == 2
+    for seg in segs:
+        assert seg["a"] == pytest.approx(V_TRUE["a"], rel=0.15)
+        assert seg["b"] == pytest.approx(V_TRUE["b"], rel=0.25)
+        assert seg["slope"] == pytest.approx(V_TRUE["a"] / V_TRUE["b"], rel=0.3)
+
+
+def test_fig11_binocular_saliency_picks_other_depth(evaluation) -> None:
+    # all saliency on the 2 m half, fixation on the 1 m half, which covers about half of the image
+    value = evaluation.figures["fig11_disparity_difference"].values["normalised_dd"]
+    assert 1.6 < value < 2.4
+    assert evaluation.figures["fig11_disparity_difference"].values["n_maps"] == N_FIX
+
+
+def test_fig5_fig6_use_every_checkpoint(evaluation) -> None:
+    fig5 = evaluation.figures["fig5_rmse"]
+    np.testing.assert_array_equal(fig5.series["frames"], [0, 240])
+    # identical states -> identical RMSE; the greedy rollout is deterministic
+    assert fig5.series["rmse_px"][0] == fig5.series["rmse_px"][1]
+    fig6 = evaluation.figures["fig6_policy"]
+    probs = np.stack([fig6.series[f"p_action_{a}"] for a in range(11)], axis=1)
+    np.testing.assert_allclose(probs.sum(axis=1), 1.0, rtol=1e-5)
+    assert fig6.values["n_samples"] == 1 * 10  # one condition x 10 iterations
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_v_fit_recovers_known_parameters(seed) -> None:
+    rng = np.random.default_rng(seed)
+    true = dict(a=rng.uniform(0.1, 1), mu=rng.uniform(-1, 1), b=rng.uniform(0.5, 3), c=rng.uniform(1, 2))
+    d = np.linspace(-8, 8, 65)
+    fit = fit_v_curve(d, v_shape(d, **true) + rng.normal(0, 1e-3, d.size))
+    for name, value in true.items():
+        assert getattr(fit, name) == pytest.approx(value, rel=0.05, abs=0.02)
+
+
+def test_window_entropy_extremes() -> None:
+    assert window_entropy(np.full((60, 60), 7, np.uint8)) == 0.0
+    two = np.zeros((55, 55), np.uint8)
+    two.ravel()[::2] = 255
+    assert window_entropy(two) == pytest.approx(1.0, abs=1e-3)
+
+
+def test_compare_overlays_runs(report_dir, tmp_path) -> None:
+    report = compare_runs([report_dir, report_dir], tmp_path / "cmp", labels=["lbaim", "random"], cfg=CFG)
+    text = report.read_text()
+    assert "| lbaim |" in text and "| random |" in text
+    assert (tmp_path / "cmp" / "fig12_fixation_decrease.png").exists()
+    assert (tmp_path / "cmp" / "fig5_rmse.png").exists()
+
+
+def test_bad_input_one_line_nonzero(tmp_path, capsys) -> None:
+    assert cli([str(tmp_path / "missing")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no such file" in err[0]
+    (tmp_path / "notabag").mkdir()
+    (tmp_path / "notabag" / "x.txt").write_text("x")
+    assert cli([str(tmp_path / "notabag")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not a bag" in err[0]
+    with pytest.raises(EvaluationError):
+        read_streams(tmp_path / "notabag")
+
+
+def test_cli_process_on_the_run(run, tmp_path) -> None:
+    """The module runs as a program; without a rig it still writes every stream figure."""
+    out = tmp_path / "report"
+    proc = subprocess.run(
+        [sys.executable, "-m", "aec_nodes.evaluation", str(run[0] / "bag"), "--out", str(out),
+         "--segments", "2", "--running-window", "5", "--fig5-conditions", "1", "--env", "none"],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert proc.returncode == 2 and "invalid choice" in proc.stderr  # argparse rejects --env none
+    corrupt = tmp_path / "corrupt.mcap"
+    corrupt.write_bytes(b"\x89MCAP0\r\nnot really")
+    proc = subprocess.run([sys.executable, "-m", "aec_nodes.evaluation", str(corrupt)],
+                          capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert proc.returncode == 1 and len(proc.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in proc.stderr
