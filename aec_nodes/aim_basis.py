@@ -36,14 +36,17 @@ SKIMAGE_IMAGES: tuple[str, ...] = (
 _FORMAT_VERSION = 1
 
 
-def pink_noise(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
-    """A 1/f-amplitude (natural-image spectrum) random image scaled to [0, 1], float32."""
+def pink_noise(
+    shape: tuple[int, int], rng: np.random.Generator, alpha: float = 1.0
+) -> np.ndarray:
+    """A random image with amplitude spectrum 1/f**alpha (natural images: alpha ~ 1), scaled to
+    [0, 1], float32. (sim_head.textures has the sim's own; cores may not import sim_head.)"""
     h, w = shape
     fy = np.fft.fftfreq(h)[:, None]
     fx = np.fft.rfftfreq(w)[None, :]
     f = np.sqrt(fx * fx + fy * fy)
     f[0, 0] = 1.0
-    spec = (rng.standard_normal(f.shape) + 1j * rng.standard_normal(f.shape)) / f
+    spec = (rng.standard_normal(f.shape) + 1j * rng.standard_normal(f.shape)) / f**alpha
     spec[0, 0] = 0.0
     img = np.fft.irfft2(spec, s=(h, w))
     img -= img.min()

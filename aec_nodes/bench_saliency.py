@@ -3,12 +3,16 @@
 ``python -m aec_nodes.bench_saliency [--bases FILE] [--curve]`` prints ``name: value`` lines;
 :func:`figures` is what ``python -m aec_nodes.bench`` collects.
 
-Scenes are synthetic stereo pairs (the sim is not needed): a 1/f background and three 1/f
-rectangles, each layer shifted between the eyes by its own disparity (-12..12 px, painted back
-to front), so the binocular features see both texture and depth edges. Bases are the trained
-coarse GASSOM bases when ``--bases`` gives a state file (:func:`aec_nodes.state.save_state`
-output with ``encoder/coarse/bases``) or an .npz with a ``bases`` (324, 200, 2) array; otherwise
-random orthonormal subspaces, and the ``bases:`` line says so. Fig. 4's CC (Eq. 18) is taken
+Scenes are synthetic stereo pairs (the sim is not needed): a 1/f^a background and three 1/f^a
+rectangles (a drawn in 0.5..2 per layer, so objects differ in texture), each layer shifted
+between the eyes by its own disparity (-12..12 px, painted back to front), so the binocular
+features see both texture and depth edges. Bases: ``--bases`` loads trained coarse GASSOM bases
+from a state file (:func:`aec_nodes.state.save_state` output with ``encoder/coarse/bases``) or an
+.npz with a ``bases`` (324, 200, 2) array; ``--train-frames N`` trains a fresh GASSOM for N
+frames on such scenes (10 frames per scene, as a fixation); otherwise the bases are random
+orthonormal subspaces. The ``bases:`` line says which. With random bases every feature's
+self-information is nearly independent noise, so the CC grows only like sqrt(k / 324);
+the paper's 0.9 at k = 25 needs learned, redundant features. Fig. 4's CC (Eq. 18) is taken
 over the patch grid (one value per coarse patch, the zero padding excluded), with LBAIM at the
 image centre, the policy the paper's system uses.
 """
@@ -30,7 +34,7 @@ from aec_nodes.saliency import (
     response_maps,
 )
 
-__all__ = ["stereo_scene", "random_bases", "load_bases", "saliency_ms", "fig4_curve", "figures",
+__all__ = ["stereo_scene", "random_bases", "load_bases", "train_bases", "saliency_ms", "fig4_curve", "figures",
            "main"]
 
 H, W = 240, 320
@@ -38,8 +42,11 @@ N_SUBSPACES = 324
 FIXATION = (H / 2, W / 2)
 
 
-def stereo_scene(rng: np.random.Generator, shape: tuple[int, int] = (H, W)) -> tuple[
-        np.ndarray, np.ndarray]:
+def stereo_scene(
+    rng: np.random.Generator,
+    shape: tuple[int, int] = (H, W),
+    alpha_range: tuple[float, float] = (0.5, 2.0),
+) -> tuple[np.ndarray, np.ndarray]:
     """A uint8 stereo pair of four 1/f layers at different disparities (see module docstring)."""
     h, w = shape
     left = np.zeros(shape, np.float32)
@@ -51,7 +58,7 @@ def stereo_scene(rng: np.random.Generator, shape: tuple[int, int] = (H, W)) -> t
         layers.append((slice(r0, r0 + rh), slice(c0, c0 + rw)))
     for rows, cols in layers:
         d = int(rng.integers(-12, 13))
-        tex = pink_noise(shape, rng)
+        tex = pink_noise(shape, rng, float(rng.uniform(*alpha_range)))
         left[rows, cols] = tex[rows, cols]
         shifted = slice(max(cols.start - d, 0), min(cols.stop - d, w))
         src = slice(shifted.start + d, shifted.stop + d)
@@ -79,6 +86,20 @@ def load_bases(path: str | Path) -> np.ndarray:
     except KeyError as exc:
         raise ValueError(f"expected encoder/coarse/bases in the state file {path}") from exc
     return np.asarray(bases, dtype=np.float32)
+
+
+def train_bases(n_frames: int, rng: np.random.Generator, frames_per_scene: int = 10) -> np.ndarray:
+    """Coarse bases of a GASSOM trained for ``n_frames`` frames on :func:`stereo_scene` pairs."""
+    from aec_nodes.gassom import Gassom, GassomConfig
+    from aec_nodes.patches import vergence_patches
+
+    g = Gassom(GassomConfig(), rng)
+    for i in range(n_frames):
+        if i % frames_per_scene == 0:
+            left, right = stereo_scene(rng)
+            g.reset_sequence()
+        g.partial_fit(vergence_patches(left, right)["coarse"])
+    return np.asarray(g.bases_, dtype=np.float32)
 
 
 def saliency_ms(bases: np.ndarray, rng: np.random.Generator, repeats: int = 30,
@@ -150,11 +171,19 @@ def main(argv: list[str] | None = None) -> None:
     """Print the figures; ``--curve`` adds Fig. 4's CC for k = 1..324 (log-spaced)."""
     ap = argparse.ArgumentParser(description="saliency benchmark (Fig. 4, LBAIM time)")
     ap.add_argument("--bases", type=Path, help="state file or .npz with trained coarse bases")
+    ap.add_argument("--train-frames", type=int, default=0,
+                    help="train a GASSOM this many frames on synthetic scenes for the bases")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--curve", action="store_true", help="also print the Fig. 4 curve")
     a = ap.parse_args(argv)
-    bases = None if a.bases is None else load_bases(a.bases)
-    print(f"bases: {'random-orthonormal' if bases is None else a.bases}")
+    if a.bases is not None:
+        bases, label = load_bases(a.bases), str(a.bases)
+    elif a.train_frames > 0:
+        bases = train_bases(a.train_frames, np.random.default_rng(a.seed + 2))
+        label = f"gassom-trained-{a.train_frames}-frames"
+    else:
+        bases, label = None, "random-orthonormal"
+    print(f"bases: {label}")
     for name, value in figures(bases, a.seed).items():
         print(f"{name}: {value:.4g}")
     if a.curve:
