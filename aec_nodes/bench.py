@@ -1,0 +1,100 @@
+"""Speed benchmark of the learning cores: ``python -m aec_nodes.bench``.
+
+Prints ``name: value`` lines:
+
+- ``encode_learn_ms_median``: one frame of the three scales' GASSOM encode + update, the
+  feature scaler and one NAC step (update + action), patches given (issue target <= 3 ms);
+- ``patches_ms_median``: the three-scale patch extraction of one 320x240 pair;
+- ``frame_ms_median``: both together (``AecAgent.step``);
+- ``saliency_ms_median`` and ``fig4_cc_25_features`` from ``aec_nodes.bench_saliency.figures()``
+  when that module exists.
+
+BLAS runs single-threaded (set before numpy loads): these matrices are small and the machine's
+two cores are shared, where multi-threaded BLAS is slower and noisier.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import importlib.util  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+__all__ = ["timings", "main"]
+
+
+def _median_ms(fn, n: int) -> float:
+    times = np.empty(n)
+    for i in range(n):
+        t0 = time.perf_counter()
+        fn(i)
+        times[i] = time.perf_counter() - t0
+    return float(np.median(times) * 1e3)
+
+
+def timings(n_frames: int = 200, seed: int = 0) -> dict[str, float]:
+    """Median per-frame times (ms) on a synthetic 1/f stereo stream, after a warm-up."""
+    from aec_nodes.agent import AecAgent
+    from aec_nodes.bench_learning import SyntheticPlaneRig
+    from aec_nodes.patches import vergence_patches
+
+    rig = SyntheticPlaneRig(seed=seed, n_train=4, n_test=1)
+    agent = AecAgent(seed=seed)
+    frames = []
+    for k in range(n_frames):
+        frames.append(rig.render())
+        rig.apply_vergence_delta(float(k % 3 - 1))
+        if k % 10 == 9:
+            rig.saccade_to_pixel(0.0, 0.0)
+    patches = [vergence_patches(l, r) for l, r in frames]
+    enc, pol = agent.encoder, agent.policy
+
+    def learn(i: int) -> None:
+        coded = {}
+        for name, x in patches[i].items():
+            g = enc.gassoms[name]
+            e = g.encode(x)
+            if i % 10 == 0:
+                g.reset_sequence()
+            g.partial_fit(x, e)
+            coded[name] = e
+        raw = np.concatenate([e.responses.mean(axis=0) for e in coded.values()])
+        feats = enc.scaler(raw)
+        reward = -float(np.mean([e.errors.mean() for e in coded.values()]))
+        pol.step(feats, reward, i % 10 == 0)
+
+    for i in range(20):  # warm-up (caches, first-call allocations)
+        learn(i)
+    out = {
+        "encode_learn_ms_median": _median_ms(learn, n_frames),
+        "patches_ms_median": _median_ms(lambda i: vergence_patches(*frames[i]), n_frames),
+    }
+    out["frame_ms_median"] = _median_ms(
+        lambda i: agent.step(*frames[i], new_fixation=i % 10 == 0), n_frames)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print the benchmark lines."""
+    p = argparse.ArgumentParser(description="learning-core speed benchmark")
+    p.add_argument("--frames", type=int, default=200)
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args(argv)
+    for k, v in timings(args.frames, args.seed).items():
+        print(f"{k}: {v:.3f}")
+    if importlib.util.find_spec("aec_nodes.bench_saliency") is not None:
+        from aec_nodes.bench_saliency import figures
+
+        for k, v in figures(seed=args.seed).items():
+            print(f"{k}: {v:.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
