@@ -840,7 +840,7 @@ def fig4_cc(paths: RunPaths, cfg: EvalConfig) -> FigureData:
     from aec_nodes.bench_saliency import fig4_curve
 
     bases = _agent({"encoder": parts["encoder"]}).encoder.coarse_bases
-    ks = np.unique(np.round(np.geomspace(1, len(bases), 12)).astype(int))
+    ks = np.union1d(np.round(np.geomspace(1, len(bases), 12)).astype(int), [min(25, len(bases))])
     curve = fig4_curve(ks, bases=bases, n_scenes=cfg.fig4_scenes, n_draws=cfg.fig4_draws,
                        seed=cfg.eval_seed)  # fmt: skip
     fig.series = {"n_features": curve["k"].astype(np.float64), "cc_mean": curve["cc_mean"],
