@@ -306,13 +306,15 @@ def frontoparallel_scene(
 ) -> Scene:
     """One large frontoparallel plane at ``depth`` straight ahead, filling the view.
 
-    The plane spans ``+-(depth tan(test_plane_half_angle_deg) + 0.1)`` m both ways and its
-    texture is mirror-tiled at about ``test_plane_texel_px`` texels per pixel at that depth.
+    The plane spans ``+-1.1 depth tan(test_plane_half_angle_deg)`` m both ways (the view stays
+    filled for eye pans up to about the half angle minus half the field of view) and carries
+    about ``test_plane_texel_px`` texels per pixel at that depth: a texture of the same size
+    at every depth (procedural textures are generated at that size, photographs mirror-tiled).
     """
     if not (math.isfinite(depth) and depth > 0):
         msg = f"depth must be a finite float > 0, got {depth!r}"
         raise ValueError(msg)
-    half = depth * math.tan(math.radians(config.test_plane_half_angle_deg)) + 0.1
+    half = 1.1 * depth * math.tan(math.radians(config.test_plane_half_angle_deg))
     texel = config.test_plane_texel_px * depth / camera.fx
     n = max(1, round(2 * half / texel))
     tex = tile_texture(bank.get(texture_name, (n, n)), (n, n))
