@@ -201,8 +201,7 @@ class HeadNode(Node):
         self.sim = HeadSimulator(HeadConfig(renderer=cfg.renderer), seed=cfg.seed)
         if cfg.scene_split != "train":
             self.sim.randomize_scene(split=cfg.scene_split)
-        self._scene_index = 0
-        self._scene_pending = True
+        self._scene_pending = True  # announce the start scene with frame 0
 
         self._clock_pub = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
         self._image_pubs = {
@@ -259,6 +258,10 @@ class HeadNode(Node):
             + (f" lockstep_joints={list(cfg.lockstep_joints)}" if cfg.mode == "lockstep" else "")
         )
 
+    def destroy_node(self) -> None:
+        self.sim.close()
+        super().destroy_node()
+
     @property
     def frame(self) -> int:
         """Index of the last published frame (-1 before the first)."""
@@ -294,7 +297,7 @@ class HeadNode(Node):
         if self._scene_pending:
             self._scene_pending = False
             self._scene_pub.publish(
-                Header(stamp=stamp, frame_id=f"{self.config.scene_split}/{self._scene_index}")
+                Header(stamp=stamp, frame_id=self.sim.scene.label)
             )
         self._send_current()
 
@@ -407,12 +410,9 @@ class HeadNode(Node):
             response.message = f"scene randomisation failed: {type(err).__name__}: {err}"
             self.get_logger().error(response.message)
             return response
-        self._scene_index += 1
         self._scene_pending = True
         response.success = True
-        response.message = (
-            f"scene {self.config.scene_split}/{self._scene_index} from frame {self._frame + 1} on"
-        )
+        response.message = f"scene {self.sim.scene.label} from frame {self._frame + 1} on"
         return response
 
 

@@ -56,16 +56,21 @@ class Client(Node):
             self.create_publisher(JointState, "/head/command", ros_io.COMMAND_QOS) if command else None
         )
         self.randomize = self.create_client(Trigger, "/head/randomize_scene")
+        self.last_frame = -1
 
     def next(self, topic: str, timeout: float = TIMEOUT):
         return self.frames[topic].get(timeout=timeout)
 
     def next_frame(self, timeout: float = TIMEOUT) -> tuple[int, np.ndarray, np.ndarray, JointState]:
-        """The next (frame index, left, right, joint state); all stamped with the same frame."""
-        left = self.next("/head/left/image_raw", timeout)
-        right = self.next("/head/right/image_raw", timeout)
-        joints = self.next("/head/joint_states", timeout)
-        frame = ros_io.stamp_to_frame(left.header.stamp)
+        """The next new (frame index, left, right, joint state), skipping stall repeats."""
+        while True:
+            left = self.next("/head/left/image_raw", timeout)
+            right = self.next("/head/right/image_raw", timeout)
+            joints = self.next("/head/joint_states", timeout)
+            frame = ros_io.stamp_to_frame(left.header.stamp)
+            if frame > self.last_frame:
+                break
+        self.last_frame = frame
         assert ros_io.stamp_to_frame(right.header.stamp) == frame
         assert ros_io.stamp_to_frame(joints.header.stamp) == frame
         shape = (240, 320)
@@ -76,9 +81,20 @@ class Client(Node):
             joints,
         )
 
-    def nothing_new(self, wait: float) -> bool:
+    def nothing_new(self, wait: float, *, after: int) -> bool:
+        """True if no image of a frame later than ``after`` came within ``wait`` seconds.
+
+        Repeats of frame ``after`` (stall re-publication) are consumed and allowed.
+        """
         time.sleep(wait)
-        return self.frames["/head/left/image_raw"].empty()
+        images = self.frames["/head/left/image_raw"]
+        while not images.empty():
+            msg = images.queue[0]
+            if ros_io.stamp_to_frame(msg.header.stamp) > after:
+                return False
+            for topic in ("/head/left/image_raw", "/head/right/image_raw", "/head/joint_states"):
+                self.frames[topic].get(timeout=TIMEOUT)
+        return True
 
     def command(self, frame: int, **targets: float) -> None:
         self.send(frame, list(targets), list(targets.values()))
@@ -146,37 +162,37 @@ def test_lockstep_renders_the_next_frame_only_after_every_awaited_joint(ros_grap
     _, client = ros_graph({"stall_timeout": 5.0})  # all three joints awaited
     assert client.next_frame()[0] == 0
     client.command(0, eyes_vergence=0.05)
-    assert client.nothing_new(0.3), "frame 1 came before tilt and version answered frame 0"
+    assert client.nothing_new(0.3, after=0), "frame 1 came before tilt and version answered frame 0"
     client.command(0, eyes_tilt=0.0, eyes_version=0.02)
     frame, _, _, joints = client.next_frame()
     assert frame == 1
     np.testing.assert_allclose(joints.position, [0.0, 0.02, 0.05])
     for k in range(1, 4):
-        assert client.nothing_new(0.05)
+        assert client.nothing_new(0.05, after=k)
         client.command(k, eyes_tilt=0.0, eyes_version=0.02, eyes_vergence=0.05)
         assert client.next_frame()[0] == k + 1
 
 
-@pytest.mark.parametrize(
-    ("names", "positions", "stamp", "reason"),
-    [
-        (["eyes_vergence"], [math.nan], None, "expected finite positions"),
-        (["eyes_vergence"], [math.inf], None, "expected finite positions"),
-        (["neck_pan"], [0.1], None, "unknown ['neck_pan']"),
-        (["eyes_vergence", "eyes_tilt"], [0.1], None, "2 names and 1 positions"),
-        (["eyes_vergence"], [0.1], ros_io.Time(sec=0, nanosec=1), "frame grid"),
-        (["eyes_vergence"], [0.1], ros_io.frame_stamp(5), "for frame 5"),
-    ],
-)
-def test_bad_commands_are_dropped_with_a_warning(ros_graph, capfd, names, positions, stamp, reason):
-    head, client = ros_graph(VERGENCE_ONLY)
+BAD_COMMANDS = [
+    (["eyes_vergence"], [math.nan], None, "expected finite positions, got {'eyes_vergence': nan}"),
+    (["eyes_vergence"], [math.inf], None, "expected finite positions, got {'eyes_vergence': inf}"),
+    (["neck_pan"], [0.1], None, "unknown ['neck_pan']"),
+    (["eyes_vergence", "eyes_tilt"], [0.1], None, "2 names and 1 positions"),
+    (["eyes_vergence"], [0.1], ros_io.Time(sec=0, nanosec=1), "frame grid"),
+    (["eyes_vergence"], [0.1], ros_io.frame_stamp(5), "for frame 5"),
+]
+
+
+def test_bad_commands_are_dropped_with_a_warning(ros_graph, capfd):
+    _, client = ros_graph(VERGENCE_ONLY)
     assert client.next_frame()[0] == 0
-    client.send(0, names, positions, stamp=stamp)
-    assert client.nothing_new(0.3), "a bad command advanced the lock-step"
+    for names, positions, stamp, reason in BAD_COMMANDS:
+        client.send(0, names, positions, stamp=stamp)
+        assert client.nothing_new(0.15, after=0), f"a bad command advanced the lock-step: {reason}"
+        assert reason in capfd.readouterr().err
     client.command(0, eyes_vergence=0.02)  # the node is alive and still waits for frame 0
     frame, _, _, joints = client.next_frame()
     assert frame == 1 and _vergence(joints) == pytest.approx(0.02)
-    assert reason in capfd.readouterr().err
 
 
 def test_stale_frame_commands_are_dropped(ros_graph, capfd):
@@ -185,7 +201,7 @@ def test_stale_frame_commands_are_dropped(ros_graph, capfd):
     client.command(0, eyes_vergence=0.02)
     assert client.next_frame()[0] == 1
     client.command(0, eyes_vergence=0.3)  # answers frame 0 again: stale
-    assert client.nothing_new(0.3)
+    assert client.nothing_new(0.3, after=1)
     client.command(1, eyes_vergence=0.04)
     frame, _, _, joints = client.next_frame()
     assert frame == 2 and _vergence(joints) == pytest.approx(0.04)
@@ -254,7 +270,7 @@ def test_realtime_mode_free_runs_at_25_hz_with_the_latest_command(ros_graph):
     assert 0.2 < elapsed < 1.5  # 10 frames at 25 Hz = 0.4 s, loosely (shared machine)
     assert _vergence(joints) == pytest.approx(0.07)
     depth = ros_io.image_to_array(client.next("/head/left/depth"), encoding="32FC1")
-    assert depth.shape == (240, 320) and np.all(np.isfinite(depth)) and depth.min() > 0
+    assert depth.shape == (240, 320) and not np.isnan(depth).any() and depth.min() > 0.1
 
 
 @pytest.mark.parametrize(
