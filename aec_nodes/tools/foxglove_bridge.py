@@ -1,0 +1,253 @@
+"""``aec-foxglove``: watch the live graph in the Foxglove app (foxglove_bridge is no wheel here).
+
+A Foxglove WebSocket server (``foxglove-sdk``, subprotocol ``foxglove.sdk.v1``) on
+``127.0.0.1:8765`` by default; in the Foxglove app: *Open connection* -> *Foxglove WebSocket* ->
+``ws://127.0.0.1:8765``. It serves:
+
+- every topic of ``image_topics`` (default: both eyes, ``/aec/viz/anaglyph``, ``/aec/viz/saliency``)
+  as ``foxglove.RawImage`` on the same topic name (mono8, rgb8 and 32FC1 pass through unchanged),
+- ``/aec/scalars/reward``: JSON ``{reward, e_avg, e_coarse, e_medium, e_fine}`` per frame,
+- ``/aec/scalars/vergence_error``: JSON ``{vergence_error_deg}`` per frame (joint states minus
+  ground truth, paired by stamp),
+- ``/aec/scalars/fps``: JSON ``{frames_per_s, frame}`` once per ``fps_period`` seconds of wall
+  time, from the left eye's frame stamps.
+
+Message times are the frames' sim-time stamps, so Foxglove's plots share the graph's time axis.
+:class:`FoxgloveBridge` is the server side (its methods take plain values, no messages);
+:class:`FoxgloveBridgeNode` feeds it from ROS subscriptions.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import foxglove
+from foxglove.channels import RawImageChannel
+from foxglove.messages import RawImage, Timestamp
+from rclpy.node import Node
+from sensor_msgs.msg import Image, JointState
+
+from aec_nodes.nodes.common import StampJoiner, declare_config, param, spin_node
+from aec_nodes.ros_io import (
+    FRAME_PERIOD_NS,
+    FRAME_QOS,
+    MessageFormatError,
+    image_to_array,
+    stamp_to_frame,
+    stamp_to_ns,
+)
+
+__all__ = [
+    "DEFAULT_IMAGE_TOPICS",
+    "SCALAR_TOPICS",
+    "FoxgloveBridge",
+    "FoxgloveBridgeConfig",
+    "FoxgloveBridgeNode",
+    "main",
+]
+
+DEFAULT_IMAGE_TOPICS = ("/head/left/image_raw", "/head/right/image_raw", "/aec/viz/anaglyph",
+                        "/aec/viz/saliency")  # fmt: skip
+SCALAR_TOPICS: dict[str, tuple[str, ...]] = {
+    "/aec/scalars/reward": ("reward", "e_avg", "e_coarse", "e_medium", "e_fine"),
+    "/aec/scalars/vergence_error": ("vergence_error_deg",),
+    "/aec/scalars/fps": ("frames_per_s", "frame"),
+}
+"""Scalar channels and their fields (JSON numbers)."""
+_IMAGE_ENCODINGS = ("mono8", "rgb8", "bgr8", "32FC1", "16UC1")
+
+
+def _schema(fields: Sequence[str]) -> dict[str, Any]:
+    return {"type": "object", "properties": {f: {"type": "number"} for f in fields}}
+
+
+class FoxgloveBridge:
+    """A Foxglove WebSocket server with the graph's image and scalar channels (no rclpy).
+
+    Parameters
+    ----------
+    host, port : where to listen; port 0 picks a free one (see :attr:`port`).
+    image_topics : RawImage channels to create up front (clients see them advertised at once).
+    name : server name shown in the app.
+    """
+
+    def __init__(
+        self,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 8765,
+        image_topics: Sequence[str] = DEFAULT_IMAGE_TOPICS,
+        name: str = "aec-head",
+    ) -> None:
+        self._context = foxglove.Context()
+        self._images = {t: RawImageChannel(t, context=self._context) for t in image_topics}
+        self._scalars = {
+            topic: foxglove.Channel(topic, schema=_schema(fields), context=self._context)
+            for topic, fields in SCALAR_TOPICS.items()
+        }
+        try:
+            self._server = foxglove.start_server(name=name, host=host, port=port,
+                                                 context=self._context)  # fmt: skip
+        except Exception as err:  # the SDK raises RuntimeError-like errors from Rust
+            msg = f"cannot start the Foxglove server on {host}:{port}: {err}"
+            raise RuntimeError(msg) from err
+
+    @property
+    def port(self) -> int:
+        """The port the server listens on."""
+        return self._server.port
+
+    @property
+    def image_topics(self) -> tuple[str, ...]:
+        return tuple(self._images)
+
+    def log_image(
+        self, topic: str, *, width: int, height: int, encoding: str, step: int, data: bytes,
+        stamp_ns: int, frame_id: str = "",
+    ) -> None:  # fmt: skip
+        """Send one image on ``topic`` (one of ``image_topics``) stamped ``stamp_ns``."""
+        if topic not in self._images:
+            raise ValueError(f"expected one of the image topics {self.image_topics}, got {topic!r}")
+        if encoding not in _IMAGE_ENCODINGS:
+            raise ValueError(f"expected an image encoding in {_IMAGE_ENCODINGS}, got {encoding!r}")
+        if len(data) != step * height:
+            raise ValueError(f"expected {step * height} image bytes ({height} x {step}), got {len(data)}")
+        sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+        msg = RawImage(timestamp=Timestamp(sec, nsec), frame_id=frame_id, width=width,
+                       height=height, encoding=encoding, step=step, data=bytes(data))  # fmt: skip
+        self._images[topic].log(msg, log_time=int(stamp_ns))
+
+    def log_scalars(self, topic: str, values: Mapping[str, float], stamp_ns: int) -> None:
+        """Send one JSON record of numbers on a :data:`SCALAR_TOPICS` channel."""
+        fields = SCALAR_TOPICS.get(topic)
+        if fields is None:
+            raise ValueError(f"expected a scalar topic in {tuple(SCALAR_TOPICS)}, got {topic!r}")
+        unknown = set(values) - set(fields)
+        if unknown:
+            raise ValueError(f"expected fields of {topic} in {fields}, got {sorted(unknown)}")
+        record = {k: (float(v) if math.isfinite(float(v)) else None) for k, v in values.items()}
+        self._scalars[topic].log(record, log_time=int(stamp_ns))
+
+    def close(self) -> None:
+        """Stop the server (clients are disconnected)."""
+        self._server.stop()
+
+
+# ----------------------------------------------------------------------------- the ROS side
+
+
+@dataclasses.dataclass(frozen=True)
+class FoxgloveBridgeConfig:
+    """Parameters of the ``foxglove_bridge`` node."""
+
+    host: str = param("127.0.0.1", "address to listen on (localhost only unless you opt in)")
+    port: int = param(8765, "WebSocket port (0: any free port, logged)", low=0, high=65535)
+    image_topics: tuple[str, ...] = param(list(DEFAULT_IMAGE_TOPICS), "sensor_msgs/Image topics to serve")
+    scalars: bool = param(True, "serve reward, vergence error and frames/s")
+    fps_period: float = param(1.0, "seconds between frames/s updates", low=0.05, high=60.0)
+
+
+def _joint(msg: JointState, name: str) -> float | None:
+    names = list(msg.name)
+    return float(msg.position[names.index(name)]) if name in names else None
+
+
+class FoxgloveBridgeNode(Node):
+    """Subscribes to the graph and forwards to a :class:`FoxgloveBridge` (see module docstring)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("foxglove_bridge", **kwargs)
+        self.cfg = declare_config(self, FoxgloveBridgeConfig)
+        self.bridge = FoxgloveBridge(host=self.cfg.host, port=self.cfg.port,
+                                     image_topics=self.cfg.image_topics)  # fmt: skip
+        self.get_logger().info(f"Foxglove WebSocket server on ws://{self.cfg.host}:{self.bridge.port}")
+        for topic in self.cfg.image_topics:
+            self.create_subscription(Image, topic, lambda m, t=topic: self._on_image(t, m), FRAME_QOS)
+        self._frame_count = 0  # left-eye frames received, and the last one's index
+        self._last_frame: int | None = None
+        self._fps_from: tuple[float, int | None] = (time.monotonic(), None)
+        if self.cfg.scalars:
+            self.create_subscription(Image, "/aec/reward", self._on_reward, FRAME_QOS)
+            self._verg = StampJoiner(("current", "ideal"), self._on_vergence)
+            self.create_subscription(JointState, "/head/joint_states",
+                                     lambda m: self._on_joints("current", m), FRAME_QOS)  # fmt: skip
+            self.create_subscription(JointState, "/head/ground_truth/joint_states",
+                                     lambda m: self._on_joints("ideal", m), FRAME_QOS)  # fmt: skip
+            if "/head/left/image_raw" not in self.cfg.image_topics:
+                self.create_subscription(Image, "/head/left/image_raw", self._count_frame, FRAME_QOS)
+            self._fps_timer = self.create_timer(self.cfg.fps_period, self._on_fps_timer)
+
+    def _on_image(self, topic: str, msg: Image) -> None:
+        try:
+            self.bridge.log_image(topic, width=msg.width, height=msg.height, encoding=msg.encoding,
+                                  step=msg.step, data=bytes(msg.data),
+                                  stamp_ns=stamp_to_ns(msg.header.stamp),
+                                  frame_id=msg.header.frame_id)  # fmt: skip
+        except ValueError as exc:
+            self.get_logger().warning(f"not serving {topic}: {exc}", throttle_duration_sec=5.0)
+        if topic == "/head/left/image_raw":
+            self._count_frame(msg)
+
+    def _count_frame(self, msg: Image) -> None:
+        try:
+            self._last_frame = stamp_to_frame(msg.header.stamp)
+        except MessageFormatError:
+            return
+        self._frame_count += 1
+
+    def _on_fps_timer(self) -> None:
+        now, count = time.monotonic(), self._frame_count
+        since, before = self._fps_from
+        self._fps_from = (now, count)
+        if before is None or self._last_frame is None:
+            return
+        fps = (count - before) / max(now - since, 1e-9)
+        stamp = self._last_frame * FRAME_PERIOD_NS
+        self.bridge.log_scalars("/aec/scalars/fps", {"frames_per_s": fps, "frame": self._last_frame},
+                                stamp)  # fmt: skip
+
+    def _on_reward(self, msg: Image) -> None:
+        try:
+            row = image_to_array(msg, encoding="32FC1").ravel()
+        except MessageFormatError as exc:
+            self.get_logger().warning(f"dropping /aec/reward: {exc}", throttle_duration_sec=5.0)
+            return
+        if row.size < 4:
+            self.get_logger().warning(f"dropping /aec/reward: expected 1 x 4, got {row.size} values",
+                                      throttle_duration_sec=5.0)  # fmt: skip
+            return
+        values = {"reward": row[0], "e_avg": -row[0], "e_coarse": row[1], "e_medium": row[2],
+                  "e_fine": row[3]}  # fmt: skip
+        self.bridge.log_scalars("/aec/scalars/reward", values, stamp_to_ns(msg.header.stamp))
+
+    def _on_joints(self, slot: str, msg: JointState) -> None:
+        verg = _joint(msg, "eyes_vergence")
+        try:
+            frame = stamp_to_frame(msg.header.stamp)
+        except MessageFormatError:
+            return
+        if verg is not None:
+            self._verg.put(frame, slot, (verg, stamp_to_ns(msg.header.stamp)))
+
+    def _on_vergence(self, frame: int, got: dict) -> None:
+        (current, stamp), (ideal, _) = got["current"], got["ideal"]
+        self.bridge.log_scalars("/aec/scalars/vergence_error",
+                                {"vergence_error_deg": math.degrees(current - ideal)}, stamp)  # fmt: skip
+
+    def destroy_node(self) -> None:
+        self.bridge.close()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point ``aec-foxglove``: the bridge node until Ctrl-C; a start failure is one line."""
+    try:
+        spin_node(FoxgloveBridgeNode, args)
+    except RuntimeError as exc:
+        print(f"aec-foxglove: error: {exc}", file=sys.stderr)
+        sys.exit(1)
