@@ -68,7 +68,7 @@ def bench_graph(graph: GraphSpec, *, composed: bool, warmup: int, frames: int) -
     """Lock-step frames/s of ``graph`` started by the launcher (processes or composed)."""
     with tempfile.TemporaryDirectory(prefix="aec-bench-") as tmp:
         path = Path(tmp) / "graph.yaml"
-        path.write_text(yaml.safe_dump(graph_document(graph)))
+        path.write_text(yaml.safe_dump(graph_document(graph), sort_keys=False))
         argv = [sys.executable, "-m", "aec_nodes.tools.launch", str(path)]
         log = (Path(tmp) / "launch.log").open("w")
         launcher = subprocess.Popen(argv + (["--composed"] if composed else []), stdout=log,

@@ -326,7 +326,7 @@ def run_graph(graph: GraphSpec, *, composed: bool = False) -> int:
                 in_one = [s for s in graph.nodes if s.composable]
                 separate = [s for s in graph.nodes if not s.composable]
                 graph_file = Path(tmp) / "graph.yaml"
-                graph_file.write_text(yaml.safe_dump(graph_document(graph, in_one)))
+                graph_file.write_text(yaml.safe_dump(graph_document(graph, in_one), sort_keys=False))
                 argv = [
                     sys.executable, "-m", "aec_nodes.nodes.composed", str(graph_file),
                     "--ros-args", "--params-file", str(params_file),
