@@ -98,6 +98,15 @@ def _gauss(sq: np.ndarray, sigma: float) -> np.ndarray:
     return np.where(g > 1e-20, g, 0.0)
 
 
+def _orthonormalise_inplace(basis: np.ndarray, tmp: np.ndarray) -> None:
+    """:func:`_orthonormalise` in place on a (d, 2, N) float32 array, ``tmp`` (d, N) scratch."""
+    b1, b2 = basis[:, 0], basis[:, 1]
+    b1 *= 1.0 / np.sqrt(np.einsum("dn,dn->n", b1, b1))
+    np.multiply(b1, np.einsum("dn,dn->n", b1, b2), out=tmp)
+    b2 -= tmp
+    b2 *= 1.0 / np.sqrt(np.einsum("dn,dn->n", b2, b2))
+
+
 def _apply_map_kernel(p: np.ndarray, k_r: np.ndarray, k_c: np.ndarray) -> np.ndarray:
     """``p @ kron(k_r, k_c)`` for p (n, R*C) without forming the (RC, RC) kernel."""
     n = p.shape[0]
@@ -251,22 +260,28 @@ class Gassom:
         k_r = _gauss(self._sq_r, width).astype(np.float32)
         k_c = _gauss(self._sq_c, width).astype(np.float32)
         h = _apply_map_kernel(post, k_r, k_c)  # posterior spread on the map, winner weight ~1
-        res_sq = np.maximum(enc.sq_norms[:, None] - enc.responses, 0.0)
-        norms = np.sqrt(res_sq * enc.sq_norms[:, None])
-        w = np.where(norms > 1e-8, h / np.maximum(norms, 1e-8), 0.0).astype(np.float32)
+        sq = enc.sq_norms[:, None]
+        norms2 = np.maximum(sq - enc.responses, 0.0) * sq  # (|x~| |x|)^2
+        w = np.where(norms2 > 1e-16, h / np.sqrt(np.maximum(norms2, 1e-16)), 0.0)
         coef = enc.coefficients
-        wc = coef * w[:, None, :]  # (n, 2, N)
-        # sum_j w (x_j - Phi c_j) c_j^T  ==  sum_j w x_j c_j^T - Phi sum_j w c_j c_j^T
-        a = (x.T @ wc.reshape(n, 2 * c.n_subspaces)).reshape(c.dim, 2, c.n_subspaces)
-        m = np.einsum("jan,jbn->abn", wc, coef)  # (2, 2, N)
+        wc = coef * w.astype(np.float32)[:, None, :]  # (n, 2, N)
+        # sum_j w (x_j - Phi c_j) c_j^T  ==  sum_j w x_j c_j^T - Phi sum_j w c_j c_j^T, so
+        # Phi + lr dPhi = lr sum_j w x_j c_j^T + Phi (I - lr M),  M = sum_j w c_j c_j^T
         lr = np.float32(self.learning_rate())
+        mix = np.einsum("jan,jbn->abn", wc, coef)  # M, (2, 2, N)
+        mix *= -lr
+        mix[0, 0] += 1.0
+        mix[1, 1] += 1.0
+        new = (x.T @ wc.reshape(n, 2 * c.n_subspaces)).reshape(c.dim, 2, c.n_subspaces)
+        new *= lr
         b = self._basis
-        a *= lr
-        a += b
-        m *= lr
-        a -= b[:, 0:1, :] * m[0][None]
-        a -= b[:, 1:2, :] * m[1][None]
-        self._basis = _orthonormalise(a)
+        tmp = np.empty((c.dim, c.n_subspaces), np.float32)
+        for j in (0, 1):
+            for i in (0, 1):
+                np.multiply(b[:, i], mix[i, j], out=tmp)
+                new[:, j] += tmp
+        _orthonormalise_inplace(new, tmp)
+        self._basis = new
         self.n_updates_ += 1
         return self
 

@@ -7,10 +7,15 @@ filters, symmetric edges): the paper's authors used MATLAB, and plain cubic samp
 stretch aliases badly at factor 4.
 
 Normalisation: each eye's 10x10 patch is set to zero mean and unit variance separately (Eq. 1),
-then the 200-d binocular vector is divided by ``sqrt(200)``. The extra constant makes an
-unflat binocular vector unit length, which is what the GASSOM emission model assumes
-(projection energies in [0, 1], reconstruction error = 1 - best response); it changes no
-direction and no ranking. A flat (zero-variance) eye patch becomes all zeros, never NaN.
+then the 200-d binocular vector is scaled to unit length. When both eyes are textured that is
+Eq. 1 divided by the constant ``sqrt(200)``: no direction or ranking changes, and the GASSOM
+emission model gets the unit-length inputs it assumes (energies in [0, 1], reconstruction
+error = 1 - best response). A flat (zero-variance) eye patch becomes zeros, never NaN; the
+other eye's half then gets the whole unit length. Without that, a patch whose one eye sees
+nothing (an eye window off the stereo pair, zero-padded) has half the energy and hence half
+the reconstruction error of any binocular patch, and the vergence learner is rewarded for
+looking off the image (measured: the stereo-pair run drifted there and got worse than
+untrained). All-flat patches stay zero.
 """
 
 from __future__ import annotations
@@ -151,8 +156,8 @@ def normalise_patches(left: np.ndarray, right: np.ndarray) -> np.ndarray:
 
     Returns
     -------
-    (n, 200) float32: each half zero mean and unit variance, the whole divided by sqrt(200).
-    A flat half is zero.
+    (n, 200) float32: each half zero mean and unit variance, then the vector scaled to unit
+    length (``1 / sqrt(200)`` when neither half is flat). A flat half is zero.
     """
     if left.shape != right.shape or left.ndim != 2:
         raise ValueError(
@@ -163,7 +168,13 @@ def normalise_patches(left: np.ndarray, right: np.ndarray) -> np.ndarray:
     halves = x.reshape(n, 2, d2 // 2)
     halves = halves - halves.mean(axis=2, keepdims=True)
     std = np.sqrt((halves * halves).mean(axis=2, keepdims=True))
-    scale = np.where(std > _EPS, 1.0 / (np.maximum(std, _EPS) * np.sqrt(d2)), 0.0)
+    textured = std > _EPS
+    # unit variance per textured half, then unit length: each textured half has norm
+    # sqrt(d/2) after the first step, so the vector's squared norm is (d/2) * n_textured
+    n_textured = textured.sum(axis=1, keepdims=True)
+    scale = np.where(
+        textured, 1.0 / (np.maximum(std, _EPS) * np.sqrt(0.5 * d2 * np.maximum(n_textured, 1))), 0.0
+    )
     return (halves * scale.astype(np.float32)).reshape(n, d2)
 
 

@@ -34,6 +34,7 @@ __all__ = [
 ]
 
 SACCADE_KINDS = ("random", "itti", "aim", "gbaim", "lbaim")
+PAIRS_SHIFT_LIMITS = (-32, 96)
 
 
 @dataclass(frozen=True)
@@ -284,9 +285,13 @@ def make_rig(env: str, seed: int = 0, **kwargs: Any) -> Any:
         return SyntheticPlaneRig(seed=seed, **kwargs)
     if env == "pairs":
         from sim_head.pairs_dataset import TsukubaLikePairs
-        from sim_head.stereo_pairs import StereoPairSimulator
+        from sim_head.stereo_pairs import StereoPairConfig, StereoPairSimulator
 
-        return StereoPairSimulator(TsukubaLikePairs(seed=seed, **kwargs), seed=seed)
+        # A vergence range like the head's (the pairs' true disparities are ~14-54 px): with
+        # the rig's wide default a random initial policy spends most frames with the right
+        # window off the pair, where no input carries a disparity signal.
+        rig_cfg = StereoPairConfig(shift_limits=PAIRS_SHIFT_LIMITS)
+        return StereoPairSimulator(TsukubaLikePairs(seed=seed, **kwargs), rig_cfg, seed=seed)
     if env == "head":
         from sim_head.head import HeadConfig, HeadSimulator
 

@@ -60,6 +60,14 @@ def test_saliency_patches_grid():
     assert x.shape == (grid[0] * grid[1], 200)
 
 
+def test_one_flat_eye_gives_a_unit_monocular_vector():
+    _, textured = _pair(4)
+    flat = np.full((240, 320), 9, np.uint8)
+    x = vergence_patches(textured, flat)["coarse"]
+    assert np.all(x[:, 100:] == 0)
+    np.testing.assert_allclose(np.linalg.norm(x, axis=1), 1, rtol=1e-5)
+
+
 def test_flat_and_constant_images_give_finite_zeros():
     flat = np.full((240, 320), 128, np.uint8)
     _, textured = _pair(3)
