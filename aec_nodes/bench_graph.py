@@ -33,6 +33,7 @@ from aec_nodes.experiment import GRAPH, ROOT, RewardMonitor, default_ros_env
 from aec_nodes.tools.launch import (
     GraphSpec,
     apply_overrides,
+    child_env,
     graph_document,
     load_graph,
     ros_params_document,
@@ -146,16 +147,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--saccades", default="lbaim")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--profile", action="store_true", help="also cProfile the composed graph")
+    parser.add_argument("--in-process-only", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    runs = dict(warmup=args.warmup, frames=args.frames)
+    if args.in_process_only:
+        print(f"in_process_fps: {bench_in_process(args.saccades, args.seed, **runs):.1f}")
+        return 0
     default_ros_env()
     graph = benchmark_graph(args.saccades, args.seed)
-    runs = dict(warmup=args.warmup, frames=args.frames)
     x = bench_graph(graph, composed=False, **runs)
     print(f"graph_processes_fps: {x:.1f}", flush=True)
     y = bench_graph(graph, composed=True, **runs)
     print(f"graph_composed_fps: {y:.1f}", flush=True)
-    z = bench_in_process(args.saccades, args.seed, **runs)
-    print(f"in_process_fps: {z:.1f}", flush=True)
+    # in a child with the nodes' environment (one BLAS thread), so the comparison is fair
+    child = subprocess.run(
+        [sys.executable, "-m", "aec_nodes.bench_graph", "--in-process-only",
+         "--frames", str(args.frames), "--warmup", str(args.warmup),
+         "--saccades", args.saccades, "--seed", str(args.seed)],
+        env=child_env(), capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    print(child.stdout.strip(), flush=True)
+    z = float(child.stdout.split(":")[-1])
     print(f"composed_over_in_process: {y / z:.2f}")
     if args.profile:
         print(profile_composed(graph, **runs))

@@ -131,15 +131,18 @@ class RewardMonitor:
 
     def __init__(self) -> None:
         import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import Image
 
         from aec_nodes.ros_io import stamp_to_frame
 
         self._rclpy = rclpy
-        self.context = rclpy.context.Context()
+        self.context = Context()
         rclpy.init(context=self.context, args=[])
-        self.node = rclpy.node.Node("experiment_monitor", context=self.context)
+        self.node = Node("experiment_monitor", context=self.context)
         self.frame = -1
         self._rewards: list[float] = []
         qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -149,7 +152,7 @@ class RewardMonitor:
             self._rewards.append(float(np.frombuffer(msg.data, np.float32)[0]))
 
         self.node.create_subscription(Image, "/aec/reward", on_reward, qos)
-        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
     def spin_for(self, seconds: float) -> None:

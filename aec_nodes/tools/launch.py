@@ -54,6 +54,7 @@ __all__ = [
     "load_graph",
     "apply_overrides",
     "apply_initial_state",
+    "child_env",
     "graph_document",
     "ros_params_document",
     "run_graph",
@@ -208,7 +209,7 @@ def ros_params_document(nodes: Sequence[NodeSpec]) -> dict[str, Any]:
 _BLAS_THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
-def _child_env() -> dict[str, str]:
+def child_env() -> dict[str, str]:
     """The children's environment: the caller's, plus localhost discovery and one BLAS thread
     per process (unless set): a graph is several busy processes, and a BLAS pool in each
     oversubscribes the cores (measured here: a GASSOM frame 6x slower with 2 threads per node
@@ -317,7 +318,7 @@ def run_graph(graph: GraphSpec, *, composed: bool = False) -> int:
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     children: list[_Child] = []
-    env = _child_env()
+    env = child_env()
     with tempfile.TemporaryDirectory(prefix=f"aec-launch-{graph.name}-") as tmp:
         params_file = Path(tmp) / "params.yaml"
         params_file.write_text(yaml.safe_dump(ros_params_document(graph.nodes)))
