@@ -17,6 +17,10 @@ depends only on its name, never on a seed, so the two sets are disjoint by const
     ``test/`` sub-folder go to that split; the others are sorted by relative path and every
     fifth one (index 4, 9, ...) goes to ``test``.
 
+Photographs (``skimage`` and ``folder``) are converted to grey and, unless
+``normalize_contrast=False``, linearly rescaled to the procedural textures' mean 128 and
+standard deviation 42 (clipped), so every texture offers a comparable binocular signal.
+
 Names look like ``procedural/train/0007``, ``skimage/brick``, ``folder/sub/img.png``.
 Textures are ``uint8`` ``(h, w)`` arrays whose longer side is at most ``max_size``.
 """
@@ -41,7 +45,7 @@ __all__ = [
 ]
 
 SPLITS = ("train", "test")
-SKIMAGE_TRAIN = ("astronaut", "brick", "camera", "chelsea", "coffee", "grass", "rocket", "cell", "hubble_deep_field")
+SKIMAGE_TRAIN = ("astronaut", "brick", "camera", "chelsea", "coffee", "grass", "rocket", "cell")
 SKIMAGE_TEST = ("gravel", "coins", "moon")
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".pgm", ".ppm")
 SOURCES = ("procedural", "skimage", "folder")
@@ -102,6 +106,14 @@ def _float_to_uint8(arr: np.ndarray) -> np.ndarray:
     return np.clip((a - lo) / (hi - lo) * 255.0, 0, 255).round().astype(np.uint8)
 
 
+def _normalize_contrast(img: np.ndarray, mean: float = 128.0, std: float = 42.0) -> np.ndarray:
+    a = img.astype(np.float64)
+    s = a.std()
+    if s < 1e-6:
+        return np.full(img.shape, int(mean), np.uint8)
+    return np.clip(mean + (a - a.mean()) * (std / s), 0, 255).round().astype(np.uint8)
+
+
 def _limit_size(img: np.ndarray, max_size: int) -> np.ndarray:
     h, w = img.shape
     scale = max_size / max(h, w)
@@ -126,6 +138,8 @@ class TextureBank:
         Side of the square procedural textures, and the longest side photographs are shrunk to.
     seed : int
         Seed of the procedural textures (fixed by default so every run shares the same set).
+    normalize_contrast : bool
+        Rescale photographs to mean 128, std 42 (see the module docstring).
     """
 
     def __init__(
@@ -136,6 +150,7 @@ class TextureBank:
         n_procedural: tuple[int, int] = (64, 16),
         size: int = 512,
         seed: int = 2017,
+        normalize_contrast: bool = True,
     ) -> None:
         sources = tuple(sources)
         bad = [s for s in sources if s not in SOURCES]
@@ -156,6 +171,7 @@ class TextureBank:
         self.sources = sources
         self.size = int(size)
         self.seed = int(seed)
+        self.normalize_contrast = bool(normalize_contrast)
         self._cache: dict[str, np.ndarray] = {}
         self.max_large_cached = 8
         self._loaders: dict[str, object] = {}
@@ -244,6 +260,8 @@ class TextureBank:
         if img is None:
             if shape is None:
                 img = _limit_size(self._load(loader), self.size)
+                if loader[0] != "procedural" and self.normalize_contrast:
+                    img = _normalize_contrast(img)
             else:
                 img = self._load(loader, shape)
                 big = [k for k in self._cache if "@" in k]
