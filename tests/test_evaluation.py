@@ -77,7 +77,7 @@ class _Bag:
         self.writer.close()
 
 
-def _write_run(root: Path, rng: np.random.Generator) -> dict[str, np.ndarray]:
+def _write_run(root: Path, rng: np.random.Generator, depth_topic: bool = True) -> dict[str, np.ndarray]:
     """A synthetic 240-frame run with known V-curve, fixations, entropies and disparities."""
     bag = _Bag(root / "bag")
     Tm = bag.T
@@ -115,7 +115,8 @@ def _write_run(root: Path, rng: np.random.Generator) -> dict[str, np.ndarray]:
             bag.image("/aec/reward", frame, np.array([[-e, e, e, e]], np.float32))
             if k == F - 1:
                 bag.image("/aec/saliency_map", frame, saliency)
-                bag.image("/head/left/depth", frame, depth)
+                if depth_topic:
+                    bag.image("/head/left/depth", frame, depth)
                 point = Tm["geometry_msgs/msg/PointStamped"](
                     header=bag.header(frame, "left_eye"),
                     point=Tm["geometry_msgs/msg/Point"](x=100.0, y=60.0, z=float(fix + 1)),
@@ -149,6 +150,18 @@ class _ShiftRig:
 
     def vergence_error(self) -> float:
         return self.error
+
+    def disparity_image(self) -> np.ndarray:
+        """Two depths: 0 px on the left half (with the centre), 6 px on the right."""
+        disp = np.zeros((240, 320), np.float32)
+        disp[:, 200:] = 6.0
+        return disp
+
+    def randomize_scene(self, split: str = "train") -> None:
+        pass
+
+    def saccade_to_pixel(self, u: float, v: float) -> None:
+        pass
 
     def test_conditions(self, rng):
         for d in (-12.0, -4.0, 0.0, 4.0, 12.0):
@@ -250,6 +263,24 @@ def test_fig5_fig6_use_every_checkpoint(evaluation) -> None:
     probs = np.stack([fig6.series[f"p_action_{a}"] for a in range(11)], axis=1)
     np.testing.assert_allclose(probs.sum(axis=1), 1.0, rtol=1e-5)
     assert fig6.values["n_samples"] == 1 * 10  # one condition x 10 iterations
+
+
+def test_fig11_in_process_without_recorded_depth(tmp_path) -> None:
+    """No depth in the bag: Eq. 25 recomputed on the rig; uniform saliency is random exactly."""
+    from aec_nodes.agent import AecAgent
+    from aec_nodes.state import save_state
+
+    _write_run(tmp_path, np.random.default_rng(5), depth_topic=False)
+    save_state(tmp_path / "encoder_00000240.npz", {"encoder": AecAgent(seed=2).encoder.state_dict()})
+    cfg = EvalConfig(fig11_scenes=2, fig11_fixations=2, fig4_scenes=1, fig4_draws=2,
+                     fig5_conditions=1)  # fmt: skip
+    ev = evaluate_run(tmp_path, cfg, rig_factory=_ShiftRig, saccades="random")
+    fig = ev.figures["fig11_disparity_difference"]
+    assert fig.skipped is None and fig.values["source"] == "in-process"
+    assert fig.values["n_maps"] == 4
+    assert fig.values["normalised_dd"] == pytest.approx(1.0)
+    # fig5/6 need a policy checkpoint too: said so, not faked
+    assert "vergence policy" in ev.figures["fig5_rmse"].skipped
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

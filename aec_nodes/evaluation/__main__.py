@@ -33,7 +33,10 @@ def _config_args(ap: argparse.ArgumentParser) -> None:
                     help="fixations in Fig. 12's running mean (paper: 3000)")
     ap.add_argument("--fig5-conditions", type=int, default=None,
                     help="Fig. 5 test conditions per checkpoint (default: the full protocol)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the test conditions and Fig. 4")
+    ap.add_argument("--saccades", choices=("random", "itti", "aim", "gbaim", "lbaim"),
+                    help="the run's saliency kind for an in-process Fig. 11 when no depth was "
+                    "recorded (default: from the run's summary.json, else lbaim)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the test conditions, Figs. 4, 11")
 
 
 def _config(a: argparse.Namespace) -> EvalConfig:
@@ -51,7 +54,7 @@ def _evaluate(argv: Sequence[str]) -> int:
     ap.add_argument("--out", type=Path, help="report folder (default: <run>/evaluation)")
     _config_args(ap)
     a = ap.parse_args(argv)
-    ev = evaluate_run(a.run, _config(a), env=a.env)
+    ev = evaluate_run(a.run, _config(a), env=a.env, saccades=a.saccades)
     out = a.out if a.out is not None else default_out(a.run)
     report = write_run_report(ev, out)
     for key, value in headline(ev.figures).items():
@@ -75,7 +78,8 @@ def _compare(argv: Sequence[str]) -> int:
     _config_args(ap)
     a = ap.parse_args(argv)
     labels = a.labels.split(",") if a.labels else None
-    report = compare_runs(a.runs, a.out, labels=labels, cfg=_config(a), env=a.env)
+    report = compare_runs(a.runs, a.out, labels=labels, cfg=_config(a), env=a.env,
+                          saccades=a.saccades)  # fmt: skip
     print(f"report: {report}")
     return 0
 

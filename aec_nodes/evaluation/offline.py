@@ -62,6 +62,7 @@ __all__ = [
     "fig7_entropy",
     "fig8_9_v_curves",
     "fig11_disparity_difference",
+    "fig11_in_process",
     "fig12_fixation_decrease",
     "find_checkpoints",
     "fit_v_curve",
@@ -108,7 +109,9 @@ class EvalConfig:
     baseline_m : eye baseline for Fig. 11's vergence demand (SPEC 4: 68 mm).
     fig4_scenes, fig4_draws : scenes and random subsets per k of Fig. 4's CC estimate.
     fig5_conditions : Fig. 5 test conditions per checkpoint (None = the full protocol).
-    eval_seed : seed of the test conditions (identical at every checkpoint) and of Fig. 4.
+    fig11_scenes, fig11_fixations : held-out scenes x fixations of the in-process Fig. 11 (used
+        when the run recorded no depth; the paper: 200 x 10).
+    eval_seed : seed of the test conditions (identical at every checkpoint) and of Figs. 4, 11.
     """
 
     frame_period_ns: int = FRAME_PERIOD_NS
@@ -122,6 +125,8 @@ class EvalConfig:
     fig4_scenes: int = 6
     fig4_draws: int = 5
     fig5_conditions: int | None = None
+    fig11_scenes: int = 20
+    fig11_fixations: int = 10
     eval_seed: int = 0
 
     def __post_init__(self) -> None:
@@ -137,6 +142,8 @@ class EvalConfig:
             "fig4_scenes": self.fig4_scenes >= 1,
             "fig4_draws": self.fig4_draws >= 2,
             "fig5_conditions": self.fig5_conditions is None or self.fig5_conditions >= 1,
+            "fig11_scenes": self.fig11_scenes >= 1,
+            "fig11_fixations": self.fig11_fixations >= 1,
         }
         for name, ok in checks.items():
             if not ok:
@@ -681,7 +688,7 @@ def fig11_disparity_difference(streams: Streams) -> FigureData:
                   "dd_random_deg": rnd, "running_normalised": cum}  # fmt: skip
     fig.values = {"normalised_dd": float(pol.mean() / rnd.mean()) if rnd.mean() > 0 else None,
                   "dd_policy_deg": float(pol.mean()), "dd_random_deg": float(rnd.mean()),
-                  "n_maps": int(pol.size)}  # fmt: skip
+                  "n_maps": int(pol.size), "source": "recorded"}  # fmt: skip
     return fig
 
 
@@ -942,6 +949,65 @@ def fig6_policy(paths: RunPaths, rig: Any, cfg: EvalConfig) -> FigureData:
     return fig
 
 
+def fig11_in_process(paths: RunPaths, rig: Any, kind: str, cfg: EvalConfig) -> FigureData:
+    """Fig. 11 recomputed in-process when the run recorded no depth (the paper's own protocol).
+
+    With the final encoder checkpoint's coarse bases and the run's saliency ``kind``, on
+    ``fig11_scenes`` held-out scenes x ``fig11_fixations`` fixations (next fixation drawn from the
+    map, no IOR, Eq. 26): Eq. 25 with D = the rig's ground-truth retinal disparity image (px).
+    """
+    from aec_nodes.saccades import sample_target
+    from aec_nodes.saliency import feature_subset, make_saliency, response_maps
+
+    fig = FigureData(
+        "fig11_disparity_difference", "Disparity difference between fixations (Fig. 11)",
+        f"Expected |D_next - D_current| (Eq. 25) under {kind} saliency (p = S / sum S, no IOR), "
+        "divided by the same expectation under a uniform map (random saccades), recomputed "
+        f"in-process on {cfg.fig11_scenes} held-out scenes x {cfg.fig11_fixations} fixations with "
+        "the final encoder checkpoint; D = ground-truth retinal disparity (px). Running ratio.",
+    )  # fmt: skip
+    if not hasattr(rig, "disparity_image"):
+        fig.skipped = "the rig has no ground-truth disparity image and the run recorded no depth"
+        return fig
+    for cp in reversed(paths.checkpoints):
+        parts = cp.parts()
+        if "encoder" in parts:
+            break
+    else:
+        fig.skipped = "no recorded depth and no encoder checkpoint to recompute it with"
+        return fig
+    bases = _agent({"encoder": parts["encoder"]}).encoder.coarse_bases
+    sal = make_saliency(kind)
+    rng = np.random.default_rng(cfg.eval_seed)
+    pol, rnd = [], []
+    for _ in range(cfg.fig11_scenes):
+        rig.randomize_scene("test")
+        for _ in range(cfg.fig11_fixations):
+            left, right = rig.render()
+            centre = (left.shape[0] / 2.0, left.shape[1] / 2.0)
+            maps = response_maps(left, right, bases[feature_subset(len(bases), 25, rng)])
+            s = sal(left=left, right=right, maps=maps, fixation=centre, rng=rng)
+            p, r = disparity_difference(s, np.asarray(rig.disparity_image()),
+                                        (left.shape[0] // 2, left.shape[1] // 2))  # fmt: skip
+            pol.append(p)
+            rnd.append(r)
+            row, col = sample_target(s, rng)
+            rig.saccade_to_pixel(float(col), float(row))
+    p_arr, r_arr = np.asarray(pol), np.asarray(rnd)
+    ok = np.isfinite(p_arr) & np.isfinite(r_arr)
+    if not ok.any():
+        fig.skipped = "no fixation with a valid disparity at the centre"
+        return fig
+    p_arr, r_arr = p_arr[ok], r_arr[ok]
+    fig.series = {"frame": np.arange(p_arr.size, dtype=np.float64), "dd_policy_px": p_arr,
+                  "dd_random_px": r_arr,
+                  "running_normalised": np.cumsum(p_arr) / np.maximum(np.cumsum(r_arr), 1e-300)}  # fmt: skip
+    fig.values = {"normalised_dd": float(p_arr.mean() / r_arr.mean()) if r_arr.mean() > 0 else None,
+                  "kind": kind, "source": "in-process", "checkpoint_frames": cp.frames,
+                  "n_maps": int(p_arr.size)}  # fmt: skip
+    return fig
+
+
 # ----------------------------------------------------------------------------- whole run
 
 
@@ -952,6 +1018,14 @@ class RunEvaluation:
     paths: RunPaths
     streams: Streams
     figures: dict[str, FigureData]
+
+
+def _run_saccades(paths: RunPaths) -> str:
+    """The saccade policy the main job wrote into the run's summary.json, else "lbaim"."""
+    try:
+        return str(json.loads((paths.root / "summary.json").read_text()).get("saccades", "lbaim"))
+    except (OSError, ValueError, AttributeError):
+        return "lbaim"
 
 
 def _guarded(fig_key: str, title: str, make: Callable[[], FigureData]) -> FigureData:
@@ -968,6 +1042,7 @@ def evaluate_run(
     *,
     rig_factory: Callable[[], Any] | None = None,
     env: str = "head",
+    saccades: str | None = None,
 ) -> RunEvaluation:
     """Every figure's numbers for one run (bag + checkpoints).
 
@@ -977,6 +1052,8 @@ def evaluate_run(
     rig_factory : builds the ``StereoRig`` for Figs. 5-6; default
         ``aec_nodes.training.make_rig(env, seed=cfg.eval_seed)``.
     env : "head" | "pairs" | "synthetic", the rig of the default factory.
+    saccades : the run's saliency kind, for the in-process Fig. 11 (default: ``saccades`` of the
+        run folder's ``summary.json`` as the main job writes it, else "lbaim").
     """
     cfg = cfg or EvalConfig()
     paths = resolve_run(path)
@@ -997,7 +1074,11 @@ def evaluate_run(
                 rig.append(make_rig(env, seed=cfg.eval_seed))
         return rig[0]
 
-    if any(len(cp.files) for cp in paths.checkpoints):
+    if figs[3].skipped is not None and paths.checkpoints:
+        kind = saccades or _run_saccades(paths)
+        figs[3] = _guarded(figs[3].key, figs[3].title,
+                           lambda: fig11_in_process(paths, get_rig(), kind, cfg))  # fmt: skip
+    if paths.checkpoints:
         figs.append(_guarded("fig5_rmse", "Vergence RMSE during training (Fig. 5)",
                              lambda: fig5_rmse(paths, get_rig(), cfg)))  # fmt: skip
         figs.append(_guarded("fig6_policy", "Learned vergence policy (Fig. 6)",

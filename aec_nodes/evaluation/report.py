@@ -132,12 +132,18 @@ def write_run_report(ev: RunEvaluation, out: Path | str) -> Path:
     return report
 
 
-def _run_figures(run: Path, cfg: EvalConfig, env: str) -> tuple[str, dict[str, FigureData]]:
+def _is_report(folder: Path) -> bool:
+    """A folder written by :func:`write_run_report` (a run folder has its own summary.json)."""
+    return (folder / "report.md").exists() and (folder / "fig12_fixation_decrease.json").exists()
+
+
+def _run_figures(run: Path, cfg: EvalConfig, env: str, saccades: str | None
+                 ) -> tuple[str, dict[str, FigureData]]:  # fmt: skip
     """A run's figure data, from its report folder (evaluating it first if there is none)."""
     run = Path(run)
-    folder = run if (run / "summary.json").exists() else default_out(run)
-    if not (folder / "summary.json").exists():
-        write_run_report(evaluate_run(run, cfg, env=env), folder)
+    folder = run if _is_report(run) else default_out(run)
+    if not _is_report(folder):
+        write_run_report(evaluate_run(run, cfg, env=env, saccades=saccades), folder)
     name = json.loads((folder / "summary.json").read_text()).get("run", run.name)
     return name, {key: FigureData.read(folder, key) for key in FIGURE_KEYS}
 
@@ -149,6 +155,7 @@ def compare_runs(
     labels: Sequence[str] | None = None,
     cfg: EvalConfig | None = None,
     env: str = "head",
+    saccades: str | None = None,
 ) -> Path:
     """Comparison report: the headline table and each figure's curves of all runs overlaid.
 
@@ -156,6 +163,7 @@ def compare_runs(
     ----------
     runs : run folders, bags, or report folders (holding ``summary.json``).
     labels : one per run (default: the run names).
+    cfg, env, saccades : for runs that must be evaluated first (see ``evaluate_run``).
     """
     from aec_nodes.evaluation.figures import plot_comparison
 
@@ -164,7 +172,7 @@ def compare_runs(
     if labels is not None and len(labels) != len(runs):
         raise EvaluationError(f"expected one label per run ({len(runs)}), got {len(labels)}")
     cfg = cfg or EvalConfig()
-    loaded = [_run_figures(Path(r), cfg, env) for r in runs]
+    loaded = [_run_figures(Path(r), cfg, env, saccades) for r in runs]
     names = list(labels) if labels is not None else [name for name, _ in loaded]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
