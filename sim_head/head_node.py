@@ -28,26 +28,21 @@ import dataclasses
 import sys
 import time
 from collections.abc import Sequence
-from typing import Any, NamedTuple
+from typing import Any
 
 import rclpy
-from rclpy.utilities import remove_ros_args
 from geometry_msgs.msg import PointStamped
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
-)
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
+from aec_nodes.nodes.common import declare_config, param
 from aec_nodes.ros_io import (
     CLOCK_QOS,
     COMMAND_QOS,
@@ -62,8 +57,9 @@ from aec_nodes.ros_io import (
     parse_joint_command,
     stamp_to_frame,
 )
-from sim_head.head import HeadConfig, HeadSimulator
+from sim_head.head import RENDERERS, HeadConfig, HeadSimulator
 from sim_head.kinematics import JOINT_NAMES, HeadPose
+from sim_head.textures import SPLITS
 
 __all__ = ["HeadNode", "HeadNodeConfig", "main"]
 
@@ -72,30 +68,55 @@ HEAD_FRAME = "head"
 EYE_FRAMES = {"left": "left_eye_optical", "right": "right_eye_optical"}
 _POSE_FIELDS = dict(zip(JOINT_NAMES, ("tilt", "version", "vergence")))
 _START_POLL_S = 0.02
+MODES = ("lockstep", "realtime")
 
 
 @dataclasses.dataclass(frozen=True)
 class HeadNodeConfig:
-    """Validated node settings; built once from the ROS parameters."""
+    """Validated node settings; each field is a read-only ROS parameter with a descriptor."""
 
-    renderer: str = "fast"
-    seed: int = 0
-    mode: str = "lockstep"
-    lockstep_joints: tuple[str, ...] = JOINT_NAMES
-    stall_timeout: float = 5.0
-    publish_depth: bool = False
-    scene_split: str = "train"
+    renderer: str = param(
+        "fast",
+        "'fast': exact per-plane homographies with bilinear sampling; "
+        "'bullet': PyBullet TinyRenderer (reference, 40-60 ms a pair)",
+        choices=RENDERERS,
+    )
+    seed: int = param(0, "seed of the scene generator (same seed + lock-step = same run)", low=0)
+    mode: str = param(
+        "lockstep",
+        "'lockstep': frame k+1 waits for the commands answering frame k; "
+        "'realtime': 25 Hz free run with the latest commands",
+        choices=MODES,
+    )
+    lockstep_joints: tuple[str, ...] = param(
+        JOINT_NAMES, "joints that must be commanded for frame k before frame k+1 is rendered"
+    )
+    stall_timeout: float = param(
+        5.0,
+        "lock-step: seconds without the awaited commands before a stall warning (repeated) "
+        "and a re-publication of the current frame",
+        low=0.05,
+        high=3600.0,
+    )
+    publish_depth: bool = param(
+        False, "also publish /head/{left,right}/depth (32FC1, metres; ground truth)"
+    )
+    scene_split: str = param(
+        "train", "texture set of the start scene and of /head/randomize_scene", choices=SPLITS
+    )
 
     def __post_init__(self) -> None:
-        _check_choice("renderer", self.renderer, ("fast", "bullet"))
-        _check_choice("mode", self.mode, ("lockstep", "realtime"))
-        _check_choice("scene_split", self.scene_split, ("train", "test"))
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            msg = f"The 'seed' parameter must be an int >= 0. Got {self.seed!r}."
-            raise ValueError(msg)
-        if not self.stall_timeout > 0:
-            msg = f"The 'stall_timeout' parameter must be a float > 0 (s). Got {self.stall_timeout!r}."
-            raise ValueError(msg)
+        # The same rules rclpy applies to the parameters, for configs built without ROS.
+        for f in dataclasses.fields(self):
+            value, meta = getattr(self, f.name), f.metadata
+            if meta["choices"] and value not in meta["choices"]:
+                msg = f"The {f.name!r} parameter must be one of {meta['choices']}. Got {value!r}."
+                raise ValueError(msg)
+            low, high = meta["low"], meta["high"]
+            if (low is not None and value < low) or (high is not None and value > high):
+                bounds = f"[{low if low is not None else '-inf'}, {high if high is not None else 'inf'}]"
+                msg = f"The {f.name!r} parameter must be in {bounds}. Got {value!r}."
+                raise ValueError(msg)
         joints = tuple(self.lockstep_joints)
         unknown = [j for j in joints if j not in JOINT_NAMES]
         if unknown or len(set(joints)) != len(joints):
@@ -110,60 +131,6 @@ class HeadNodeConfig:
         object.__setattr__(self, "lockstep_joints", joints)
 
 
-def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:
-    if value not in choices:
-        msg = f"The {name!r} parameter must be one of {choices}. Got {value!r}."
-        raise ValueError(msg)
-
-
-class _Param(NamedTuple):
-    name: str
-    default: Any
-    type: int
-    description: str
-    constraints: str = ""
-    integer_range: tuple[int, int] | None = None
-    float_range: tuple[float, float] | None = None
-
-
-_PARAMETERS = (
-    _Param("renderer", "fast", ParameterType.PARAMETER_STRING,
-           "'fast': exact per-plane homographies with bilinear sampling; "
-           "'bullet': PyBullet TinyRenderer (reference, 40-60 ms a pair)", "fast | bullet"),
-    _Param("seed", 0, ParameterType.PARAMETER_INTEGER,
-           "seed of the scene generator (same seed + lock-step = same run)",
-           "int >= 0", integer_range=(0, 2**31 - 1)),
-    _Param("mode", "lockstep", ParameterType.PARAMETER_STRING,
-           "'lockstep': frame k+1 waits for the commands answering frame k; "
-           "'realtime': 25 Hz free run with the latest commands", "lockstep | realtime"),
-    _Param("lockstep_joints", list(JOINT_NAMES), ParameterType.PARAMETER_STRING_ARRAY,
-           "joints that must be commanded for frame k before frame k+1 is rendered",
-           f"distinct names from {list(JOINT_NAMES)}, not empty in lockstep"),
-    _Param("stall_timeout", 5.0, ParameterType.PARAMETER_DOUBLE,
-           "lock-step: seconds without the awaited commands before a stall warning "
-           "(repeated) and a re-publication of the current frame", "0.05..3600 s",
-           float_range=(0.05, 3600.0)),
-    _Param("publish_depth", False, ParameterType.PARAMETER_BOOL,
-           "also publish /head/{left,right}/depth (32FC1, metres; ground truth)"),
-    _Param("scene_split", "train", ParameterType.PARAMETER_STRING,
-           "texture set of the start scene and of /head/randomize_scene", "train | test"),
-)
-
-
-def _descriptor(p: _Param) -> ParameterDescriptor:
-    descriptor = ParameterDescriptor(
-        name=p.name, type=p.type, description=p.description,
-        additional_constraints=p.constraints, read_only=True,
-    )
-    if p.integer_range is not None:
-        descriptor.integer_range = [IntegerRange(from_value=p.integer_range[0],
-                                                 to_value=p.integer_range[1], step=1)]
-    if p.float_range is not None:
-        descriptor.floating_point_range = [FloatingPointRange(from_value=p.float_range[0],
-                                                              to_value=p.float_range[1], step=0.0)]
-    return descriptor
-
-
 def parameters_help() -> str:
     """The parameter table printed by ``sim_head_node --help``."""
     lines = [
@@ -171,11 +138,18 @@ def parameters_help() -> str:
         "",
         __doc__.split("\n\n")[0],
         "",
-        "parameters (read-only; invalid values make the node refuse to start):",
+        "parameters (read-only; invalid values make the node refuse to start, exit status 2):",
     ]
-    for p in _PARAMETERS:
-        lines.append(f"  {p.name} (default {p.default!r}; {p.constraints or 'bool'})")
-        lines.append(f"      {p.description}")
+    for f in dataclasses.fields(HeadNodeConfig):
+        default = f.default if f.default is not dataclasses.MISSING else list(f.default_factory())
+        meta = f.metadata
+        rule = (
+            f"one of {', '.join(meta['choices'])}" if meta.get("choices")
+            else f"range [{meta['low']}, {meta['high'] if meta['high'] is not None else 'inf'}]"
+            if meta.get("low") is not None else ""
+        )
+        lines.append(f"  {f.name} (default {default!r}{'; ' + rule if rule else ''})")
+        lines.append(f"      {meta['description']}")
     return "\n".join(lines)
 
 
@@ -190,12 +164,7 @@ class HeadNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        values = {
-            p.name: self.declare_parameter(p.name, p.default, _descriptor(p)).value
-            for p in _PARAMETERS
-        }
-        values["lockstep_joints"] = tuple(values["lockstep_joints"])
-        self.config = HeadNodeConfig(**values)
+        self.config = declare_config(self, HeadNodeConfig)
         cfg = self.config
 
         self.sim = HeadSimulator(HeadConfig(renderer=cfg.renderer), seed=cfg.seed)

@@ -4,10 +4,11 @@ executables start, as ``ros2 run`` would start them on a real Jazzy install."""
 from __future__ import annotations
 
 import os
-import shutil
+import queue
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -71,18 +72,33 @@ def test_installed_head_node_runs_in_its_own_domain(install, ros_domain_id):
         f"{install}/sim_head/lib/sim_head/sim_head_node --ros-args -p mode:=realtime",
         env=env,
     )
+    lines: queue.Queue[str] = queue.Queue()
+    def read() -> None:
+        for line in proc.stderr:
+            lines.put(line)
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
     try:
-        time.sleep(3.0)
-        assert proc.poll() is None, proc.communicate()[1]
+        deadline = time.monotonic() + 40.0  # imports are slow on a busy 2-core machine
+        started = False
+        while not started and time.monotonic() < deadline and proc.poll() is None:
+            try:
+                started = "mode=realtime" in lines.get(timeout=0.5)
+            except queue.Empty:
+                pass
+        assert started, f"no start-up log line; exit status {proc.poll()}"
+        time.sleep(1.0)  # running: 25 frames published meanwhile
+        assert proc.poll() is None, "the node exited while running"
     finally:
         os.killpg(proc.pid, signal.SIGINT)
         try:
-            out, err = proc.communicate(timeout=10)
+            proc.wait(timeout=10)
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)
-            out, err = proc.communicate()
-    assert proc.returncode == 0, err
-    assert "mode=realtime" in err + out
+            proc.wait()
+        reader.join(timeout=5)
+    assert proc.returncode == 0, "".join(lines.queue)
 
 
 def test_sources_stay_clean(install):
@@ -92,4 +108,3 @@ def test_sources_stay_clean(install):
         if p.name.endswith(".egg-info") or p.name in ("build", "install", "log")
     ]
     assert not leftovers, leftovers
-    assert shutil.which("bash")

@@ -27,7 +27,7 @@ from std_msgs.msg import Header  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 from aec_nodes import ros_io  # noqa: E402
-from sim_head.head_node import HeadNode, main  # noqa: E402
+from sim_head.head_node import HeadNode, HeadNodeConfig, main  # noqa: E402
 from sim_head.kinematics import DEFAULT_LIMITS  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -276,9 +276,9 @@ def test_realtime_mode_free_runs_at_25_hz_with_the_latest_command(ros_graph):
 @pytest.mark.parametrize(
     ("params", "reason"),
     [
-        ({"renderer": "vulkan"}, "'renderer' parameter must be one of ('fast', 'bullet')"),
-        ({"mode": "sometimes"}, "'mode' parameter must be one of"),
-        ({"scene_split": "val"}, "'scene_split' parameter must be one of"),
+        ({"renderer": "vulkan"}, "'renderer' of sim_head must be one of ('fast', 'bullet')"),
+        ({"mode": "sometimes"}, "'mode' of sim_head must be one of"),
+        ({"scene_split": "val"}, "'scene_split' of sim_head must be one of"),
         ({"lockstep_joints": ["eyes_vergence", "neck"]}, "'lockstep_joints' parameter must list"),
         ({"lockstep_joints": ["eyes_tilt", "eyes_tilt"]}, "distinct names"),
     ],
@@ -308,6 +308,19 @@ def test_out_of_range_parameters_are_refused_by_their_descriptors(ros_domain_id,
             HeadNode(context=context, parameter_overrides=overrides)
     finally:
         rclpy.shutdown(context=context)
+
+
+def test_config_built_without_ros_applies_the_same_rules():
+    HeadNodeConfig(mode="realtime", lockstep_joints=())  # nothing awaited in real time: fine
+    for bad, reason in [
+        ({"renderer": "vulkan"}, "'renderer' parameter must be one of"),
+        ({"seed": -3}, "'seed' parameter must be in [0, inf]"),
+        ({"stall_timeout": 1e4}, "'stall_timeout' parameter must be in [0.05, 3600.0]"),
+        ({"lockstep_joints": ()}, "at least one joint in lockstep mode"),
+    ]:
+        with pytest.raises(ValueError) as err:
+            HeadNodeConfig(**bad)
+        assert reason in str(err.value)
 
 
 def test_main_refuses_to_start_with_invalid_parameters(ros_domain_id, capsys):
