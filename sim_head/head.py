@@ -25,7 +25,6 @@ import numpy as np
 from sim_head.camera import CameraModel, CameraPose
 from sim_head.kinematics import (
     BASELINE_M,
-    DEFAULT_LIMITS,
     HeadPose,
     JointLimits,
     camera_poses,
@@ -263,6 +262,9 @@ class HeadSimulator:
     def _views(self) -> tuple[RenderResult, RenderResult]:
         views = self._cache.get("views")
         if views is None:
+            if self.config.renderer == "bullet" and self._bullet is None:
+                msg = "HeadSimulator with the bullet renderer was closed"
+                raise RuntimeError(msg)
             if self._bullet is not None:
                 tilt = self._pose.tilt
                 self._bullet.set_joints(tilt, *eye_yaws(self._pose.version, self._pose.vergence))
@@ -341,7 +343,10 @@ class HeadSimulator:
             return cached
         left, _ = self.camera_poses()
         origin, axis = left.position, left.optical_axis
-        if self._bullet is not None:
+        if self.config.renderer == "bullet":
+            if self._bullet is None:
+                msg = "HeadSimulator with the bullet renderer was closed"
+                raise RuntimeError(msg)
             _, point = self._bullet.ray_test(origin, axis)
             index = -1 if point is None else self._scene.ray_cast(origin, axis)[1]
         else:

@@ -317,7 +317,11 @@ def frontoparallel_scene(
     half = 1.1 * depth * math.tan(math.radians(config.test_plane_half_angle_deg))
     texel = config.test_plane_texel_px * depth / camera.fx
     n = max(1, round(2 * half / texel))
-    tex = tile_texture(bank.get(texture_name, (n, n)), (n, n))
+    base = bank.get(texture_name, (n, n))
+    # centre the texture on the plane: mirror seams of a tiled photograph then lie half a
+    # texture away from the fixated centre, outside the view of a 512 px texture
+    offset = ((base.shape[0] - n) // 2, (base.shape[1] - n) // 2)
+    tex = tile_texture(base, (n, n), offset)
     plane = frontoparallel_plane(depth, (0.0, 0.0), (2 * half, 2 * half), tex, texture_name)
     split = bank.split_of(texture_name)
     return Scene(planes=(plane,), fill_value=config.fill_value, label=label or f"{split}/fp", split=split)
