@@ -65,7 +65,8 @@ __all__ = ["HeadNode", "HeadNodeConfig", "main"]
 
 NODE_NAME = "sim_head"
 HEAD_FRAME = "head"
-EYE_FRAMES = {"left": "left_eye_optical", "right": "right_eye_optical"}
+# The URDF's optical frames (sim_head/urdf/icub_head.urdf).
+EYE_FRAMES = {"left": "left_camera_optical_frame", "right": "right_camera_optical_frame"}
 _POSE_FIELDS = dict(zip(JOINT_NAMES, ("tilt", "version", "vergence")))
 _START_POLL_S = 0.02
 MODES = ("lockstep", "realtime")
@@ -114,19 +115,22 @@ class HeadNodeConfig:
                 raise ValueError(msg)
             low, high = meta["low"], meta["high"]
             if (low is not None and value < low) or (high is not None and value > high):
-                bounds = f"[{low if low is not None else '-inf'}, {high if high is not None else 'inf'}]"
-                msg = f"The {f.name!r} parameter must be in {bounds}. Got {value!r}."
+                lo, hi = ("-inf" if low is None else low), ("inf" if high is None else high)
+                msg = f"The {f.name!r} parameter must be in [{lo}, {hi}]. Got {value!r}."
                 raise ValueError(msg)
         joints = tuple(self.lockstep_joints)
         unknown = [j for j in joints if j not in JOINT_NAMES]
         if unknown or len(set(joints)) != len(joints):
             msg = (
-                f"The 'lockstep_joints' parameter must list distinct names from {list(JOINT_NAMES)}."
-                f" Got {list(joints)}."
+                "The 'lockstep_joints' parameter must list distinct names from "
+                f"{list(JOINT_NAMES)}. Got {list(joints)}."
             )
             raise ValueError(msg)
         if self.mode == "lockstep" and not joints:
-            msg = "The 'lockstep_joints' parameter must name at least one joint in lockstep mode. Got []."
+            msg = (
+                "The 'lockstep_joints' parameter must name at least one joint in lockstep mode."
+                " Got []."
+            )
             raise ValueError(msg)
         object.__setattr__(self, "lockstep_joints", joints)
 
@@ -182,8 +186,12 @@ class HeadNode(Node):
             for eye in EYE_FRAMES
         }
         self._depth_pubs = (
-            {eye: self.create_publisher(Image, f"/head/{eye}/depth", FRAME_QOS) for eye in EYE_FRAMES}
-            if cfg.publish_depth else {}
+            {
+                eye: self.create_publisher(Image, f"/head/{eye}/depth", FRAME_QOS)
+                for eye in EYE_FRAMES
+            }
+            if cfg.publish_depth
+            else {}
         )
         self._joint_pub = self.create_publisher(JointState, "/head/joint_states", FRAME_QOS)
         self._truth_pub = self.create_publisher(
@@ -339,13 +347,15 @@ class HeadNode(Node):
     # -- inputs -----------------------------------------------------------------------------------
 
     def _on_command(self, msg: JointState) -> None:
+        lockstep = self.config.mode == "lockstep"
         try:
             targets = parse_joint_command(msg, JOINT_NAMES)
-            frame = stamp_to_frame(msg.header.stamp)
+            # Only lock-step reads the stamp; in real time the latest command wins.
+            frame = stamp_to_frame(msg.header.stamp) if lockstep else self._frame
         except (JointCommandError, MessageFormatError) as err:
             self.get_logger().warning(f"dropped /head/command: {err}")
             return
-        if self.config.mode == "lockstep":
+        if lockstep:
             if frame < self._frame:
                 self.get_logger().warning(
                     f"dropped /head/command for stale frame {frame} (current frame {self._frame})"
@@ -360,7 +370,7 @@ class HeadNode(Node):
                 )
                 return
         self._targets.update(targets)
-        if self.config.mode != "lockstep":
+        if not lockstep:
             return
         self._answered.update(targets)
         if all(j in self._answered for j in self.config.lockstep_joints):

@@ -53,7 +53,9 @@ class Client(Node):
         self.scenes: queue.Queue = queue.Queue()
         self.create_subscription(Header, "/head/scene", self.scenes.put, ros_io.LATCHED_QOS)
         self.commands = (
-            self.create_publisher(JointState, "/head/command", ros_io.COMMAND_QOS) if command else None
+            self.create_publisher(JointState, "/head/command", ros_io.COMMAND_QOS)
+            if command
+            else None
         )
         self.randomize = self.create_client(Trigger, "/head/randomize_scene")
         self.last_frame = -1
@@ -61,7 +63,7 @@ class Client(Node):
     def next(self, topic: str, timeout: float = TIMEOUT):
         return self.frames[topic].get(timeout=timeout)
 
-    def next_frame(self, timeout: float = TIMEOUT) -> tuple[int, np.ndarray, np.ndarray, JointState]:
+    def next_frame(self, timeout: float = TIMEOUT) -> tuple:
         """The next new (frame index, left, right, joint state), skipping stall repeats."""
         while True:
             left = self.next("/head/left/image_raw", timeout)
@@ -262,7 +264,7 @@ def test_realtime_mode_free_runs_at_25_hz_with_the_latest_command(ros_graph):
     _, client = ros_graph({"mode": "realtime", "publish_depth": True})
     start_frame = client.next_frame()[0]
     t0 = time.monotonic()
-    client.command(0, eyes_vergence=0.07)  # the stamp does not gate anything in real time
+    client.send(0, ["eyes_vergence"], [0.07], stamp=ros_io.Time(sec=0, nanosec=7))  # not read
     for _ in range(10):
         frame, _, _, joints = client.next_frame()
     elapsed = time.monotonic() - t0
