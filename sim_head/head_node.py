@@ -273,9 +273,7 @@ class HeadNode(Node):
                 array_to_image(depth, stamp=stamp, frame_id=EYE_FRAMES[eye], out=self._depths[eye])
         if self._scene_pending:
             self._scene_pending = False
-            self._scene_pub.publish(
-                Header(stamp=stamp, frame_id=self.sim.scene.label)
-            )
+            self._scene_pub.publish(Header(stamp=stamp, frame_id=self.sim.scene.label))
         self._send_current()
 
     def _send_current(self) -> None:
