@@ -8,7 +8,10 @@
 
 Both simulators show the same :class:`~sim_head.scene.Scene` object; the poses are fixed and
 seeded. Targets on the project's 2-core machine: X <= 5, Z >= 0.9 (TinyRenderer samples
-textures nearest-neighbour and without mip-maps, so a perfect match is not expected).
+textures nearest-neighbour and without mip-maps, so a perfect match is not expected: the fast
+path's mip-mapped far planes are smooth where the reference aliases). Extra lines: the worst
+pose, and ``fast_nomip_vs_reference_corr`` with mip-mapping off (same texture level as the
+reference), which isolates the geometry.
 """
 
 from __future__ import annotations
@@ -61,31 +64,35 @@ def main(argv: list[str] | None = None) -> None:
 
     fast = HeadSimulator(HeadConfig(renderer="fast"), seed=args.seed)
     ref = HeadSimulator(HeadConfig(renderer="bullet"), seed=args.seed)
+    nomip = HeadSimulator(HeadConfig(renderer="fast", mipmap=False), seed=args.seed)
     ref.set_scene(fast.scene)
+    nomip.set_scene(fast.scene)
     poses = bench_poses(args.poses, args.seed)
 
     _time_renders(fast, poses, min(20, args.fast_repeats))  # warm-up (mip levels, caches)
     fast_ms = 1e3 * float(np.median(_time_renders(fast, poses, args.fast_repeats)))
     ref_ms = 1e3 * float(np.median(_time_renders(ref, poses, args.reference_repeats)))
 
-    a, b, per_pose = [], [], []
+    a, b, c, per_pose = [], [], [], []
     for pose in poses:
-        fast.set_pose(pose)
-        ref.set_pose(pose)
-        fl, fr = fast.render()
-        rl, rr = ref.render()
-        x = np.concatenate([fl.ravel(), fr.ravel()]).astype(np.float64)
-        y = np.concatenate([rl.ravel(), rr.ravel()]).astype(np.float64)
+        for sim in (fast, ref, nomip):
+            sim.set_pose(pose)
+        x = np.concatenate([im.ravel() for im in fast.render()]).astype(np.float64)
+        y = np.concatenate([im.ravel() for im in ref.render()]).astype(np.float64)
+        c.append(np.concatenate([im.ravel() for im in nomip.render()]).astype(np.float64))
         a.append(x)
         b.append(y)
         per_pose.append(float(np.corrcoef(x, y)[0, 1]))
     corr = float(np.corrcoef(np.concatenate(a), np.concatenate(b))[0, 1])
+    # the same texture level as the reference (no mip-maps): isolates geometry from anti-aliasing
+    corr_nomip = float(np.corrcoef(np.concatenate(c), np.concatenate(b))[0, 1])
     ref.close()
 
     print(f"fast_render_ms_median: {fast_ms:.2f}")
     print(f"reference_render_ms_median: {ref_ms:.2f}")
     print(f"fast_vs_reference_corr: {corr:.4f}")
     print(f"fast_vs_reference_corr_min_pose: {min(per_pose):.4f}")
+    print(f"fast_nomip_vs_reference_corr: {corr_nomip:.4f}")
     print(f"poses: {len(poses)} scene: {fast.scene.label} seed: {args.seed}")
 
 
