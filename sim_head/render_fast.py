@@ -11,8 +11,9 @@ coordinates ``(X - corner) . e = ((dist e - (corner . e) n) . r) / (n . r)`` are
 of ``(u, v)``. Over the bounding box of the plane's (near-clipped) projection the renderer
 
 1. evaluates ``1/z`` (one broadcast add) and z-tests it against the buffer,
-2. tests "inside the rectangle" exactly with the edge functions of the projected, near-clipped
-   rectangle (a convex polygon; edges that miss the box cost nothing),
+2. tests "inside the rectangle" exactly: the projected, near-clipped rectangle is a convex
+   polygon, which covers one interval of columns per row, bounded by its edges (per-row work
+   per edge; edges that miss the box cost nothing),
 3. samples the texture bilinearly with ``cv2.warpPerspective`` through the same homography,
    from a mip level chosen so a pixel covers fewer than two texels (anti-aliasing minified
    planes; PyBullet's TinyRenderer samples nearest-neighbour without mip-maps),
@@ -66,33 +67,47 @@ def _clip_near(points: np.ndarray, near: float) -> np.ndarray:
     return np.array(out).reshape(-1, 3)
 
 
-def _inside_polygon(mask: np.ndarray, pu: np.ndarray, pv: np.ndarray, x0: int, y0: int) -> None:
-    """Zero the pixels of ``mask`` (a region whose top-left pixel is (x0, y0)) whose centres lie
-    outside the convex polygon with vertices ``(pu, pv)`` (pixel coordinates).
+def _inside_polygon(pu: np.ndarray, pv: np.ndarray, x0: int, y0: int, cols: int, rows: int) -> np.ndarray | None:
+    """Mask (uint8 0/1, ``(rows, cols)``, top-left pixel (x0, y0)) of the pixel centres inside
+    the convex polygon with vertices ``(pu, pv)`` (pixel coordinates); ``None`` if all are.
 
     The polygon is the exact projection of the near-clipped rectangle, so this is the exact
-    "ray hits the rectangle" test; edges that miss the region cost nothing.
+    "ray hits the rectangle" test. A convex polygon covers one interval of columns per row:
+    each edge ``a u + b v + c >= 0`` bounds it from the left (a > 0) or the right (a < 0) at
+    ``u = -(b v + c) / a``, or removes whole rows (a = 0), so the work per edge is per row.
     """
-    rows, cols = mask.shape
-    n = len(pu)
-    area = float(np.dot(pu, np.roll(pv, -1)) - np.dot(np.roll(pu, -1), pv))
+    xs, ys = pu.tolist(), pv.tolist()
+    n = len(xs)
+    area = sum(xs[i] * ys[(i + 1) % n] - xs[(i + 1) % n] * ys[i] for i in range(n))
     sign = 1.0 if area >= 0 else -1.0
-    box = np.array([[x0, y0], [x0 + cols - 1, y0], [x0, y0 + rows - 1], [x0 + cols - 1, y0 + rows - 1]], float)
+    corners = ((x0, y0), (x0 + cols - 1, y0), (x0, y0 + rows - 1), (x0 + cols - 1, y0 + rows - 1))
+    v = None
+    lo = hi = None
     for i in range(n):
-        ax, ay = pu[i], pv[i]
-        bx, by = pu[(i + 1) % n], pv[(i + 1) % n]
+        ax, ay, bx, by = xs[i], ys[i], xs[(i + 1) % n], ys[(i + 1) % n]
         # e(u, v) = sign * ((b - a) x (p - a)) >= 0 inside
         a = -sign * (by - ay)
         b = sign * (bx - ax)
         c = -(a * ax + b * ay)
         if a == 0.0 and b == 0.0:
             continue
-        if np.all(box @ np.array([a, b]) + c >= 0.0):
-            continue
-        ev = (a * np.arange(x0, x0 + cols, dtype=np.float64) + c).astype(np.float32)[None, :]
-        eh = (b * np.arange(y0, y0 + rows, dtype=np.float64)).astype(np.float32)[:, None]
-        keep = cv2.compare(ev + eh, 0.0, cv2.CMP_GE)
-        cv2.bitwise_and(mask, keep, dst=mask)
+        if all(a * cu + b * cv + c >= 0.0 for cu, cv in corners):
+            continue  # the edge misses the region
+        if v is None:
+            v = np.arange(y0, y0 + rows, dtype=np.float64)
+            lo = np.full(rows, -np.inf)
+            hi = np.full(rows, np.inf)
+        if abs(a) < 1e-12:
+            lo[b * v + c < 0.0] = np.inf
+        elif a > 0:
+            np.maximum(lo, -(b * v + c) / a, out=lo)
+        else:
+            np.minimum(hi, -(b * v + c) / a, out=hi)
+    if v is None:
+        return None
+    u = np.arange(x0, x0 + cols, dtype=np.float64)[None, :]
+    inside = (u >= lo[:, None]) & (u <= hi[:, None])
+    return inside.view(np.uint8)
 
 
 def render_view(
@@ -169,7 +184,9 @@ def render_view(
         inv_z = uu[None, :] + vv[:, None]
         region = inv_depth[y0 : y1 + 1, x0 : x1 + 1]
         mask = cv2.compare(inv_z, region, cv2.CMP_GT)
-        _inside_polygon(mask, pu, pv, x0, y0)
+        inside = _inside_polygon(pu, pv, x0, y0, size[0], size[1])
+        if inside is not None:
+            cv2.bitwise_and(mask, inside, dst=mask)  # 255 & 1: nonzero inside
         ks, kt = float(corner @ es), float(corner @ et)
         shift = np.array([[1.0, 0.0, x0], [0.0, 1.0, y0], [0.0, 0.0, 1.0]])
         metric = np.array([dist * es - ks * n, dist * et - kt * n, n]) @ (kinv @ shift)
