@@ -102,8 +102,10 @@ class EvalConfig:
     frame_period_ns : simulated time per frame (stamps name frames, README).
     entropy_window : side of the central window of Fig. 7 (paper: 55, the fine scale).
     n_segments : training segments of Figs. 8-9 (one V-curve fit each).
-    bin_width : disparity bin of the V-curves, in the rig's unit (deg for the head).
-    max_disparity : V-curves use |d| <= this (rig unit).
+    bin_width : disparity bin of the V-curves, in the rig's unit (deg for the head); None =
+        max_disparity / 15.
+    max_disparity : V-curves use |d| <= this (rig unit); None = the 95th percentile of |d| over
+        the run (an untrained policy's errors reach tens of degrees, a trained one's stay small).
     min_bin_count : a bin needs this many frames to enter the fit.
     running_window : fixations in Fig. 12's running mean (paper: 3000; capped to the run).
     baseline_m : eye baseline for Fig. 11's vergence demand (SPEC 4: 68 mm).
@@ -117,8 +119,8 @@ class EvalConfig:
     frame_period_ns: int = FRAME_PERIOD_NS
     entropy_window: int = 55
     n_segments: int = 5
-    bin_width: float = 0.5
-    max_disparity: float = 8.0
+    bin_width: float | None = None
+    max_disparity: float | None = None
     min_bin_count: int = 3
     running_window: int = 3000
     baseline_m: float = 0.068
@@ -134,8 +136,8 @@ class EvalConfig:
             "frame_period_ns": self.frame_period_ns > 0,
             "entropy_window": self.entropy_window >= 1,
             "n_segments": self.n_segments >= 1,
-            "bin_width": self.bin_width > 0,
-            "max_disparity": self.max_disparity > 0,
+            "bin_width": self.bin_width is None or self.bin_width > 0,
+            "max_disparity": self.max_disparity is None or self.max_disparity > 0,
             "min_bin_count": self.min_bin_count >= 1,
             "running_window": self.running_window >= 1,
             "baseline_m": self.baseline_m > 0,
@@ -510,8 +512,14 @@ def v_curve(
     return centres[ok], sums[ok] / counts[ok], counts[ok]
 
 
-def fit_v_curve(d: np.ndarray, e: np.ndarray, weights: np.ndarray | None = None) -> VFit:
+def fit_v_curve(
+    d: np.ndarray, e: np.ndarray, weights: np.ndarray | None = None, *, min_b: float | None = None
+) -> VFit:
     """Least-squares fit of Eq. 24 to (disparity, E_avg) points with ``scipy.optimize.curve_fit``.
+
+    ``weights`` (e.g. frames per bin) weight the points; ``min_b`` bounds the V's width from below
+    (binned data cannot resolve a V narrower than a bin, and a spike through one bin would give a
+    meaningless slope a/b). Default: 1e-3 of the disparity span.
 
     Raises
     ------
@@ -528,7 +536,11 @@ def fit_v_curve(d: np.ndarray, e: np.ndarray, weights: np.ndarray | None = None)
     c0, depth = float(y.max()), float(y.max() - y.min()) or 1e-3
     p0 = (depth, float(x[np.argmin(y)]), span / 4.0, c0)
     sigma = None if weights is None else 1.0 / np.sqrt(np.maximum(weights, 1e-12))
-    bounds = ([0.0, float(x.min()), 1e-3 * span, -np.inf], [np.inf, float(x.max()), 10 * span, np.inf])
+    b_lo = 1e-3 * span if min_b is None else float(min_b)
+    p0 = (p0[0], p0[1], max(p0[2], 2 * b_lo), p0[3])
+    lower = [0.0, float(x.min()), b_lo, -np.inf]
+    upper = [np.inf, float(x.max()), max(10 * span, 4 * b_lo), np.inf]
+    bounds = (lower, upper)
     try:
         popt, _ = curve_fit(v_shape, x, y, p0=p0, sigma=sigma, bounds=bounds, maxfev=20000)
     except (RuntimeError, ValueError) as err:
@@ -648,11 +660,16 @@ def fig8_9_v_curves(streams: Streams, cfg: EvalConfig, unit: str = "deg") -> Fig
     scale = 180.0 / math.pi if unit == "deg" else 1.0
     d = streams.vergence_error[vi] * scale
     e = streams.e_avg[ri].astype(np.float64)
+    finite = np.isfinite(d)
+    if not finite.any():
+        fig.skipped = "no finite vergence errors"
+        return fig
+    d_max = cfg.max_disparity or max(float(np.percentile(np.abs(d[finite]), 95)), 1e-3)
+    width = cfg.bin_width or d_max / 15.0
     segments = np.array_split(np.arange(common.size), min(cfg.n_segments, common.size))
     fits: list[dict[str, Any]] = []
     for k, seg in enumerate(segments):
-        centres, means, counts = v_curve(d[seg], e[seg], bin_width=cfg.bin_width,
-                                         max_disparity=cfg.max_disparity,
+        centres, means, counts = v_curve(d[seg], e[seg], bin_width=width, max_disparity=d_max,
                                          min_count=cfg.min_bin_count)  # fmt: skip
         fig.series[f"seg{k}_disparity_{unit}"] = centres
         fig.series[f"seg{k}_e_avg"] = means
@@ -660,12 +677,13 @@ def fig8_9_v_curves(streams: Streams, cfg: EvalConfig, unit: str = "deg") -> Fig
         entry: dict[str, Any] = {"segment": k, "start_frame": int(common[seg[0]]),
                                  "end_frame": int(common[seg[-1]])}  # fmt: skip
         try:
-            fit = fit_v_curve(centres, means, counts)
+            fit = fit_v_curve(centres, means, counts, min_b=width)
             entry.update(a=fit.a, mu=fit.mu, b=fit.b, c=fit.c, slope=fit.slope)
         except EvaluationError as err:
             entry["fit_error"] = str(err)
         fits.append(entry)
-    fig.values = {"unit": unit, "segments": fits, "final_slope": fits[-1].get("slope")}
+    fig.values = {"unit": unit, "segments": fits, "final_slope": fits[-1].get("slope"),
+                  "bin_width": width, "max_disparity": d_max}  # fmt: skip
     return fig
 
 
@@ -932,7 +950,7 @@ def fig6_policy(paths: RunPaths, rig: Any, cfg: EvalConfig) -> FigureData:
         return fig
     d, p = policy_samples(_agent(parts), rig, np.random.default_rng(cfg.eval_seed),
                           max_conditions=cfg.fig5_conditions)  # fmt: skip
-    width = 1.0 if unit == "px" else cfg.bin_width
+    width = 1.0 if unit == "px" else (cfg.bin_width or 0.5)
     edges = np.arange(math.floor(d.min() / width) - 0.5, math.ceil(d.max() / width) + 1.0) * width
     idx = np.clip(np.digitize(d, edges) - 1, 0, len(edges) - 2)
     counts = np.bincount(idx, minlength=len(edges) - 1)
