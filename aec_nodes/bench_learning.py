@@ -199,6 +199,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--final-eval-conditions", type=int, default=0,
                    help="test conditions at the last checkpoint (0 = full protocol)")
     p.add_argument("--progress-every", type=int, default=5000)
+    p.add_argument("--reset-on-scene", action="store_true",
+                   help="fresh initial vergence at every scene change (rig.reset())")
     args = p.parse_args(argv)
 
     rig = make_rig(args.env, seed=args.seed)
@@ -207,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
         frames=args.frames, n_checkpoints=args.checkpoints,
         eval_conditions=args.eval_conditions or None,
         final_eval_conditions=args.final_eval_conditions or None,
-        progress_every=args.progress_every,
+        progress_every=args.progress_every, reset_on_scene=args.reset_on_scene,
     )
     chooser = SaccadeChooser(args.saccades, np.random.default_rng([args.seed, 1]))
     trainer = Trainer(rig, agent, cfg, saccades=chooser, log=sys.stderr)
@@ -223,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"frames_to_rmse_below_1: {below if below is not None else 'none'}")
 
     args.out.mkdir(parents=True, exist_ok=True)
-    stem = f"{args.env}_{args.saccades}_{args.scaling}_seed{args.seed}"
+    stem = f"{args.env}_{args.saccades}_{args.scaling}{'_reset' if args.reset_on_scene else ''}_seed{args.seed}"
     with open(args.out / f"learning_curve_{stem}.csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["frame", f"rmse_{rig.vergence_unit}", "conditions"])

@@ -52,6 +52,11 @@ class TrainingConfig:
     final_eval_conditions : conditions at the last checkpoint (None = full protocol).
     eval_seed : seed of the test conditions (identical at every checkpoint).
     progress_every : frames between progress lines (0 = none).
+    reset_on_scene : at a scene change call ``rig.reset()`` (new scene *and* a fresh initial
+        vergence: pairs +-20 px retinal disparity, head the default pose) instead of
+        ``rig.randomize_scene`` (vergence kept). The paper keeps vergence across saccades and
+        says nothing about scene changes; resetting bounds the time an untrained policy spends
+        at a vergence limit, where the input carries no disparity signal.
     """
 
     frames: int = 100_000
@@ -62,6 +67,7 @@ class TrainingConfig:
     final_eval_conditions: int | None = None
     eval_seed: int = 12345
     progress_every: int = 5000
+    reset_on_scene: bool = False
 
     def __post_init__(self) -> None:
         for name in ("frames", "frames_per_fixation", "fixations_per_scene", "n_checkpoints"):
@@ -199,7 +205,10 @@ class Trainer:
         """Scene change or saccade before the fixation that starts at ``frame_``."""
         fixation = self.frame_ // self.config.frames_per_fixation
         if fixation % self.config.fixations_per_scene == 0:
-            self.rig.randomize_scene("train")
+            if self.config.reset_on_scene:
+                self.rig.reset()
+            else:
+                self.rig.randomize_scene("train")
             self.saccades.reset()
             return
         if self.saccades.needs_images:

@@ -112,3 +112,15 @@ def test_scene_changes_every_fixations_per_scene():
     cfg = TrainingConfig(frames=60, fixations_per_scene=2, n_checkpoints=1, progress_every=0)
     Trainer(rig, AecAgent(SMALL, seed=0), cfg, log=None).run()
     assert rig.events == ["scene:train", "saccade"] * 3 + ["scene:train"]
+
+
+def test_reset_on_scene_uses_rig_reset():
+    rig = _rig()
+    calls = []
+    original = rig.reset
+    rig.reset = lambda seed=None: (calls.append(seed), original(seed))
+    rig.events.clear()
+    cfg = TrainingConfig(frames=40, fixations_per_scene=2, n_checkpoints=1, progress_every=0,
+                         reset_on_scene=True)
+    Trainer(rig, AecAgent(SMALL, seed=0), cfg, log=None).run()
+    assert calls == [None]  # fixation 2 is a scene change; the one at 40 is the evaluation's
