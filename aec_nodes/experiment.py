@@ -25,6 +25,7 @@ import json
 import math
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -108,15 +109,90 @@ def evaluate_checkpoint(
     return result.rmse, result.unit
 
 
+def _evaluation_argv(enc: Path, pol: Path, seed: int, conditions: int | None) -> list[str]:
+    argv = [sys.executable, "-m", "aec_nodes.experiment", "--evaluate", str(enc), str(pol),
+            "--seed", str(seed)]  # fmt: skip
+    return argv + ([] if conditions is None else ["--conditions", str(conditions)])
+
+
+def _evaluate_all(
+    pairs: dict[int, tuple[Path, Path]], *, seed: int, full: set[int], jobs: int = 2
+) -> tuple[dict[int, float], str]:
+    """RMSE of every checkpoint pair (full protocol for ``full``, a quick subset otherwise),
+    ``jobs`` child processes at a time with one BLAS thread each (same numbers as live)."""
+    from aec_nodes.tools.launch import child_env
+
+    todo = sorted(pairs)
+    running: dict[int, subprocess.Popen] = {}
+    curve: dict[int, float] = {}
+    unit = "deg"
+    while todo or running:
+        while todo and len(running) < jobs:
+            frames = todo.pop(0)
+            conditions = None if frames in full else QUICK_CONDITIONS
+            running[frames] = subprocess.Popen(
+                _evaluation_argv(*pairs[frames], seed, conditions), stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE, text=True, env=child_env(),
+            )  # fmt: skip
+        frames = min(running)
+        out, err = running.pop(frames).communicate()
+        if not out.startswith("vergence_rmse_"):
+            raise RuntimeError(f"evaluating checkpoint {frames} failed:\n{err[-2000:]}")
+        key, value = out.strip().split(": ")
+        curve[frames], unit = float(value), key.removeprefix("vergence_rmse_")
+    return curve, unit
+
+
 def _pairs(ckpt_dir: Path) -> dict[int, tuple[Path, Path]]:
     """Frames -> (encoder, policy) checkpoint files present for both learners."""
     out = {}
-    for enc in sorted(ckpt_dir.glob("encoder_[0-9]*.npz")):
-        frames = int(enc.stem.split("_")[-1])
-        pol = ckpt_dir / f"vergence_policy_{frames:08d}.npz"
-        if pol.exists():
-            out[frames] = (enc, pol)
+    for enc in sorted(ckpt_dir.glob("encoder_*.npz")):
+        match = re.fullmatch(r"encoder_(\d{8})\.npz", enc.name)  # not half-written .tmp files
+        pol = ckpt_dir / f"vergence_policy_{match.group(1)}.npz" if match else None
+        if pol is not None and pol.exists():
+            out[int(match.group(1))] = (enc, pol)
     return out
+
+
+class _LiveEvaluation:
+    """Quick vergence test of the newest checkpoint pair, one at a time, in a child process
+    (one BLAS thread) so the progress loop never blocks on it."""
+
+    def __init__(self, seed: int) -> None:
+        self._seed = seed
+        self._proc: subprocess.Popen | None = None
+        self._frames = -1
+        self.results: dict[int, float] = {}
+
+    def poll(self, pairs: dict[int, tuple[Path, Path]]) -> None:
+        if self._proc is not None:
+            if self._proc.poll() is None:
+                return
+            out = self._proc.stdout.read() if self._proc.stdout else ""
+            if self._proc.returncode == 0 and out.strip():
+                self.results[self._frames] = float(out.split()[-1])
+            self._proc = None
+        todo = [f for f in pairs if f not in self.results and f > self._frames]
+        if todo:
+            from aec_nodes.tools.launch import child_env
+
+            self._frames = max(todo)
+            enc, pol = pairs[self._frames]
+            self._proc = subprocess.Popen(
+                _evaluation_argv(enc, pol, self._seed, QUICK_CONDITIONS), stdout=subprocess.PIPE,
+                stderr=subprocess.DEVNULL, text=True, env=child_env(),
+            )  # fmt: skip
+
+    def newest(self) -> str:
+        if not self.results:
+            return "-"
+        frames = max(self.results)
+        return f"{self.results[frames]:.2f} deg @ {frames} (quick)"
+
+    def close(self) -> None:
+        if self._proc is not None and self._proc.poll() is None:
+            self._proc.kill()
+            self._proc.wait()
 
 
 def default_ros_env() -> None:
@@ -224,54 +300,47 @@ def run_experiment(cfg: ExperimentConfig, *, out=sys.stdout) -> dict:
     if cfg.composed:
         argv.append("--composed")
     log_path = run_dir / "launch.log"
-    monitor = RewardMonitor()
     ckpt_dir = run_dir / "checkpoints"
-    live: dict[int, float] = {}
+    monitor = RewardMonitor()
+    live = _LiveEvaluation(seed=cfg.seed)
     t_start = time.monotonic()
     with log_path.open("w") as log:
         launcher = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT)
         try:
-            t_first = f_first = None
-            while True:
-                monitor.spin_for(2.0)
-                if launcher.poll() is not None:
-                    break
+            first: tuple[float, int] | None = None  # (time, frame) when frames started coming
+            next_line = time.monotonic()
+            rewards: list[float] = []
+            while launcher.poll() is None and cfg.frames not in _pairs(ckpt_dir):
+                monitor.spin_for(0.5)
                 frame = monitor.frame + 1
-                rewards = monitor.take_rewards()
-                if frame > 0 and t_first is None:
-                    t_first, f_first = time.monotonic(), frame
-                fps = (frame - f_first) / (time.monotonic() - t_first) if t_first and frame > f_first else 0.0
-                pending = [f for f in _pairs(ckpt_dir) if f not in live]
-                if pending:
-                    enc, pol = _pairs(ckpt_dir)[pending[-1]]
-                    live[pending[-1]], unit = evaluate_checkpoint(
-                        enc, pol, seed=cfg.seed, max_conditions=QUICK_CONDITIONS
-                    )
-                newest = f"{live[max(live)]:.3f} @ {max(live)}" if live else "-"
+                rewards += monitor.take_rewards()
+                live.poll(_pairs(ckpt_dir))
+                if frame > 0 and first is None:
+                    first = (time.monotonic(), frame)
+                if time.monotonic() < next_line:
+                    continue
+                next_line = time.monotonic() + 5.0
+                fps = (frame - first[1]) / (time.monotonic() - first[0]) if first else 0.0
                 reward = f"{np.mean(rewards):+.4f}" if rewards else "-"
-                say(f"[experiment] frames {frame}/{cfg.frames}  {fps:6.1f} frames/s  "
-                    f"reward {reward}  rmse(quick) {newest}")  # fmt: skip
-                if cfg.frames in _pairs(ckpt_dir):
-                    break
+                rewards = []
+                say(f"[experiment] frames {frame:>7}/{cfg.frames}  {fps:6.1f} frames/s  "
+                    f"reward {reward}  rmse {live.newest()}")  # fmt: skip
         finally:
+            live.close()
             status = _stop(launcher)
             monitor.close()
     wall = time.monotonic() - t_start
-    pairs = _pairs(ckpt_dir)
+    pairs = {f: p for f, p in _pairs(ckpt_dir).items() if f <= cfg.frames}
     if cfg.frames not in pairs:
         tail = "".join(log_path.read_text().splitlines(keepends=True)[-30:])
         msg = f"the graph stopped (status {status}) before {cfg.frames} frames; {log_path}:\n{tail}"
         raise RuntimeError(msg)
     say(f"[experiment] trained {cfg.frames} frames in {wall:.0f} s; evaluating {len(pairs)} checkpoints")
-    curve: dict[int, float] = {}
-    unit = "deg"
-    for frames, (enc, pol) in sorted(pairs.items()):
-        full = frames in (min(pairs), cfg.frames)
-        curve[frames], unit = evaluate_checkpoint(
-            enc, pol, seed=cfg.seed, max_conditions=None if full else QUICK_CONDITIONS
-        )
-        say(f"[experiment] checkpoint {frames:>7}: vergence RMSE {curve[frames]:.3f} {unit}"
-            + ("" if full else f" ({QUICK_CONDITIONS} conditions)"))  # fmt: skip
+    full = {min(pairs), cfg.frames}
+    curve, unit = _evaluate_all(pairs, seed=cfg.seed, full=full)
+    for frames, rmse in curve.items():
+        say(f"[experiment] checkpoint {frames:>7}: vergence RMSE {rmse:.3f} {unit}"
+            + ("" if frames in full else f" ({QUICK_CONDITIONS} conditions)"))  # fmt: skip
     png = run_dir / "learning_curve.png"
     _plot_curve(png, list(curve), list(curve.values()), unit, f"{cfg.saccades} saccades, {cfg.env}")
     summary = {
@@ -308,7 +377,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--run-name", default="", help="folder under bags/ (default: from options)")
     parser.add_argument("--composed", action="store_true", help="all nodes in one process")
+    parser.add_argument(
+        "--evaluate", nargs=2, type=Path, metavar=("ENCODER", "POLICY"),
+        help="only print the vergence RMSE of this checkpoint pair and exit",
+    )  # fmt: skip
+    parser.add_argument("--conditions", type=int, default=None, help="with --evaluate: subset")
     args = parser.parse_args(argv)
+    if args.evaluate:
+        rmse, unit = evaluate_checkpoint(*args.evaluate, seed=args.seed,
+                                         max_conditions=args.conditions)  # fmt: skip
+        print(f"vergence_rmse_{unit}: {rmse:.6f}")
+        return 0
     try:
         cfg = ExperimentConfig(
             frames=args.frames, saccades=args.saccades, env=args.env, seed=args.seed,
