@@ -99,7 +99,10 @@ def _gauss(sq: np.ndarray, sigma: float) -> np.ndarray:
 
 
 def _orthonormalise_inplace(basis: np.ndarray, tmp: np.ndarray) -> None:
-    """:func:`_orthonormalise` in place on a (d, 2, N) float32 array, ``tmp`` (d, N) scratch."""
+    """Gram-Schmidt on the two columns of every unit, vectorised, in place.
+
+    ``basis`` is (d, 2, N) float32 (the internal layout), ``tmp`` a (d, N) float32 scratch.
+    """
     b1, b2 = basis[:, 0], basis[:, 1]
     b1 *= 1.0 / np.sqrt(np.einsum("dn,dn->n", b1, b1))
     np.multiply(b1, np.einsum("dn,dn->n", b1, b2), out=tmp)
@@ -115,19 +118,6 @@ def _apply_map_kernel(p: np.ndarray, k_r: np.ndarray, k_c: np.ndarray) -> np.nda
     q = (p.reshape(n * rows, cols) @ k_c).reshape(n, rows, cols).transpose(0, 2, 1)
     q = q.reshape(n * cols, rows) @ k_r
     return q.reshape(n, cols, rows).transpose(0, 2, 1).reshape(n, rows * cols)
-
-
-def _orthonormalise(basis: np.ndarray) -> np.ndarray:
-    """Gram-Schmidt on the two columns of every unit, vectorised, in the internal layout.
-
-    (d, 2, N) -> (d, 2, N) float32 contiguous.
-    """
-    b1 = basis[:, 0, :]
-    b1 = b1 / np.sqrt(np.einsum("dn,dn->n", b1, b1))
-    b2 = basis[:, 1, :]
-    b2 = b2 - np.einsum("dn,dn->n", b1, b2) * b1
-    b2 = b2 / np.sqrt(np.einsum("dn,dn->n", b2, b2))
-    return np.ascontiguousarray(np.stack([b1, b2], axis=1), dtype=np.float32)
 
 
 class Gassom:
@@ -152,7 +142,8 @@ class Gassom:
         if rng is None:
             raise ValueError("expected an explicit np.random.Generator for the initial bases")
         c = self.config
-        self._basis = _orthonormalise(rng.standard_normal((c.dim, 2, c.n_subspaces)))
+        self._basis = rng.standard_normal((c.dim, 2, c.n_subspaces)).astype(np.float32)
+        _orthonormalise_inplace(self._basis, np.empty((c.dim, c.n_subspaces), np.float32))
         self.n_updates_ = 0
         self.belief_: np.ndarray | None = None
         # Both map kernels are Gaussians of squared map distance, hence separable into a row and
