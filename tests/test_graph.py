@@ -65,7 +65,7 @@ def _children(tag: str) -> list[int]:
 class GraphRun:
     """One launcher process on a graph written to ``tmp``; ``tag`` finds its children."""
 
-    def __init__(self, tmp: Path, seed: int = 0, *extra: str) -> None:
+    def __init__(self, tmp: Path, seed: int = 0, *extra: str, composed: bool = False) -> None:
         self.tmp = tmp
         self.bag = tmp / "bag"
         self.ckpt = tmp / "ckpt"
@@ -86,7 +86,8 @@ class GraphRun:
         path.write_text(yaml.safe_dump(doc, sort_keys=False))
         self.log = (tmp / "launch.log").open("w")
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "aec_nodes.tools.launch", str(path)],
+            [sys.executable, "-m", "aec_nodes.tools.launch", str(path)]
+            + (["--composed"] if composed else []),
             stdout=self.log, stderr=subprocess.STDOUT, cwd=ROOT,
         )  # fmt: skip
 
@@ -144,8 +145,8 @@ def _frames(entries: list) -> list[int]:
 def runs(tmp_path_factory: pytest.TempPathFactory, ros_domain_id: int):
     """Two runs with the same seed, one after the other (determinism), checked after shutdown."""
     done = []
-    for i in range(2):
-        run = GraphRun(tmp_path_factory.mktemp(f"run{i}"), seed=3)
+    for i, composed in enumerate((False, False, True)):
+        run = GraphRun(tmp_path_factory.mktemp(f"run{i}"), 3, composed=composed)
         try:
             run.wait_checkpoints(FRAMES)
         finally:
@@ -207,8 +208,10 @@ def test_saccades_every_fixation_and_scenes_on_schedule(runs) -> None:
     assert moved and all(f % FPF == FPF - 1 for f in moved)
 
 
-def test_same_seed_gives_identical_weights_and_command_streams(runs) -> None:
-    (a, _), (b, _) = runs
+@pytest.mark.parametrize("other", [1, 2], ids=["processes", "composed"])
+def test_same_seed_gives_identical_weights_and_command_streams(runs, other) -> None:
+    (a, _), (b, code) = runs[0], runs[other]
+    assert code == 0, b.output()
     for node, part in (("encoder", "encoder"), ("vergence_policy", "policy")):
         sa = load_state(a.ckpt / f"{node}_{FRAMES:08d}.npz")[part]
         sb = load_state(b.ckpt / f"{node}_{FRAMES:08d}.npz")[part]

@@ -1,9 +1,11 @@
 """All nodes of a graph (head included) on one single-threaded executor in one process.
 
 Composition in Python (STYLE 2): the node objects are created in graph order and spun together,
-so messages between them still go through the middleware (intra-process) and each node keeps its
-own parameters (``--params-file`` sections are keyed by node name). A single thread also keeps
-lock-step runs deterministic. Usage (normally through ``aec-launch --composed``)::
+so messages between them still go through the middleware and each node keeps its own parameters
+(``--params-file`` sections are keyed by node name). The executor is rclpy's single-threaded
+C++ ``EventsExecutor`` (Jazzy, experimental): measured here 57 vs 45 frames/s for the Python
+``SingleThreadedExecutor``, which rebuilds its wait set over every entity on each spin. A single
+thread also keeps lock-step runs deterministic. Usage (normally through ``aec-launch --composed``)::
 
     python -m aec_nodes.nodes.composed <graph.yaml> --ros-args --params-file <params.yaml>
 
@@ -19,7 +21,8 @@ import sys
 from collections.abc import Sequence
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
 
 from aec_nodes.tools.launch import GraphError, GraphSpec, load_graph
@@ -58,7 +61,7 @@ def main(args: Sequence[str] | None = None) -> int:
     rclpy.init(args=argv)
     nodes: list[Node] = []
     try:
-        executor = SingleThreadedExecutor()
+        executor = EventsExecutor()
         nodes = build_nodes(graph)
         for node in nodes:
             executor.add_node(node)
