@@ -107,7 +107,7 @@ def bench_in_process(saccades: str, seed: int, *, warmup: int, frames: int) -> f
 def profile_composed(graph: GraphSpec, *, warmup: int, frames: int, top: int = 25) -> str:
     """cProfile of the composed graph spun in this process; the report's text."""
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.experimental.events_executor import EventsExecutor
 
     from aec_nodes.nodes.composed import build_nodes
 
@@ -116,7 +116,7 @@ def profile_composed(graph: GraphSpec, *, warmup: int, frames: int, top: int = 2
         params.write_text(yaml.safe_dump(ros_params_document(graph.nodes)))
         rclpy.init(args=["bench", "--ros-args", "--params-file", str(params)])
         nodes = build_nodes(graph)
-        executor = SingleThreadedExecutor()
+        executor = EventsExecutor()  # as aec_nodes.nodes.composed
         for node in nodes:
             executor.add_node(node)
         encoder = next(n for n in nodes if n.get_name() == "encoder")
