@@ -1,13 +1,15 @@
 """The main job (README quick start, line 1): train the default experiment over the ROS graph.
 
 ``python -m aec_nodes.experiment [--frames N] [--saccades lbaim] [--env head] [--seed S]
-[--run-name NAME] [--composed]`` starts ``ros_ws/graphs/train_head.yaml`` through the launcher
-(head in lock-step, the four aec nodes, the recorder), prints live progress (frames, frames/s,
+[--run-name NAME] [--processes]`` starts ``ros_ws/graphs/train_head.yaml`` through the launcher
+(head in lock-step, the four aec nodes, the recorder; composed in one process unless
+``--processes``: same results bit for bit, about twice the frames/s here), prints live progress (frames, frames/s,
 reward, the RMSE of the newest checkpoint), stops the graph after N frames and evaluates the run.
 
 Everything of a run lands in ``bags/<run-name>/``::
 
-    bag/                     rosbag2 MCAP bag (recorder node)
+    bag/                     rosbag2 MCAP bag (recorder node; eye images and saliency maps
+                             decimated x10, everything else complete)
     checkpoints/             encoder_<frames:08d>.npz, vergence_policy_<frames:08d>.npz
     launch.log               the launcher's prefixed node logs
     learning_curve.png       Fig. 5: vergence RMSE at the checkpoints
@@ -44,6 +46,11 @@ SACCADE_KINDS = ("random", "itti", "aim", "gbaim", "lbaim")
 DEFAULT_FRAMES = 20_000  # about 10 minutes here (see README: graph throughput)
 EVAL_SEED = 12345  # same test conditions at every checkpoint
 QUICK_CONDITIONS = 20
+# Bag size: every frame's eyes (2 x 77 kB) and every fixation's maps (0.7 MB) would be ~3 GB
+# for the default budget; keeping every 10th (eyes: each fixation's first frame) gives ~0.5 GB.
+# Per-frame arrays (features, rewards, policy, joints, ground truth) are all recorded.
+IMAGE_DECIMATION = 10
+DECIMATED = "image_raw$|^/aec/saliency_(responses|map)$"
 
 
 @dataclass(frozen=True)
@@ -56,7 +63,7 @@ class ExperimentConfig:
     seed: int = 0
     run_name: str = ""
     n_checkpoints: int = 10
-    composed: bool = False
+    composed: bool = True
     bags_dir: Path = ROOT / "bags"
 
     def __post_init__(self) -> None:
@@ -81,7 +88,12 @@ class ExperimentConfig:
 def graph_overrides(cfg: ExperimentConfig, run_dir: Path) -> list[str]:
     """``--set`` arguments that turn the default graph into this run."""
     ckpt = run_dir / "checkpoints"
-    sets = [f"recorder.output={run_dir / 'bag'}", f"saliency.kind={cfg.saccades}"]
+    sets = [
+        f"recorder.output={run_dir / 'bag'}",
+        f"recorder.image_decimation={IMAGE_DECIMATION}",
+        f"recorder.decimate_topics={DECIMATED}",
+        f"saliency.kind={cfg.saccades}",
+    ]
     for node in ("sim_head", "encoder", "vergence_policy", "saccade_scheduler"):
         sets.append(f"{node}.seed={cfg.seed}")
     for node in ("encoder", "vergence_policy"):
@@ -376,7 +388,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--env", default="head", choices=("head",))
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--run-name", default="", help="folder under bags/ (default: from options)")
-    parser.add_argument("--composed", action="store_true", help="all nodes in one process")
+    parser.add_argument(
+        "--processes", action="store_true",
+        help="one process per node (default: all nodes composed in one process, faster here)",
+    )  # fmt: skip
     parser.add_argument(
         "--evaluate", nargs=2, type=Path, metavar=("ENCODER", "POLICY"),
         help="only print the vergence RMSE of this checkpoint pair and exit",
@@ -391,7 +406,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         cfg = ExperimentConfig(
             frames=args.frames, saccades=args.saccades, env=args.env, seed=args.seed,
-            run_name=args.run_name, composed=args.composed,
+            run_name=args.run_name, composed=not args.processes,
         )  # fmt: skip
         summary = run_experiment(cfg)
     except (ValueError, FileExistsError, RuntimeError) as exc:
