@@ -17,13 +17,16 @@ itself and the file's parameter section is looked up by that name.
 from __future__ import annotations
 
 import importlib
+import signal
 import sys
+import threading
 from collections.abc import Sequence
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from aec_nodes.tools.launch import GraphError, GraphSpec, load_graph
 
@@ -58,15 +61,21 @@ def main(args: Sequence[str] | None = None) -> int:
         print(f"usage: {ros_args[0]} <graph.yaml> [--ros-args ...]", file=sys.stderr)
         return 2
     graph = load_graph(ros_args[1])
-    rclpy.init(args=argv)
+    # Ctrl-C/SIGTERM only set a flag checked between callbacks: rclpy's own handler would raise
+    # KeyboardInterrupt inside whatever callback runs, logged as a FATAL callback error.
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     nodes: list[Node] = []
     try:
         executor = EventsExecutor()
         nodes = build_nodes(graph)
         for node in nodes:
             executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+    except ExternalShutdownException:
         pass
     finally:
         for node in nodes:
