@@ -269,3 +269,24 @@ def _cmdline(pid: int) -> str:
         return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
     except OSError:
         return ""
+
+
+def test_main_job_trains_records_and_ends_with_the_evaluation_summary(tmp_path, ros_domain_id) -> None:
+    import json
+
+    from aec_nodes.experiment import ExperimentConfig, run_experiment
+
+    log = tmp_path / "out.txt"
+    with log.open("w") as out:
+        summary = run_experiment(
+            ExperimentConfig(frames=20, run_name="tiny", bags_dir=tmp_path, seed=2), out=out
+        )
+    text = log.read_text()
+    run = tmp_path / "tiny"
+    assert "vergence RMSE before" in text and "vergence RMSE after" in text
+    assert json.loads((run / "summary.json").read_text()) == summary
+    assert sorted(int(k) for k in summary["rmse_curve"]) == list(range(0, 21, 2))
+    assert np.isfinite(summary["rmse_before"]) and np.isfinite(summary["rmse_after"])
+    assert (run / "learning_curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    topics = _read_bag(run / "bag")
+    assert len(topics["/aec/reward"]) >= 20 and "/head/left/image_raw" in topics
