@@ -4,7 +4,8 @@
 --seed S --out DIR`` trains from scratch with the in-process driver and prints one
 ``name: value`` line per result: ``rmse_at_<frames>`` at every checkpoint, then
 ``rmse_untrained``, ``rmse_final``, ``frames_to_rmse_below_1`` (first checkpoint under 1 rig
-unit, ``none`` if never). It writes ``learning_curve.csv`` and ``learning_curve.png`` to DIR.
+unit, ``none`` if never). It writes ``learning_curve_<run>.csv``, ``learning_curve_<run>.png``
+and the trained agent ``agent_<run>.npz`` (:func:`aec_nodes.state.save_state`) to DIR.
 
 ``--env synthetic`` is :class:`SyntheticPlaneRig`: one frontoparallel 1/f texture per fixation
 at a random true disparity, eyes as shifted windows. It needs no simulator and renders in
@@ -184,6 +185,8 @@ def _plot(path: Path, frames: list[int], rmse: list[float], unit: str, title: st
 def main(argv: list[str] | None = None) -> int:
     """Entry point ``python -m aec_nodes.bench_learning``."""
     from aec_nodes.agent import AecAgent, AgentConfig
+    from aec_nodes.nac import NacConfig
+    from aec_nodes.state import save_state
     from aec_nodes.training import SACCADE_KINDS, SaccadeChooser, Trainer, TrainingConfig, make_rig
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -199,12 +202,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--final-eval-conditions", type=int, default=0,
                    help="test conditions at the last checkpoint (0 = full protocol)")
     p.add_argument("--progress-every", type=int, default=5000)
+    p.add_argument("--actor-rate", type=float, default=None,
+                   help="NAC actor rate (default: NacConfig's 0.5)")
     p.add_argument("--reset-on-scene", action="store_true",
                    help="fresh initial vergence at every scene change (rig.reset())")
     args = p.parse_args(argv)
 
     rig = make_rig(args.env, seed=args.seed)
-    agent = AecAgent(AgentConfig(scaling=args.scaling), seed=args.seed)
+    nac = NacConfig() if args.actor_rate is None else NacConfig(actor_rate=args.actor_rate)
+    agent = AecAgent(AgentConfig(nac=nac, scaling=args.scaling), seed=args.seed)
     cfg = TrainingConfig(
         frames=args.frames, n_checkpoints=args.checkpoints,
         eval_conditions=args.eval_conditions or None,
@@ -225,12 +231,16 @@ def main(argv: list[str] | None = None) -> int:
     print(f"frames_to_rmse_below_1: {below if below is not None else 'none'}")
 
     args.out.mkdir(parents=True, exist_ok=True)
-    stem = f"{args.env}_{args.saccades}_{args.scaling}{'_reset' if args.reset_on_scene else ''}_seed{args.seed}"
+    stem = "_".join([args.env, args.saccades, args.scaling]
+                    + (["reset"] if args.reset_on_scene else [])
+                    + ([f"actor{args.actor_rate:g}"] if args.actor_rate is not None else [])
+                    + [f"seed{args.seed}"])
     with open(args.out / f"learning_curve_{stem}.csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["frame", f"rmse_{rig.vergence_unit}", "conditions"])
         for c in checkpoints:
             w.writerow([c.frame, f"{c.rmse:.6f}", len(c.evaluation.final_errors)])
+    save_state(args.out / f"agent_{stem}.npz", agent.state_dict())
     _plot(args.out / f"learning_curve_{stem}.png", frames, rmse, rig.vergence_unit,
           f"{args.env}, {args.saccades} saccades, {args.scaling} features, seed {args.seed}")
     print(f"curve: {args.out / f'learning_curve_{stem}.png'}", file=sys.stderr)

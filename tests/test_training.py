@@ -9,6 +9,7 @@ from aec_nodes.agent import AecAgent, AgentConfig
 from aec_nodes.bench_learning import SyntheticPlaneRig, main
 from aec_nodes.gassom import GassomConfig
 from aec_nodes.nac import NacConfig
+from aec_nodes.state import load_state
 from aec_nodes.training import SaccadeChooser, Trainer, TrainingConfig
 from aec_nodes.vergence_eval import evaluate_vergence
 
@@ -104,6 +105,8 @@ def test_bench_learning_prints_results_and_writes_curve(tmp_path, capsys):
             "frames_to_rmse_below_1"} <= lines.keys()
     assert float(lines["rmse_final"]) >= 0
     assert list(tmp_path.glob("*.csv")) and list(tmp_path.glob("*.png"))
+    (state_file,) = tmp_path.glob("agent_*.npz")
+    AecAgent(seed=1).load_state_dict(load_state(state_file))
 
 
 def test_scene_changes_every_fixations_per_scene():
