@@ -22,7 +22,7 @@ from aec_nodes.nac import NacConfig, NaturalActorCritic
 from aec_nodes.patches import SCALE_NAMES, vergence_patches
 from aec_nodes.state import StateFormatError
 
-__all__ = ["AgentConfig", "FrameResult", "AecEncoder", "VergencePolicy", "AecAgent"]
+__all__ = ["AgentConfig", "FrameResult", "PendingFrame", "AecEncoder", "VergencePolicy", "AecAgent"]
 
 
 @dataclass(frozen=True)
@@ -81,6 +81,17 @@ class FrameResult(NamedTuple):
     raw: np.ndarray
 
 
+class PendingFrame(NamedTuple):
+    """An encoded frame awaiting its GASSOM update (:meth:`AecEncoder.learn_frame`).
+
+    coded : scale -> (patches (n, 200), their Encoding under the bases of the time).
+    n_frames : the encoder's update counter when it was encoded (detects stale frames).
+    """
+
+    coded: dict[str, tuple[np.ndarray, Encoding]]
+    n_frames: int
+
+
 def _check_config_json(state: dict[str, Any], cfg: AgentConfig, what: str) -> None:
     stored = state.get("config")
     if stored is None:
@@ -122,6 +133,55 @@ class AecEncoder:
         patches = vergence_patches(left, right)
         return {name: (x, self.gassoms[name].encode(x)) for name, x in patches.items()}
 
+    def encode_frame(
+        self, left: np.ndarray, right: np.ndarray, *, learn: bool = True
+    ) -> tuple[FrameResult, PendingFrame]:
+        """Features, errors and reward of one frame from the current bases (no GASSOM update).
+
+        Split from :meth:`learn_frame` so a node can publish the result before the expensive
+        basis update, letting the policy and the head work on this frame meanwhile.
+
+        Parameters
+        ----------
+        left, right : (H, W) greyscale eye images, fixation at the centre.
+        learn : fold the pooled responses into the running feature scaler first (the features
+            are scaled with statistics that include this frame, as :meth:`observe` always did);
+            False for evaluation: no state changes.
+
+        Returns
+        -------
+        result : FrameResult for the policy.
+        pending : what :meth:`learn_frame` needs to update the bases from this frame.
+        """
+        coded = self.encode(left, right)
+        errors = {name: float(enc.errors.mean()) for name, (_, enc) in coded.items()}
+        raw = np.concatenate([enc.responses.mean(axis=0) for _, enc in coded.values()])
+        pooled = self.scaler(raw, learn=learn)
+        reward = -float(np.mean(list(errors.values())))
+        result = FrameResult(pooled, errors, reward, raw.astype(np.float32))
+        return result, PendingFrame(coded, self.n_frames_)
+
+    def learn_frame(self, pending: PendingFrame, *, new_fixation: bool = False) -> None:
+        """GASSOM update from a frame of :meth:`encode_frame` (Eq. 3-4).
+
+        Parameters
+        ----------
+        pending : the second output of the latest :meth:`encode_frame`; a pending frame from
+            before another update is rejected (its encodings no longer match the bases).
+        new_fixation : the frame starts a fixation (after a saccade or a scene change), so the
+            GASSOM's slowness filter restarts.
+        """
+        if pending.n_frames != self.n_frames_:
+            msg = (f"expected the pending frame of update {self.n_frames_}, got one of update "
+                   f"{pending.n_frames} (learn each encoded frame once, in order)")
+            raise ValueError(msg)
+        for name, (x, enc) in pending.coded.items():
+            g = self.gassoms[name]
+            if new_fixation:
+                g.reset_sequence()
+            g.partial_fit(x, enc)
+        self.n_frames_ += 1
+
     def observe(
         self,
         left: np.ndarray,
@@ -132,28 +192,20 @@ class AecEncoder:
     ) -> FrameResult:
         """Encode one frame; with ``learn`` also update the bases and the feature scaler.
 
+        :meth:`encode_frame` then (with ``learn``) :meth:`learn_frame`: the reward and features
+        come from the bases before this frame's update.
+
         Parameters
         ----------
         left, right : (H, W) greyscale eye images, fixation at the centre.
         learn : False for evaluation: no state changes at all.
         new_fixation : the frame starts a fixation (after a saccade or a scene change), so the
             GASSOM's slowness filter restarts.
-
-        The reward and features come from the bases before this frame's update.
         """
-        coded = self.encode(left, right)
-        errors = {name: float(enc.errors.mean()) for name, (_, enc) in coded.items()}
-        raw = np.concatenate([enc.responses.mean(axis=0) for _, enc in coded.values()])
+        result, pending = self.encode_frame(left, right, learn=learn)
         if learn:
-            for name, (x, enc) in coded.items():
-                g = self.gassoms[name]
-                if new_fixation:
-                    g.reset_sequence()
-                g.partial_fit(x, enc)
-            self.n_frames_ += 1
-        pooled = self.scaler(raw, learn=learn)
-        reward = -float(np.mean(list(errors.values())))
-        return FrameResult(pooled, errors, reward, raw.astype(np.float32))
+            self.learn_frame(pending, new_fixation=new_fixation)
+        return result
 
     def state_dict(self) -> dict[str, Any]:
         """Bases, filter beliefs and counters of the three GASSOMs, scaler, config."""

@@ -1,14 +1,17 @@
 """The ``encoder`` node: both eyes -> GASSOM features, reconstruction errors, reward; learns bases.
 
 Subscribes ``/head/left/image_raw`` and ``/head/right/image_raw`` (``mono8``), pairs them by
-exact stamp and runs :meth:`aec_nodes.agent.AecEncoder.observe` on each pair. Publishes, stamped
-with the pair's stamp (README topic table):
+exact stamp and runs :meth:`aec_nodes.agent.AecEncoder.encode_frame` on each pair, publishes,
+then learns from it (:meth:`~aec_nodes.agent.AecEncoder.learn_frame`), so the rest of the graph
+works on the frame during the basis update. Publishes, stamped with the pair's stamp (README
+topic table):
 
 - ``/aec/vergence_features``: ``32FC1`` 1 x 972, scaled pooled responses [coarse, medium, fine].
 - ``/aec/reward``: ``32FC1`` 1 x 4, [reward = -E_avg, E_coarse, E_medium, E_fine].
 - ``/aec/saliency_responses``: on the last frame of each fixation only, ``32FC1``
   (K x rows) x cols, the coarse response maps of K features drawn afresh each fixation (paper:
-  "25 randomly selected feature extractors"), stacked vertically.
+  "25 randomly selected feature extractors"), stacked vertically, from the bases before the
+  frame's update.
 """
 
 from __future__ import annotations
@@ -80,6 +83,7 @@ class EncoderNode(Node):
             set_rng_state(self._subset_rng, initial["node"]["subset_rng"])
             self.checkpoints.frames = int(initial["node"]["frames"])
         self.checkpoints.start()
+        self._last_frame = self.checkpoints.frames - 1  # the frame before the first one expected
 
         self._features_pub = self.create_publisher(Image, "/aec/vergence_features", FRAME_QOS)
         self._reward_pub = self.create_publisher(Image, "/aec/reward", FRAME_QOS)
@@ -112,16 +116,24 @@ class EncoderNode(Node):
                 f"dropping frame {frame}: expected equal eye sizes, got {left.shape} and {right.shape}"
             )
             return
-        new_fixation = frame % self.cfg.frames_per_fixation == 0
-        result = self.encoder.observe(left, right, learn=self.cfg.learn, new_fixation=new_fixation)
+        # A fixation starts on the fixation clock, and the slowness filter also restarts after
+        # a gap (frames the head skipped): the previous frame seen is then not this one's past.
+        new_fixation = frame % self.cfg.frames_per_fixation == 0 or frame != self._last_frame + 1
+        self._last_frame = frame
+        result, pending = self.encoder.encode_frame(left, right, learn=self.cfg.learn)
         errors = result.errors
         row = np.array(
             [[result.reward, errors["coarse"], errors["medium"], errors["fine"]]], np.float32
         )
+        # Publish first, learn after: the policy, saliency and head work on this frame while the
+        # bases update (pipelining across processes); every output depends only on the bases
+        # before this frame's update, so lock-step runs stay deterministic.
         self._publish("features", self._features_pub, result.pooled[None, :], stamp)
         self._publish("reward", self._reward_pub, row, stamp)
         if self._last_of_fixation(frame):
             self._publish_responses(left, right, stamp)
+        if self.cfg.learn:
+            self.encoder.learn_frame(pending, new_fixation=new_fixation)
         self.checkpoints.frame_done(frame)
 
     def _on_repeat(self, frame: int) -> None:
