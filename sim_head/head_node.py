@@ -25,6 +25,7 @@ local, so late joiners learn the current scene.
 from __future__ import annotations
 
 import dataclasses
+import math
 import sys
 import time
 from collections.abc import Sequence
@@ -69,6 +70,7 @@ HEAD_FRAME = "head"
 EYE_FRAMES = {"left": "left_camera_optical_frame", "right": "right_camera_optical_frame"}
 _POSE_FIELDS = dict(zip(JOINT_NAMES, ("tilt", "version", "vergence")))
 _START_POLL_S = 0.02
+_CLAMP_WARNING_PERIOD_S = 1.0
 MODES = ("lockstep", "realtime")
 
 
@@ -224,6 +226,7 @@ class HeadNode(Node):
         self._targets: dict[str, float] = {}
         self._answered: set[str] = set()
         self._last_progress = time.monotonic()
+        self._last_clamp_warning = -math.inf
         steady = Clock(clock_type=ClockType.STEADY_TIME)  # never sim time: we are its source
         if cfg.mode == "lockstep":
             self._start_timer = self.create_timer(_START_POLL_S, self._try_start, clock=steady)
@@ -297,11 +300,14 @@ class HeadNode(Node):
         new = dataclasses.replace(pose, **{_POSE_FIELDS[n]: v for n, v in self._targets.items()})
         self._targets.clear()
         clamped = self.sim.set_pose(new)
-        if clamped:
+        # Throttled here: rclpy's own throttle inspects the caller's source on every call,
+        # ~0.5 ms a frame while an untrained policy sits at a joint limit.
+        now = time.monotonic()
+        if clamped and now - self._last_clamp_warning >= _CLAMP_WARNING_PERIOD_S:
+            self._last_clamp_warning = now
             self.get_logger().warning(
                 f"command beyond the joint limits for {list(clamped)}: clamped "
-                f"(requested {_pose_str(new)}, now {_pose_str(self.sim.pose)})",
-                throttle_duration_sec=1.0,
+                f"(requested {_pose_str(new)}, now {_pose_str(self.sim.pose)})"
             )
 
     def _realtime_tick(self) -> None:

@@ -2,9 +2,12 @@
 
 Subscribes ``/head/left/image_raw`` and ``/head/right/image_raw`` (``mono8``), pairs them by
 exact stamp and runs :meth:`aec_nodes.agent.AecEncoder.encode_frame` on each pair, publishes,
-then learns from it (:meth:`~aec_nodes.agent.AecEncoder.learn_frame`), so the rest of the graph
-works on the frame during the basis update. Publishes, stamped with the pair's stamp (README
-topic table):
+then learns from it (:meth:`~aec_nodes.agent.AecEncoder.learn_frame`) on a worker thread, so the
+rest of the graph (and, on the last frame of a fixation, the response maps) work on the frame
+during the basis update; numpy releases the GIL in the heavy parts, so this overlaps even when
+all nodes share one process. The next frame, a checkpoint or shutdown wait for the update, so a
+lock-step run learns exactly as the sequential ``observe`` would. Publishes, stamped with the
+pair's stamp (README topic table):
 
 - ``/aec/vergence_features``: ``32FC1`` 1 x 972, scaled pooled responses [coarse, medium, fine].
 - ``/aec/reward``: ``32FC1`` 1 x 4, [reward = -E_avg, E_coarse, E_medium, E_fine].
@@ -17,6 +20,7 @@ topic table):
 from __future__ import annotations
 
 import dataclasses
+from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -76,6 +80,8 @@ class EncoderNode(Node):
         encoder_rng, _ = np.random.default_rng(self.cfg.seed).spawn(2)
         self.encoder = AecEncoder(AgentConfig(), encoder_rng)
         self._subset_rng = np.random.default_rng([self.cfg.seed, SUBSET_STREAM])
+        self._learner = ThreadPoolExecutor(max_workers=1, thread_name_prefix="encoder-learn")
+        self._learning: Future | None = None
         self.checkpoints = Checkpointer(self, self.cfg, self._state_parts)
         initial = load_initial(self, self.cfg)
         if initial is not None:
@@ -96,7 +102,19 @@ class EncoderNode(Node):
                 lambda msg, side=side: self._on_image(side, msg), FRAME_QOS,
             )  # fmt: skip
 
+    def destroy_node(self) -> None:
+        self._finish_learning()
+        self._learner.shutdown()
+        super().destroy_node()
+
+    def _finish_learning(self) -> None:
+        """Wait for the pending basis update (re-raises its error here, in the node's thread)."""
+        if self._learning is not None:
+            learning, self._learning = self._learning, None
+            learning.result()
+
     def _state_parts(self) -> dict:
+        self._finish_learning()
         node = {"subset_rng": rng_state(self._subset_rng), "frames": self.checkpoints.frames}
         return {"encoder": self.encoder.state_dict(), "node": node}
 
@@ -120,20 +138,28 @@ class EncoderNode(Node):
         # a gap (frames the head skipped): the previous frame seen is then not this one's past.
         new_fixation = frame % self.cfg.frames_per_fixation == 0 or frame != self._last_frame + 1
         self._last_frame = frame
+        self._finish_learning()
         result, pending = self.encoder.encode_frame(left, right, learn=self.cfg.learn)
         errors = result.errors
         row = np.array(
             [[result.reward, errors["coarse"], errors["medium"], errors["fine"]]], np.float32
         )
         # Publish first, learn after: the policy, saliency and head work on this frame while the
-        # bases update (pipelining across processes); every output depends only on the bases
-        # before this frame's update, so lock-step runs stay deterministic.
+        # bases update; every output depends only on the bases before this frame's update, so
+        # lock-step runs stay deterministic.
         self._publish("features", self._features_pub, result.pooled[None, :], stamp)
         self._publish("reward", self._reward_pub, row, stamp)
-        if self._last_of_fixation(frame):
-            self._publish_responses(left, right, stamp)
+        last = self._last_of_fixation(frame)
+        if last:  # the K bases the maps use, copied before the update starts
+            bases = self.encoder.coarse_bases
+            subset = feature_subset(len(bases), self.cfg.n_saliency_features, self._subset_rng)
+            saliency_bases = bases[subset]
         if self.cfg.learn:
-            self.encoder.learn_frame(pending, new_fixation=new_fixation)
+            self._learning = self._learner.submit(
+                self.encoder.learn_frame, pending, new_fixation=new_fixation
+            )
+        if last:
+            self._publish_responses(left, right, saliency_bases, stamp)
         self.checkpoints.frame_done(frame)
 
     def _on_repeat(self, frame: int) -> None:
@@ -146,10 +172,11 @@ class EncoderNode(Node):
     def _last_of_fixation(self, frame: int) -> bool:
         return frame % self.cfg.frames_per_fixation == self.cfg.frames_per_fixation - 1
 
-    def _publish_responses(self, left: np.ndarray, right: np.ndarray, stamp) -> None:
-        bases = self.encoder.coarse_bases
-        subset = feature_subset(len(bases), self.cfg.n_saliency_features, self._subset_rng)
-        maps = response_maps(left, right, bases[subset], variant=self.cfg.saliency_variant)
+    def _publish_responses(
+        self, left: np.ndarray, right: np.ndarray, bases: np.ndarray, stamp
+    ) -> None:
+        """Coarse response maps of ``bases`` (K of the coarse scale's, before the update)."""
+        maps = response_maps(left, right, bases, variant=self.cfg.saliency_variant)
         k, rows, cols = maps.shape
         self._publish("responses", self._responses_pub, maps.reshape(k * rows, cols), stamp)
 
