@@ -35,6 +35,12 @@ __all__ = [
 
 SACCADE_KINDS = ("random", "itti", "aim", "gbaim", "lbaim")
 PAIRS_SHIFT_LIMITS = (-32, 96)
+# The scenes' depths (0.5-2 m) need 1.95-7.8 deg of vergence and the Fig. 5 test starts at
+# 0-10 deg. The iCub joint allows 0-50 deg, but an untrained policy random-walks ~1.6 deg per
+# frame and within 1000 frames spent 85 % of them beyond 8 deg of error, past the coarse
+# scale's capture range (~6 deg), where no input carries a disparity signal (measured). The
+# learning rigs therefore verge within this range (an eye "near point" of 0.24 m).
+HEAD_VERGENCE_LIMITS_DEG = (0.0, 16.0)
 
 
 @dataclass(frozen=True)
@@ -303,7 +309,11 @@ def make_rig(env: str, seed: int = 0, **kwargs: Any) -> Any:
         return StereoPairSimulator(TsukubaLikePairs(seed=seed, **kwargs), rig_cfg, seed=seed)
     if env == "head":
         from sim_head.head import HeadConfig, HeadSimulator
+        from sim_head.kinematics import JointLimits
 
+        if "limits" not in kwargs:
+            lo, hi = (math.radians(v) for v in HEAD_VERGENCE_LIMITS_DEG)
+            kwargs["limits"] = JointLimits(vergence=(lo, hi))
         return HeadSimulator(HeadConfig(**kwargs), seed=seed)
     raise ValueError(f"expected env 'head', 'pairs' or 'synthetic', got {env!r}")
 

@@ -127,3 +127,26 @@ def test_reset_on_scene_uses_rig_reset():
                          reset_on_scene=True)
     Trainer(rig, AecAgent(SMALL, seed=0), cfg, log=None).run()
     assert calls == [None]  # fixation 2 is a scene change; the one at 40 is the evaluation's
+
+
+def test_head_learning_rig_verges_within_the_training_range():
+    import math
+
+    from aec_nodes.training import HEAD_VERGENCE_LIMITS_DEG, make_rig
+
+    rig = make_rig("head", seed=0)
+    try:
+        lo, hi = HEAD_VERGENCE_LIMITS_DEG
+        # the range covers every scene depth's ideal vergence and the Fig. 5 initial vergences
+        assert lo <= min(rig.config.test_initial_vergences_deg)
+        assert max(rig.config.test_initial_vergences_deg) < hi
+        near = math.degrees(2 * math.atan(0.034 / min(rig.config.test_depths)))
+        assert near < hi
+        for _ in range(20):
+            rig.apply_vergence_delta(max(rig.vergence_actions))
+        assert math.degrees(rig.pose.vergence) == pytest.approx(hi)
+        for _ in range(40):
+            rig.apply_vergence_delta(min(rig.vergence_actions))
+        assert math.degrees(rig.pose.vergence) == pytest.approx(lo)
+    finally:
+        rig.close()
