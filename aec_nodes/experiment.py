@@ -388,6 +388,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--env", default="head", choices=("head",))
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--run-name", default="", help="folder under bags/ (default: from options)")
+    parser.add_argument("--bags-dir", type=Path, default=ExperimentConfig.bags_dir,
+                        help="where run folders go (default: bags/ of the repository)")  # fmt: skip
     parser.add_argument(
         "--processes", action="store_true",
         help="one process per node (default: all nodes composed in one process, faster here)",
@@ -406,7 +408,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         cfg = ExperimentConfig(
             frames=args.frames, saccades=args.saccades, env=args.env, seed=args.seed,
-            run_name=args.run_name, composed=not args.processes,
+            run_name=args.run_name, composed=not args.processes, bags_dir=args.bags_dir,
         )  # fmt: skip
         summary = run_experiment(cfg)
     except (ValueError, FileExistsError, RuntimeError) as exc:

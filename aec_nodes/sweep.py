@@ -74,7 +74,8 @@ def execute_run(spec: RunSpec) -> RunOutcome:
         cmd = [
             sys.executable, "-m", "aec_nodes.experiment",
             "--frames", str(spec.frames), "--saccades", spec.policy, "--env", spec.env,
-            "--seed", str(spec.seed), "--run-dir", str(run_dir), *spec.extra_args,
+            "--seed", str(spec.seed), "--bags-dir", scratch, "--run-name", spec.name,
+            *spec.extra_args,
         ]  # fmt: skip
         with open(log_path, "w") as log:
             log.write(" ".join(cmd) + "\n")
@@ -170,14 +171,113 @@ def _log_archive(name: str, text: str) -> bytes:
     return buffer.getvalue()
 
 
-def write_comparison(sweep_dir: Path) -> Path | None:
-    """Comparison report over every finished run (the evaluation package draws it)."""
-    from aec_nodes.evaluation.report import write_comparison_report
+def write_comparison(sweep_dir: Path, *, fig5_conditions: int | None) -> Path | None:
+    """Comparison report over every finished run, plus the per-policy aggregate over seeds."""
+    from aec_nodes.evaluation.offline import EvalConfig
+    from aec_nodes.evaluation.report import compare_runs
 
     runs = sorted(p for p in (sweep_dir / "runs").glob("*") if (p / "summary.json").exists())
     if not runs:
         return None
-    return write_comparison_report(runs, sweep_dir / "comparison")
+    out = sweep_dir / "comparison"
+    compare_runs(runs, out, labels=[p.name for p in runs],
+                 cfg=EvalConfig(fig5_conditions=fig5_conditions))  # fmt: skip
+    return write_policy_table(runs, out)
+
+
+def policy_groups(runs: list[Path]) -> dict[tuple[str, str], list[dict]]:
+    """Run summaries grouped by (environment, saccade policy)."""
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for run in runs:
+        summary = json.loads((run / "summary.json").read_text())
+        groups.setdefault((summary["env"], summary["saccades"]), []).append(summary)
+    return groups
+
+
+def frames_below(curve: dict[int, float], threshold: float) -> int | None:
+    """First checkpoint (frames) from which the RMSE stays below ``threshold``, or None."""
+    below = None
+    for frames in sorted(curve):
+        if curve[frames] < threshold:
+            below = frames if below is None else below
+        else:
+            below = None
+    return below
+
+
+def write_policy_table(runs: list[Path], out: Path) -> Path:
+    """``policies.md`` / ``policies.json`` and Fig. 5 per policy with its spread over seeds.
+
+    The learning curves are the experiment's own checkpoint RMSEs (``summary.json``); entropy and
+    the normalised disparity difference come from the comparison report's per-run numbers.
+    """
+    import numpy as np
+
+    per_run = json.loads((out / "comparison.json").read_text())
+    rows = {}
+    curves = {}
+    for (env, policy), summaries in sorted(policy_groups(runs).items()):
+        label = f"{env}/{policy}"
+        frames = sorted(int(k) for k in summaries[0]["rmse_curve"])
+        matrix = np.array([[s["rmse_curve"][str(f)] for f in frames] for s in summaries])
+        finals = matrix[:, -1]
+        reached = [frames_below({f: v for f, v in zip(frames, row)}, 1.0) for row in matrix]
+        names = [s["run"] for s in summaries]
+        entropy = _known(per_run, names, "median_entropy_bits")
+        ddiff = _known(per_run, names, "normalised_dd")
+        rows[label] = {
+            "unit": summaries[0]["rmse_unit"], "seeds": len(summaries),
+            "rmse_final_mean": float(finals.mean()), "rmse_final_std": float(finals.std()),
+            "rmse_untrained_mean": float(matrix[:, 0].mean()),
+            "frames_to_rmse_below_1": reached,
+            "median_entropy_bits": float(np.mean(entropy)) if entropy else None,
+            "normalised_disparity_difference": float(np.mean(ddiff)) if ddiff else None,
+        }  # fmt: skip
+        curves[label] = (frames, matrix)
+    (out / "policies.json").write_text(json.dumps(rows, indent=1) + "\n")
+    png = out / "fig5_policies.png"
+    _plot_policy_curves(curves, png)
+    lines = ["# Saccade policies compared (mean +- std over seeds)", "",
+             "| env/policy | seeds | untrained RMSE | final RMSE | frames to RMSE < 1 "
+             "(per seed) | median entropy (bits) | disparity difference / random |",
+             "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for label, r in rows.items():
+        fmt = lambda v: "-" if v is None else f"{v:.3f}"  # noqa: E731
+        lines.append(
+            f"| {label} | {r['seeds']} | {r['rmse_untrained_mean']:.2f} {r['unit']} | "
+            f"{r['rmse_final_mean']:.2f} +- {r['rmse_final_std']:.2f} {r['unit']} | "
+            f"{', '.join('never' if f is None else str(f) for f in r['frames_to_rmse_below_1'])} | "
+            f"{fmt(r['median_entropy_bits'])} | {fmt(r['normalised_disparity_difference'])} |"
+        )  # fmt: skip
+    lines += ["", f"![Fig. 5 per policy]({png.name})", ""]
+    report = out / "policies.md"
+    report.write_text("\n".join(lines))
+    return report
+
+
+def _known(per_run: dict, names: list[str], key: str) -> list[float]:
+    """The runs' values of a headline number, leaving out runs where it is unknown."""
+    return [per_run[n][key] for n in names if per_run.get(n, {}).get(key) is not None]
+
+
+def _plot_policy_curves(curves: dict, png: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for label, (frames, matrix) in curves.items():
+        mean, std = matrix.mean(axis=0), matrix.std(axis=0)
+        ax.plot(frames, mean, marker="o", label=f"{label} (n={len(matrix)})")
+        ax.fill_between(frames, mean - std, mean + std, alpha=0.2)
+    ax.set_xlabel("training frames")
+    ax.set_ylabel("vergence RMSE (Fig. 5 protocol)")
+    ax.set_title("Fig. 5: vergence RMSE during training, mean +- std over seeds")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -197,6 +297,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                                             "local cluster, e.g. tcp://10.0.0.5:8786")  # fmt: skip
     parser.add_argument("--domain-base", type=int, default=120,
                         help="first ROS_DOMAIN_ID; run i uses base + i")  # fmt: skip
+    parser.add_argument("--fig5-conditions", type=int, default=6,
+                        help="Fig. 5 test conditions per checkpoint in the comparison report's "
+                             "own evaluation (the per-policy table uses the runs' summaries)")
     parser.add_argument("experiment_args", nargs=argparse.REMAINDER,
                         help="after --, extra options passed to every aec_nodes.experiment run")
     args = parser.parse_args(argv)
@@ -221,7 +324,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"[sweep] {len(specs)} runs into {args.out} ({args.workers} local workers"
           f"{'' if not args.scheduler else ', scheduler ' + args.scheduler})", flush=True)
     outcomes = run_sweep(args.out, specs, workers=args.workers, scheduler=args.scheduler)
-    report = write_comparison(args.out)
+    report = write_comparison(args.out, fig5_conditions=args.fig5_conditions)
     failed = [o.name for o in outcomes if not o.ok]
     if report:
         print(f"[sweep] comparison report: {report}")
