@@ -5,6 +5,11 @@ import random
 
 import pytest
 
+# One BLAS thread per process: tests start several node processes on a 2-core machine, and
+# oversubscribed BLAS threads made them 4-10x slower (set before numpy loads its BLAS).
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 
 @pytest.fixture(scope="session")
 def ros_domain_id() -> int:
