@@ -173,3 +173,45 @@ def test_bad_parameters_exit_with_one_line(ros_domain_id: int, tmp_path: Path) -
     assert proc.returncode != 0
     assert "nothing to record" in out and "Traceback" not in out
     assert not (tmp_path / "none").exists()
+
+
+@pytest.mark.ros
+def test_latched_value_published_before_the_recorder_is_recorded_and_destroy_closes(
+    ros_domain_id: int, tmp_path: Path
+) -> None:
+    """Transient-local offers get a transient-local subscription (the head's /head/scene);
+    destroy_node alone finishes the bag (how a composed graph ends)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Header
+
+    from aec_nodes.ros_io import LATCHED_QOS
+    from aec_nodes.tools.recorder import Recorder
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    try:
+        head = rclpy.create_node("latched_publisher", context=ctx)
+        head.create_publisher(Header, "/test/scene", LATCHED_QOS).publish(Header(frame_id="train/7"))
+        bag = tmp_path / "latched"
+        params = [Parameter("output", value=str(bag)), Parameter("topics", value=["/test/scene"]),
+                  Parameter("discovery_period", value=0.1)]
+        recorder = Recorder(context=ctx, parameter_overrides=params)
+        executor.add_node(head)
+        executor.add_node(recorder)
+        deadline = time.monotonic() + 20
+        while recorder.counts.get("/test/scene", 0) < 1:
+            assert time.monotonic() < deadline, "the latched message was not recorded"
+            executor.spin_once(timeout_sec=0.05)
+        executor.remove_node(recorder)
+        recorder.destroy_node()
+        assert (bag / "metadata.yaml").exists()
+        with BagReader(bag) as reader:
+            scenes = [msg.frame_id for _, msg in reader.decoded(["/test/scene"])]
+        assert scenes == ["train/7"]
+    finally:
+        executor.shutdown()
+        rclpy.shutdown(context=ctx)

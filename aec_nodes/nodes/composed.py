@@ -9,8 +9,8 @@ thread also keeps lock-step runs deterministic. Usage (normally through ``aec-la
 
     python -m aec_nodes.nodes.composed <graph.yaml> --ros-args --params-file <params.yaml>
 
-Nodes with a ``close()`` method (the recorder) are closed before they are destroyed. Each graph
-node needs ``class`` and a key equal to the node's own name, since the class names
+Nodes are destroyed in graph order on exit (the recorder's ``destroy_node`` closes its bag). Each
+graph node needs ``class`` and a key equal to the node's own name, since the class names
 itself and the file's parameter section is looked up by that name.
 """
 
@@ -79,10 +79,7 @@ def main(args: Sequence[str] | None = None) -> int:
         pass
     finally:
         for node in nodes:
-            close = getattr(node, "close", None)
-            if callable(close):  # nodes holding files (the recorder) finish them first
-                close()
-            node.destroy_node()
+            node.destroy_node()  # the recorder closes its bag here
         rclpy.try_shutdown()
     return 0
 

@@ -3,13 +3,15 @@
 It behaves like ``ros2 bag record``: topics are chosen by ``all`` / a list / a regex, minus an
 exclude regex, and are discovered periodically, so nodes started later are recorded too.
 Messages are taken as raw CDR (no decode, so recording is cheap) with a subscription QoS adapted
-to the publishers' (reliable only if all publishers are, as rosbag2 does), and stamped with the
-receive time of the node clock: sim time under ``use_sim_time`` (the ``/clock`` of the head),
-wall time otherwise. Camera images can be decimated for long runs; the 32FC1 arrays of
+to the publishers' (reliable only if all publishers are, transient local if all are, as rosbag2
+does; a topic is subscribed once it has a publisher, so a latched topic's value is not missed),
+and stamped with the receive time of the node clock: sim time under ``use_sim_time`` (the
+``/clock`` of the head), wall time otherwise. Camera images can be decimated for long runs; the 32FC1 arrays of
 ``/aec/*`` are not camera images and stay complete unless ``decimate_topics`` says otherwise.
 
-SIGINT/SIGTERM close the bag cleanly (index + metadata.yaml). After SIGKILL, everything flushed
-(every ``flush_interval`` seconds) is recovered by ``aec-bag reindex <bag>``.
+SIGINT/SIGTERM (or ``destroy_node``, e.g. in a composed graph) close the bag cleanly (index +
+metadata.yaml). After SIGKILL, everything flushed (every ``flush_interval`` seconds) is
+recovered by ``aec-bag reindex <bag>``.
 """
 
 from __future__ import annotations
@@ -303,6 +305,10 @@ class Recorder(Node):
             return
         infos = self.get_publishers_info_by_topic(topic)
         offered = [i.qos_profile for i in infos if i.topic_type == msgtype]
+        if not offered:
+            # Known only from a subscriber so far: wait for a publisher, whose offered QoS the
+            # subscription must match (a latched topic needs transient local to get its value).
+            return
         try:
             conn = self.writer.add_topic(topic, msgtype, qos=[qos_to_bag(q) for q in offered])
         except BagError as err:
@@ -331,6 +337,11 @@ class Recorder(Node):
         note = f", keeping 1 in {every}" if every > 1 else ""
         log.info(f"subscribed to {topic} [{msgtype}]{note}")
 
+    def destroy_node(self) -> None:
+        """Close the bag, then destroy the node (whoever spins it, the bag is finished)."""
+        self.close()
+        super().destroy_node()
+
     def close(self) -> None:
         """Finish the bag (index and metadata.yaml); safe to call twice."""
         if self.writer.storage is None:
@@ -357,8 +368,7 @@ def run(parameter_overrides: list[Parameter] | None = None, args: list[str] | No
         return 2
     finally:
         if node is not None:
-            node.close()
-            node.destroy_node()
+            node.destroy_node()  # closes the bag
         rclpy.try_shutdown()
     return 0
 
