@@ -4,7 +4,8 @@
 --seed S --out DIR`` trains from scratch with the in-process driver and prints one
 ``name: value`` line per result: ``rmse_at_<frames>`` at every checkpoint, then
 ``rmse_untrained``, ``rmse_final``, ``frames_to_rmse_below_1`` (first checkpoint under 1 rig
-unit, ``none`` if never). It writes ``learning_curve_<run>.csv``, ``learning_curve_<run>.png``
+unit, ``none`` if never), and the final test's ``final_abs_error_median``, ``..._max`` and
+``final_fraction_within_1`` (a few diverging conditions dominate an RMSE). It writes ``learning_curve_<run>.csv``, ``learning_curve_<run>.png``
 and the trained agent ``agent_<run>.npz`` (:func:`aec_nodes.state.save_state`) to DIR.
 
 ``--env synthetic`` is :class:`SyntheticPlaneRig`: one frontoparallel 1/f texture per fixation
@@ -229,6 +230,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"rmse_final: {rmse[-1]:.4f}")
     below = next((f for f, r in zip(frames, rmse) if r < 1.0), None)
     print(f"frames_to_rmse_below_1: {below if below is not None else 'none'}")
+    # The RMSE of a few dozen conditions is dominated by its worst ones: say how many.
+    final = np.abs(checkpoints[-1].evaluation.final_errors)
+    print(f"final_abs_error_median: {np.median(final):.4f}")
+    print(f"final_abs_error_max: {final.max():.4f}")
+    print(f"final_fraction_within_1: {np.mean(final < 1.0):.4f}")
 
     args.out.mkdir(parents=True, exist_ok=True)
     stem = "_".join([args.env, args.saccades, args.scaling]

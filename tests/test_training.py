@@ -104,6 +104,10 @@ def test_bench_learning_prints_results_and_writes_curve(tmp_path, capsys):
     assert {"rmse_at_0", "rmse_at_20", "rmse_untrained", "rmse_final",
             "frames_to_rmse_below_1"} <= lines.keys()
     assert float(lines["rmse_final"]) >= 0
+    # the summary of the final test agrees with its RMSE
+    assert 0 <= float(lines["final_fraction_within_1"]) <= 1
+    assert float(lines["final_abs_error_max"]) >= float(lines["rmse_final"]) - 1e-3
+    assert float(lines["final_abs_error_median"]) <= float(lines["final_abs_error_max"])
     assert list(tmp_path.glob("*.csv")) and list(tmp_path.glob("*.png"))
     (state_file,) = tmp_path.glob("agent_*.npz")
     AecAgent(seed=1).load_state_dict(load_state(state_file))
