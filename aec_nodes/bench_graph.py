@@ -46,7 +46,7 @@ def benchmark_graph(saccades: str, seed: int) -> GraphSpec:
     """The training graph without the recorder, for ``saccades`` and ``seed``."""
     graph = load_graph(GRAPH)
     graph = GraphSpec(graph.name, tuple(n for n in graph.nodes if n.name != "recorder"))
-    sets = [f"saliency.kind={saccades}", "sim_head.stall_timeout=1.0"]
+    sets = [f"saliency.kind={saccades}", "sim_head.stall_timeout=1.0", "sim_head.start_after_node="]
     sets += [f"{n}.seed={seed}" for n in ("sim_head", "encoder", "vergence_policy", "saccade_scheduler")]
     return apply_overrides(graph, sets)
 

@@ -6,9 +6,9 @@ Parameters (all read-only: they are frozen into :class:`HeadNodeConfig` at start
 * ``lockstep`` (training, deterministic for a seed): publish frame k, then render frame k+1 only
   once, for every joint in ``lockstep_joints``, a ``/head/command`` stamped with frame k's stamp
   arrived. Commands for older frames are dropped with a warning. Frame 0 waits until a commander
-  is connected; a missing answer is reported every ``stall_timeout`` seconds and frame k is
-  published again unchanged (same stamp, same pixels), so a subscriber that connected late still
-  gets it. Consumers must treat a repeated stamp as a duplicate.
+  is connected (and ``start_after_node``, e.g. the recorder, subscribes to the eyes); a missing
+  answer is reported every ``stall_timeout`` seconds and frame k is published again unchanged
+  (same stamp, same pixels), so a subscriber that connected late still gets it. Consumers must treat a repeated stamp as a duplicate.
 * ``realtime``: a 25 Hz steady timer renders with the latest commands, like a real camera.
 
 Per frame, in this order: ``/clock``, both eyes' ``image_raw`` + ``camera_info``,
@@ -100,6 +100,11 @@ class HeadNodeConfig:
         "and a re-publication of the current frame",
         low=0.05,
         high=3600.0,
+    )
+    start_after_node: str = param(
+        "",
+        "lock-step: frame 0 also waits until the node of this name subscribes to "
+        "/head/left/image_raw ('recorder': the bag then holds every frame from 0; '' = no wait)",
     )
     publish_depth: bool = param(
         False, "also publish /head/{left,right}/depth (32FC1, metres; ground truth)"
@@ -315,15 +320,24 @@ class HeadNode(Node):
         self._publish_frame(self._frame + 1)
 
     def _try_start(self) -> None:
-        """Lock-step: publish frame 0 once a commander and a frame subscriber are connected."""
+        """Lock-step: publish frame 0 once a commander and a frame subscriber are connected
+        (and the ``start_after_node``, if any)."""
         has_subscriber = any(
             pub.get_subscription_count() > 0
             for pub in (*self._image_pubs.values(), self._joint_pub)
         )
-        if self._command_sub.get_publisher_count() > 0 and has_subscriber:
+        if self._command_sub.get_publisher_count() > 0 and has_subscriber and self._awaited_ready():
             self._start_timer.cancel()
             self.destroy_timer(self._start_timer)
             self._publish_frame(0)
+
+    def _awaited_ready(self) -> bool:
+        """Whether ``start_after_node`` (if set) subscribes to the left eye's images."""
+        name = self.config.start_after_node
+        if not name:
+            return True
+        infos = self.get_subscriptions_info_by_topic(self._image_pubs["left"].topic_name)
+        return any(info.node_name == name for info in infos)
 
     def _check_stall(self) -> None:
         waited = time.monotonic() - self._last_progress
@@ -332,10 +346,15 @@ class HeadNode(Node):
         missing = [j for j in self.config.lockstep_joints if j not in self._answered]
         commanders = self._command_sub.get_publisher_count()
         if self._frame < 0:
+            awaited = self.config.start_after_node
+            node = ""
+            if awaited:
+                state = "subscribed" if self._awaited_ready() else "not subscribed yet"
+                node = f" and node {awaited!r} on the left eye ({state})"
             self.get_logger().warning(
                 f"lock-step not started after {waited:.1f} s: waiting for a /head/command "
                 f"publisher ({commanders} connected) and a subscriber of the eyes or "
-                "/head/joint_states before publishing frame 0"
+                f"/head/joint_states{node} before publishing frame 0"
             )
             self._last_progress = time.monotonic()
             return

@@ -167,6 +167,7 @@ def test_graph_runs_cleanly_and_records_every_topic_with_consistent_stamps(runs)
     # the head's frames are contiguous; every derived per-frame topic covers the same frames
     head = sorted(set(per_frame["/head/joint_states"]))
     assert head == list(range(head[0], head[-1] + 1)) and head[-1] >= FRAMES - 1
+    assert head[0] == 0  # the head waited for the recorder (start_after_node)
     lo, hi = max(min(f) for f in per_frame.values()), FRAMES - 1
     for topic, frames in per_frame.items():
         assert set(range(lo, hi + 1)) <= set(frames), f"{topic} misses frames in {lo}..{hi}"
@@ -196,11 +197,11 @@ def test_saccades_every_fixation_and_scenes_on_schedule(runs) -> None:
     ends = {f for f in maps if f < FRAMES - 1}
     expected = {f for f in ends if (f // FPF + 1) % PER_SCENE}
     assert expected <= {f for f, _ in fixations}
-    # scenes start every FPF * PER_SCENE frames, numbered in order; the recorder may subscribe
-    # to /head/scene after the first scenes were announced, the one at frame 80 it has
+    # scenes start every FPF * PER_SCENE frames, numbered in order, the first at frame 0 (the
+    # head waits for the recorder)
     scenes = [(s // 40_000_000, m.frame_id) for s, m in topics["/head/scene"]]
     period = FPF * PER_SCENE
-    assert (2 * period, "train/2") in scenes
+    assert scenes[:3] == [(0, "train/0"), (period, "train/1"), (2 * period, "train/2")]
     assert all(f % period == 0 and name == f"train/{f // period}" for f, name in scenes)
     # the gaze moves at saccades only: version changes between frames k and k+1 only at k = 9 mod 10
     joints = {f: dict(zip(m.name, m.position)) for f, (_, m) in zip(_frames(topics["/head/joint_states"]), topics["/head/joint_states"])}

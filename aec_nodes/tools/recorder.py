@@ -30,6 +30,7 @@ from rcl_interfaces.msg import (
     IntegerRange,
     ParameterDescriptor,
 )
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -205,9 +206,13 @@ class Recorder(Node):
         except BaseException:
             self.writer.close()
             raise
-        self.create_timer(cfg.discovery_period, self._discover)
+        # Steady time, not the node clock: under use_sim_time the clock only moves with the
+        # head's frames, so discovery would wait for frames (missing the first ones) and a
+        # stalled graph would never flush.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(cfg.discovery_period, self._discover, clock=steady)
         if cfg.flush_interval > 0:
-            self.create_timer(cfg.flush_interval, self.writer.flush)
+            self.create_timer(cfg.flush_interval, self.writer.flush, clock=steady)
         self.get_logger().info(f"recording to {cfg.output}")
 
     def _read_parameters(self) -> RecorderConfig:

@@ -12,7 +12,7 @@ from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition
-from launch.substitutions import LaunchConfiguration
+from launch.substitutions import IfElseSubstitution, LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
@@ -40,6 +40,8 @@ def generate_launch_description() -> LaunchDescription:
             node("aec_nodes", "saliency", "saliency", kind=LaunchConfiguration("saccades")),
             node("aec_nodes", "vergence_policy", "vergence_policy", seed=seed),
             node("aec_nodes", "saccade_scheduler", "saccade_scheduler", seed=seed),
-            node("sim_head", "sim_head_node", "sim_head", seed=seed),
+            # frame 0 waits for the recorder only when there is one (params: start_after_node)
+            node("sim_head", "sim_head_node", "sim_head", seed=seed, start_after_node=IfElseSubstitution(
+                LaunchConfiguration("record"), if_value="recorder", else_value="")),
         ]
     )

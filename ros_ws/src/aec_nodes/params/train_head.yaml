@@ -8,6 +8,7 @@ sim_head:
     mode: lockstep
     stall_timeout: 2.0
     scene_split: train
+    start_after_node: recorder  # frame 0 once the recorder subscribes: the bag starts at frame 0
 encoder:
   ros__parameters:
     seed: 0
