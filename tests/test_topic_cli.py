@@ -39,14 +39,24 @@ def test_format_summarises_arrays_and_images() -> None:
         pick_field(img, "header.nope")
 
 
+def _until(args: tuple[str, ...], ok, attempts: int = 4) -> subprocess.CompletedProcess:
+    """Run the CLI until ``ok(stdout)`` (a fresh process rediscovers the graph each time:
+    under load the test's publisher may not be known within one spin time); the last run."""
+    for _ in range(attempts):
+        out = _topic_cli(*args)
+        if out.returncode == 0 and ok(out.stdout):
+            break
+    return out
+
+
 @pytest.mark.ros
 def test_list_info_echo_hz_on_the_live_graph(publisher: dict) -> None:  # noqa: F811
-    out = _topic_cli("list", "-t")
+    wanted = {"/test/chatter [std_msgs/msg/String]", "/test/cam/image_raw [sensor_msgs/msg/Image]"}
+    out = _until(("list", "-t"), lambda text: wanted <= set(text.splitlines()))
     assert out.returncode == 0, out.stderr
-    assert "/test/chatter [std_msgs/msg/String]" in out.stdout.splitlines()
-    assert "/test/cam/image_raw [sensor_msgs/msg/Image]" in out.stdout.splitlines()
+    assert wanted <= set(out.stdout.splitlines()), out.stdout
 
-    out = _topic_cli("info", "/test/chatter", "-v")
+    out = _until(("info", "/test/chatter", "-v"), lambda text: "Publisher count: 1" in text)
     assert out.returncode == 0, out.stderr
     assert "Type: std_msgs/msg/String" in out.stdout
     assert "Publisher count: 1" in out.stdout and "Node name: test_publisher" in out.stdout
@@ -59,10 +69,15 @@ def test_list_info_echo_hz_on_the_live_graph(publisher: dict) -> None:  # noqa: 
     out = _topic_cli("echo", "/test/cam/image_raw", "--count", "2", "--field", "encoding")
     assert out.returncode == 0 and out.stdout == "mono8\n---\nmono8\n---\n"
 
-    out = _topic_cli("hz", "/test/chatter", "--count", "1")
+    # The first report may come right after the subscription matched, from a few bunched
+    # messages; the last of three averages over >= 1 s of them.
+    out = _topic_cli("hz", "/test/chatter", "--count", "3")
     assert out.returncode == 0, out.stderr
-    rate = float(re.search(r"average rate: ([\d.]+)", out.stdout).group(1))
-    assert 30 < rate < 70  # published every 20 ms
+    reports = re.findall(r"average rate: ([\d.]+)\n.*window: (\d+)", out.stdout)
+    assert len(reports) == 3, out.stdout
+    rate, window = float(reports[-1][0]), int(reports[-1][1])
+    assert window >= 20, out.stdout
+    assert 30 < rate < 70, out.stdout  # published every 20 ms
 
 
 @pytest.mark.ros
