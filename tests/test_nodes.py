@@ -297,6 +297,29 @@ def test_encoder_publishes_stamped_features_rewards_maps_and_checkpoints(ros, ca
     assert int(load_state(future.result().message)["encoder"]["n_frames"]) == 3
 
 
+def test_vergence_policy_keeps_commands_in_its_range(ros) -> None:
+    from aec_nodes.nodes.vergence_policy_node import VergencePolicyNode
+
+    node = _add(ros, VergencePolicyNode)
+    probe = _probe(ros)
+    commands: list[JointState] = []
+    feat = probe.create_publisher(Image, "/aec/vergence_features", FRAME_QOS)
+    rew = probe.create_publisher(Image, "/aec/reward", FRAME_QOS)
+    joints = probe.create_publisher(JointState, "/head/joint_states", FRAME_QOS)
+    sub = probe.create_subscription(JointState, "/head/command", commands.append, COMMAND_QOS)
+    _wait_matched(ros, [feat, rew, joints], [sub])
+    lo, hi = np.radians(node.cfg.vergence_range_deg)
+    features = np.zeros((1, 972), np.float32)
+    for frame, vergence in enumerate((hi + 0.2, lo - 0.2)):  # a head far outside the range
+        stamp = frame_stamp(frame)
+        joints.publish(joint_state_msg({"eyes_vergence": vergence}, stamp=stamp))
+        rew.publish(array_to_image(np.array([[-0.5, 0.4, 0.5, 0.6]], np.float32), stamp=stamp))
+        feat.publish(array_to_image(features, stamp=stamp))
+        _spin_until(ros, lambda: len(commands) > frame)
+    assert commands[0].position[0] == pytest.approx(hi)
+    assert commands[1].position[0] == pytest.approx(lo)
+
+
 def test_vergence_policy_commands_current_plus_the_chosen_action(ros) -> None:
     from aec_nodes.nodes.vergence_policy_node import VergencePolicyNode
 
@@ -325,6 +348,7 @@ def test_vergence_policy_commands_current_plus_the_chosen_action(ros) -> None:
         action = int(row[0])
         assert row.shape == (12,) and row[1:].sum() == pytest.approx(1.0, abs=1e-5)
         assert commands[-1].name == ["eyes_vergence"]
-        assert commands[-1].position[0] == pytest.approx(vergence + deltas[action])
+        lo, hi = np.radians(node.cfg.vergence_range_deg)
+        assert commands[-1].position[0] == pytest.approx(np.clip(vergence + deltas[action], lo, hi))
         assert stamp_to_frame(commands[-1].header.stamp) == frame
         vergence = commands[-1].position[0]

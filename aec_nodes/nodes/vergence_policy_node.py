@@ -29,6 +29,7 @@ from aec_nodes.nodes.common import (
     load_initial,
     param,
 )
+from aec_nodes.training import HEAD_VERGENCE_LIMITS_DEG
 from aec_nodes.ros_io import (
     COMMAND_QOS,
     FRAME_QOS,
@@ -57,6 +58,11 @@ class VergencePolicyConfig(LearnerConfig):
         "vergence changes the 11 actions stand for, degrees (the head rig's actions)",
     )
     greedy: bool = param(False, "take the most probable action instead of sampling")
+    vergence_range_deg: tuple[float, ...] = param(
+        list(HEAD_VERGENCE_LIMITS_DEG),
+        "[min, max] degrees the vergence commands are kept in: the learning range, narrower "
+        "than the joint's (the in-process driver's rig uses the same, aec_nodes.training)",
+    )
 
 
 class VergencePolicyNode(Node):
@@ -73,6 +79,11 @@ class VergencePolicyNode(Node):
                 f"got {len(self._deltas)}"
             )
             raise ValueError(msg)
+        bounds = self.cfg.vergence_range_deg
+        if len(bounds) != 2 or not bounds[0] < bounds[1]:
+            msg = f"parameter 'vergence_range_deg' must be [min, max] with min < max, got {list(bounds)}"
+            raise ValueError(msg)
+        self._range = (math.radians(bounds[0]), math.radians(bounds[1]))
         # The generator AecAgent(seed) gives its policy, so graph and in-process runs agree.
         _, policy_rng = np.random.default_rng(self.cfg.seed).spawn(2)
         self.policy = VergencePolicy(agent_cfg, policy_rng)
@@ -136,7 +147,7 @@ class VergencePolicyNode(Node):
         action, probs = self.policy.step(
             got["features"], got["reward"], new_fixation, self.cfg.greedy
         )
-        target = vergence + float(self._deltas[action])
+        target = min(max(vergence + float(self._deltas[action]), self._range[0]), self._range[1])
         self._command = joint_state_msg({VERGENCE: target}, stamp=stamp, out=self._command)
         self._command_pub.publish(self._command)
         row = np.concatenate([[float(action)], probs]).astype(np.float32)[None, :]
