@@ -34,7 +34,10 @@ __all__ = [
 ]
 
 SACCADE_KINDS = ("random", "itti", "aim", "gbaim", "lbaim")
-PAIRS_SHIFT_LIMITS = (-32, 96)
+# The generated pairs' true disparities are 14 px (background, 2.5 m) to ~70 px (planes at
+# 0.5 m); the Fig. 5 test starts +-20 px from them. A margin of ~20 px on either side, like
+# the head's range, keeps an untrained policy near inputs that carry a disparity signal.
+PAIRS_SHIFT_LIMITS = (-8, 90)
 # The scenes' depths (0.5-2 m) need 1.95-7.8 deg of vergence and the Fig. 5 test starts at
 # 0-10 deg. The iCub joint allows 0-50 deg, but an untrained policy random-walks ~1.6 deg per
 # frame and within 1000 frames spent 85 % of them beyond 8 deg of error, past the coarse
@@ -302,9 +305,9 @@ def make_rig(env: str, seed: int = 0, **kwargs: Any) -> Any:
         from sim_head.pairs_dataset import TsukubaLikePairs
         from sim_head.stereo_pairs import StereoPairConfig, StereoPairSimulator
 
-        # A vergence range like the head's (the pairs' true disparities are ~14-54 px): with
-        # the rig's wide default a random initial policy spends most frames with the right
-        # window off the pair, where no input carries a disparity signal.
+        # A vergence range like the head's (PAIRS_SHIFT_LIMITS): with the rig's wide default a
+        # random initial policy spends most frames with the right window off the pair, where no
+        # input carries a disparity signal.
         rig_cfg = StereoPairConfig(shift_limits=PAIRS_SHIFT_LIMITS)
         return StereoPairSimulator(TsukubaLikePairs(seed=seed, **kwargs), rig_cfg, seed=seed)
     if env == "head":

@@ -154,3 +154,24 @@ def test_head_learning_rig_verges_within_the_training_range():
         assert math.degrees(rig.pose.vergence) == pytest.approx(lo)
     finally:
         rig.close()
+
+
+def test_pairs_learning_rig_keeps_test_conditions_unclamped():
+    from aec_nodes.training import PAIRS_SHIFT_LIMITS, make_rig
+
+    rig = make_rig("pairs", seed=0, n_train=2, n_test=2)
+    assert rig.config.shift_limits == PAIRS_SHIFT_LIMITS
+    setups = list(rig.test_conditions(np.random.default_rng(0)))[:42]
+    for setup in setups:
+        setup()
+        assert PAIRS_SHIFT_LIMITS[0] <= rig.shift <= PAIRS_SHIFT_LIMITS[1]
+    # every initial retinal disparity of the protocol is reached (none clamped to a limit)
+    initial = []
+    for setup in setups[:21]:
+        setup()
+        initial.append(rig.vergence_error())
+    expected = np.asarray(rig.config.test_disparities, float)
+    np.testing.assert_allclose(initial, expected, atol=0.5)
+    for _ in range(20):
+        rig.apply_vergence_delta(max(rig.vergence_actions))
+    assert rig.shift == PAIRS_SHIFT_LIMITS[1]
