@@ -5,7 +5,8 @@
 ``name: value`` line per result: ``rmse_at_<frames>`` at every checkpoint, then
 ``rmse_untrained``, ``rmse_final``, ``frames_to_rmse_below_1`` (first checkpoint under 1 rig
 unit, ``none`` if never), and the final test's ``final_abs_error_median``, ``..._max`` and
-``final_fraction_within_1`` (a few diverging conditions dominate an RMSE). It writes ``learning_curve_<run>.csv``, ``learning_curve_<run>.png``
+``final_fraction_within_1`` (a few diverging conditions dominate an RMSE); for ``--env pairs``
+also ``rmse_final_one_surface`` (the same test on fixations whose fine window is one surface). It writes ``learning_curve_<run>.csv``, ``learning_curve_<run>.png``
 and the trained agent ``agent_<run>.npz`` (:func:`aec_nodes.state.save_state`) to DIR.
 
 ``--env synthetic`` is :class:`SyntheticPlaneRig`: one frontoparallel 1/f texture per fixation
@@ -235,6 +236,17 @@ def main(argv: list[str] | None = None) -> int:
     print(f"final_abs_error_median: {np.median(final):.4f}")
     print(f"final_abs_error_max: {final.max():.4f}")
     print(f"final_fraction_within_1: {np.mean(final < 1.0):.4f}")
+    if args.env == "pairs":
+        # The generated pairs have 14 -> 70 px depth edges; at a fixation near one the
+        # window-based reward has no single right vergence. The same test on fixations whose
+        # fine window is one surface separates verging from choosing a surface.
+        from aec_nodes.vergence_eval import evaluate_vergence
+
+        one = make_rig("pairs", seed=args.seed, test_max_disparity_spread=1.0)
+        ev = evaluate_vergence(agent, one, np.random.default_rng(cfg.eval_seed),
+                               max_conditions=cfg.final_eval_conditions)
+        print(f"rmse_final_one_surface: {ev.rmse:.4f}")
+        print(f"final_one_surface_abs_error_median: {np.median(np.abs(ev.final_errors)):.4f}")
 
     args.out.mkdir(parents=True, exist_ok=True)
     stem = "_".join([args.env, args.saccades, args.scaling]

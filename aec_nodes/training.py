@@ -293,10 +293,18 @@ class Trainer:
               file=self.log, flush=True)
 
 
-def make_rig(env: str, seed: int = 0, **kwargs: Any) -> Any:
+def make_rig(env: str, seed: int = 0, *, test_max_disparity_spread: float | None = None,
+             **kwargs: Any) -> Any:
     """A ``StereoRig`` by name: "head" (``sim_head.head.HeadSimulator``), "pairs"
     (``StereoPairSimulator`` over rendered Tsukuba-like pairs) or "synthetic"
-    (:class:`aec_nodes.bench_learning.SyntheticPlaneRig`, no simulator needed)."""
+    (:class:`aec_nodes.bench_learning.SyntheticPlaneRig`, no simulator needed).
+
+    ``test_max_disparity_spread`` (pairs only): test fixations only where the fixated surface
+    fills the fine window (``StereoPairConfig.test_max_disparity_spread``); None = the paper's
+    protocol. ``kwargs`` go to the rig (synthetic), the pair source (pairs) or ``HeadConfig``.
+    """
+    if test_max_disparity_spread is not None and env != "pairs":
+        raise ValueError(f"expected test_max_disparity_spread only for env 'pairs', got env {env!r}")
     if env == "synthetic":
         from aec_nodes.bench_learning import SyntheticPlaneRig
 
@@ -308,7 +316,8 @@ def make_rig(env: str, seed: int = 0, **kwargs: Any) -> Any:
         # A vergence range like the head's (PAIRS_SHIFT_LIMITS): with the rig's wide default a
         # random initial policy spends most frames with the right window off the pair, where no
         # input carries a disparity signal.
-        rig_cfg = StereoPairConfig(shift_limits=PAIRS_SHIFT_LIMITS)
+        rig_cfg = StereoPairConfig(shift_limits=PAIRS_SHIFT_LIMITS,
+                                   test_max_disparity_spread=test_max_disparity_spread)
         return StereoPairSimulator(TsukubaLikePairs(seed=seed, **kwargs), rig_cfg, seed=seed)
     if env == "head":
         from sim_head.head import HeadConfig, HeadSimulator

@@ -64,6 +64,13 @@ class StereoPairConfig:
     reset_disparity_range : retinal disparity after ``reset`` is uniform in this integer range.
     test_disparities : initial retinal disparities of the Fig. 5 protocol, in pixels.
     test_inputs_per_disparity : random test fixations per initial disparity (paper: 100).
+    test_max_disparity_spread : if set, test fixations are only drawn where the true disparity
+        of the central ``test_window`` x ``test_window`` pixels (the fine vergence window)
+        spreads by at most this many pixels, i.e. the fixated surface fills the fine window.
+        None (default, the paper's protocol): any fixation with known disparity. At a depth
+        edge the window-based reward has no single right vergence, so the RMSE there measures
+        which surface the policy picks rather than how well it verges.
+    test_window : side of that window in pixels.
     max_fixation_tries : rejection-sampling budget for a fixation with known disparity.
     """
 
@@ -74,6 +81,8 @@ class StereoPairConfig:
     reset_disparity_range: tuple[int, int] = (-20, 20)
     test_disparities: tuple[int, ...] = tuple(range(-20, 21, 2))
     test_inputs_per_disparity: int = 100
+    test_max_disparity_spread: float | None = None
+    test_window: int = 55
     max_fixation_tries: int = 1000
 
     def __post_init__(self) -> None:
@@ -94,6 +103,13 @@ class StereoPairConfig:
             msg = (
                 "expected test_inputs_per_disparity >= 1 and at least one test disparity, got "
                 f"{self.test_inputs_per_disparity} and {self.test_disparities}"
+            )
+            raise ValueError(msg)
+        spread = self.test_max_disparity_spread
+        if (spread is not None and not spread >= 0) or self.test_window < 1:
+            msg = (
+                "expected test_max_disparity_spread >= 0 or None and test_window >= 1, got "
+                f"{spread} and {self.test_window}"
             )
             raise ValueError(msg)
         if self.reset_disparity_range[0] > self.reset_disparity_range[1]:
@@ -361,6 +377,18 @@ class StereoPairSimulator:
         x_lo, x_hi, y_lo, y_hi = self._fixation_box(self.pair, self._shift, self._shift)
         return int(min(max(fx, x_lo), x_hi)), int(min(max(fy, y_lo), y_hi))
 
+    def _uniform_window(self, pair: StereoPair, fx: int, fy: int) -> bool:
+        """Whether the test window at (fx, fy) is one surface (``test_max_disparity_spread``)."""
+        spread = self.config.test_max_disparity_spread
+        if spread is None:
+            return True
+        half = self.config.test_window // 2
+        x0, y0 = max(fx - half, 0), max(fy - half, 0)
+        size = self.config.test_window
+        win = pair.disparity[y0 : fy - half + size, x0 : fx - half + size]
+        known = win[np.isfinite(win)]
+        return known.size == win.size and float(known.max() - known.min()) <= spread
+
     def _random_fixation(
         self,
         rng: np.random.Generator,
@@ -384,6 +412,8 @@ class StereoPairSimulator:
                 lo, hi = round(d) + shifts[0], round(d) + shifts[1]
                 box = self._fixation_box(pair, lo, hi)
                 if lo < b_lo or hi > b_hi or not box[0] <= fx <= box[1]:
+                    continue
+                if not self._uniform_window(pair, fx, fy):
                     continue
             return fx, fy
         kind = "retinal disparities" if relative else "shifts"

@@ -321,6 +321,26 @@ def test_test_conditions_follow_fig5_protocol():
     assert again == seen
 
 
+def test_test_conditions_can_require_one_surface_in_the_fine_window():
+    def spreads(sim):
+        out = []
+        for setup in sim.test_conditions(np.random.default_rng(2)):
+            setup()
+            fx, fy = sim.fixation
+            win = sim.pair.disparity[fy - 27 : fy + 28, fx - 27 : fx + 28]
+            out.append(float(win.max() - win.min()))
+        return np.array(out)
+
+    paper = spreads(_sim(test_disparities=(0,), test_inputs_per_disparity=60))
+    assert (paper > 0).any()  # the paper's protocol also fixates near the rectangle's edges
+    uniform = spreads(
+        _sim(test_disparities=(0,), test_inputs_per_disparity=60, test_max_disparity_spread=0.5)
+    )
+    assert (uniform <= 0.5).all()
+    with pytest.raises(ValueError, match="test_max_disparity_spread"):
+        StereoPairConfig(test_max_disparity_spread=-1.0)
+
+
 def test_bad_inputs():
     sim = _sim()
     with pytest.raises(ValueError, match="finite vergence delta"):

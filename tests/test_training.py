@@ -175,3 +175,12 @@ def test_pairs_learning_rig_keeps_test_conditions_unclamped():
     for _ in range(20):
         rig.apply_vergence_delta(max(rig.vergence_actions))
     assert rig.shift == PAIRS_SHIFT_LIMITS[1]
+
+
+def test_make_rig_one_surface_test_only_for_pairs():
+    from aec_nodes.training import make_rig
+
+    with pytest.raises(ValueError, match="only for env 'pairs'"):
+        make_rig("synthetic", test_max_disparity_spread=1.0)
+    rig = make_rig("pairs", seed=0, n_train=1, n_test=1, test_max_disparity_spread=1.0)
+    assert rig.config.test_max_disparity_spread == 1.0
