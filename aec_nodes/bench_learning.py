@@ -206,12 +206,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--progress-every", type=int, default=5000)
     p.add_argument("--actor-rate", type=float, default=None,
                    help="NAC actor rate (default: NacConfig's 0.5)")
+    p.add_argument("--discount", type=float, default=None,
+                   help="NAC discount gamma (default: NacConfig's 0.3)")
     p.add_argument("--reset-on-scene", action="store_true",
                    help="fresh initial vergence at every scene change (rig.reset())")
     args = p.parse_args(argv)
 
     rig = make_rig(args.env, seed=args.seed)
-    nac = NacConfig() if args.actor_rate is None else NacConfig(actor_rate=args.actor_rate)
+    overrides = {k: v for k, v in (("actor_rate", args.actor_rate), ("discount", args.discount))
+                 if v is not None}
+    nac = NacConfig(**overrides)
     agent = AecAgent(AgentConfig(nac=nac, scaling=args.scaling), seed=args.seed)
     cfg = TrainingConfig(
         frames=args.frames, n_checkpoints=args.checkpoints,
@@ -252,6 +256,7 @@ def main(argv: list[str] | None = None) -> int:
     stem = "_".join([args.env, args.saccades, args.scaling]
                     + (["reset"] if args.reset_on_scene else [])
                     + ([f"actor{args.actor_rate:g}"] if args.actor_rate is not None else [])
+                    + ([f"gamma{args.discount:g}"] if args.discount is not None else [])
                     + [f"seed{args.seed}"])
     with open(args.out / f"learning_curve_{stem}.csv", "w", newline="") as fh:
         w = csv.writer(fh)
