@@ -43,7 +43,7 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
-from aec_nodes.nodes.common import declare_config, param
+from aec_nodes.nodes.common import declare_config, param, spin_events
 from aec_nodes.ros_io import (
     CLOCK_QOS,
     COMMAND_QOS,
@@ -435,7 +435,7 @@ def main(args: Sequence[str] | None = None) -> None:
         except (ValueError, ParameterException) as err:
             print(f"{NODE_NAME}: invalid parameters, not starting: {err}", file=sys.stderr)
             raise SystemExit(2) from None
-        rclpy.spin(node)
+        spin_events(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -17,6 +17,7 @@ from typing import Any, TypeVar
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
@@ -29,6 +30,7 @@ __all__ = [
     "declare_config",
     "load_initial",
     "param",
+    "spin_events",
     "spin_node",
 ]
 
@@ -217,13 +219,30 @@ class StampJoiner:
             self._on_complete(key, entry)
 
 
+def spin_events(node: Node) -> None:
+    """Spin ``node`` on rclpy's C++ ``EventsExecutor`` until its context shuts down.
+
+    The Python ``SingleThreadedExecutor`` rebuilds its wait set on every spin: measured in the
+    lock-step graph, the events executor halves the policy, scheduler and saliency processes'
+    CPU per frame (3.6 -> 1.7, 2.6 -> 1.2, 1.2 -> 0.7 ms). ``spin_once`` in a loop, because
+    ``EventsExecutor.spin()`` of this rclpy build dispatches nothing and ignores shutdown.
+    """
+    executor = EventsExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        while node.context.ok():
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        executor.remove_node(node)
+
+
 def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> None:
     """The standard node ``main``: init, spin until Ctrl-C/SIGTERM, destroy, shut down."""
     rclpy.init(args=args)
     node = None
     try:
         node = factory()
-        rclpy.spin(node)
+        spin_events(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

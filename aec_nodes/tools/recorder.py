@@ -52,6 +52,7 @@ from rosbags.interfaces import (
 )
 
 from aec_nodes.bagio import BagError, BagWriter
+from aec_nodes.nodes.common import spin_events
 
 __all__ = [
     "Recorder",
@@ -365,7 +366,7 @@ def run(parameter_overrides: list[Parameter] | None = None, args: list[str] | No
     node: Recorder | None = None
     try:
         node = Recorder(parameter_overrides=parameter_overrides or [])
-        rclpy.spin(node)
+        spin_events(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, BagError, InvalidParameterValueException) as err:
