@@ -9,6 +9,10 @@ and once composed on one executor, and times the same schedule with the in-proce
 
     graph_processes_fps: X      graph_composed_fps: Y      in_process_fps: Z
 
+plus, per run, each process's CPU milliseconds per frame (``processes_cpu_ms_per_frame_<node>``,
+``composed_cpu_ms_per_frame_composed``): on a shared machine wall-clock frames/s swing with the
+load, CPU per frame much less, and it shows which process the critical path runs through.
+
 ``--profile`` also runs the composed graph inside this process under cProfile and prints where
 the time goes (top functions by own time).
 """
@@ -18,6 +22,7 @@ from __future__ import annotations
 import argparse
 import cProfile
 import io
+import os
 import pstats
 import subprocess
 import sys
@@ -51,22 +56,73 @@ def benchmark_graph(saccades: str, seed: int) -> GraphSpec:
     return apply_overrides(graph, sets)
 
 
-def _timed(monitor: RewardMonitor, warmup: int, frames: int, alive, timeout: float) -> float:
-    """Frames/s between the first reward of frame ``warmup`` and of frame ``warmup + frames``."""
+def _descendants(pid: int) -> list[int]:
+    """Pids of every live process below ``pid`` (the launcher's node processes)."""
+    children: dict[int, list[int]] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            children.setdefault(ppid, []).append(int(entry.name))
+    out, todo = [], [pid]
+    while todo:
+        kids = children.get(todo.pop(), [])
+        out += kids
+        todo += kids
+    return out
+
+
+def _cpu_seconds(pids: Sequence[int]) -> dict[int, float]:
+    """User + system CPU seconds of each process (0 once it is gone)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    out = {}
+    for pid in pids:
+        try:
+            fields = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()
+            out[pid] = (int(fields[11]) + int(fields[12])) / tick
+        except (OSError, IndexError, ValueError):
+            out[pid] = 0.0
+    return out
+
+
+def _process_name(pid: int, graph: GraphSpec) -> str:
+    """The graph node a launcher child runs (by its module on the command line), or 'composed'."""
+    try:
+        argv = (Path("/proc") / str(pid) / "cmdline").read_bytes().decode().split("\0")
+    except OSError:
+        return str(pid)
+    for spec in graph.nodes:
+        if spec.module in argv:
+            return spec.name
+    return "composed" if "aec_nodes.nodes.composed" in argv else Path(argv[0]).name
+
+
+def _timed(monitor: RewardMonitor, warmup: int, frames: int, launcher: subprocess.Popen,
+           timeout: float) -> tuple[float, dict[int, float]]:
+    """Frames/s between the first reward of frame ``warmup`` and of frame ``warmup + frames``,
+    and each launcher child's CPU milliseconds per frame over the same window."""
     deadline = time.monotonic() + timeout
     t0 = None
     while monitor.frame < warmup + frames:
         monitor.spin_for(0.05)
         if t0 is None and monitor.frame >= warmup:
+            pids = _descendants(launcher.pid)
+            cpu0 = _cpu_seconds(pids)
             t0, f0 = time.perf_counter(), monitor.frame
-        if not alive() or time.monotonic() > deadline:
+        if launcher.poll() is not None or time.monotonic() > deadline:
             msg = f"the graph stopped or stalled at frame {monitor.frame}"
             raise RuntimeError(msg)
-    return (monitor.frame - f0) / (time.perf_counter() - t0)
+    n = monitor.frame - f0
+    cpu1 = _cpu_seconds(pids)
+    return n / (time.perf_counter() - t0), {p: 1e3 * (cpu1[p] - cpu0[p]) / n for p in pids}
 
 
-def bench_graph(graph: GraphSpec, *, composed: bool, warmup: int, frames: int) -> float:
-    """Lock-step frames/s of ``graph`` started by the launcher (processes or composed)."""
+def bench_graph(graph: GraphSpec, *, composed: bool, warmup: int, frames: int
+                ) -> tuple[float, dict[str, float]]:
+    """Lock-step frames/s of ``graph`` started by the launcher (processes or composed), and
+    CPU milliseconds per frame of each process (by node name; "composed" for the one process)."""
     with tempfile.TemporaryDirectory(prefix="aec-bench-") as tmp:
         path = Path(tmp) / "graph.yaml"
         path.write_text(yaml.safe_dump(graph_document(graph), sort_keys=False))
@@ -76,7 +132,9 @@ def bench_graph(graph: GraphSpec, *, composed: bool, warmup: int, frames: int) -
                                     stderr=subprocess.STDOUT, cwd=ROOT)  # fmt: skip
         monitor = RewardMonitor()
         try:
-            return _timed(monitor, warmup, frames, lambda: launcher.poll() is None, 300.0)
+            fps, cpu = _timed(monitor, warmup, frames, launcher, 300.0)
+            named = {_process_name(pid, graph): ms for pid, ms in cpu.items()}
+            return fps, {name: ms for name, ms in named.items() if ms > 0.05}
         except RuntimeError as exc:
             log.flush()
             raise RuntimeError(f"{exc}:\n{(Path(tmp) / 'launch.log').read_text()[-3000:]}") from None
@@ -155,10 +213,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     default_ros_env()
     graph = benchmark_graph(args.saccades, args.seed)
-    x = bench_graph(graph, composed=False, **runs)
+    x, cpu = bench_graph(graph, composed=False, **runs)
     print(f"graph_processes_fps: {x:.1f}", flush=True)
-    y = bench_graph(graph, composed=True, **runs)
+    for name, ms in cpu.items():
+        print(f"processes_cpu_ms_per_frame_{name}: {ms:.2f}")
+    y, cpu = bench_graph(graph, composed=True, **runs)
     print(f"graph_composed_fps: {y:.1f}", flush=True)
+    for name, ms in cpu.items():
+        print(f"composed_cpu_ms_per_frame_{name}: {ms:.2f}")
     # in a child with the nodes' environment (one BLAS thread), so the comparison is fair
     child = subprocess.run(
         [sys.executable, "-m", "aec_nodes.bench_graph", "--in-process-only",
