@@ -2,6 +2,7 @@
 
 import os
 import random
+import time
 
 import pytest
 
@@ -22,3 +23,36 @@ def ros_domain_id() -> int:
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     return domain
+
+
+@pytest.fixture
+def ros(ros_domain_id: int):
+    """A fresh rclpy context and single-threaded executor; its nodes are destroyed afterwards."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    executor = SingleThreadedExecutor(context=context)
+    try:
+        yield executor
+    finally:
+        for node in list(executor.get_nodes()):
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown()
+        rclpy.shutdown(context=context)
+
+
+@pytest.fixture
+def spin_until():
+    """``spin_until(executor, done, timeout=10.0)``: spin until ``done()`` or fail the test."""
+
+    def spin(executor, done, timeout: float = 10.0) -> None:
+        deadline = time.monotonic() + timeout
+        while not done():
+            if time.monotonic() > deadline:
+                raise AssertionError(f"timed out after {timeout} s waiting for the nodes under test")
+            executor.spin_once(timeout_sec=0.02)
+
+    return spin

@@ -161,7 +161,20 @@ def test_play_delivers_every_message_in_order_with_relative_timing(
         rclpy.shutdown(context=ctx)
     assert proc.returncode == 0, err
     assert f"played {len(written)} messages" in out
-    assert [t for t, _, _ in got] == [t for t, _ in written]
+    # Every message, each topic in the bag's order; across topics in the bag's order wherever
+    # the bag separates them by more than delivery jitter (an image 1 us after its string may
+    # reach the subscriber's executor first).
+    topics = sorted({t for t, _ in written})
+    assert {t: sum(1 for g, _, _ in got if g == t) for t in topics} == {
+        t: sum(1 for w, _ in written if w == t) for t in topics}
+    arrival = {}  # index in the bag -> arrival time
+    for t in topics:
+        in_bag = [i for i, (w, _) in enumerate(written) if w == t]
+        arrival.update(zip(in_bag, (a for g, _, a in got if g == t)))
+    for i, (_, stamp_i) in enumerate(written):
+        for j, (_, stamp_j) in enumerate(written):
+            if stamp_j - stamp_i >= 40_000_000:
+                assert arrival[i] < arrival[j], (written[i], written[j])
     assert [m.data for t, m, _ in got if t == "/chatter"] == [
         f"message {i}" for i in range(len(GAPS_MS))]
     images = [m for t, m, _ in got if t == "/cam/image_raw"]

@@ -8,14 +8,13 @@ import os
 import socket
 import struct
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 
 import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import Image, JointState  # noqa: E402
 
@@ -145,21 +144,6 @@ def test_server_advertises_channels_and_sends_images_and_scalars() -> None:
     finally:
         client.close()
         bridge.close()
-
-
-@pytest.fixture()
-def ros(ros_domain_id: int) -> Iterator[SingleThreadedExecutor]:
-    context = rclpy.context.Context()
-    rclpy.init(context=context)
-    executor = SingleThreadedExecutor(context=context)
-    try:
-        yield executor
-    finally:
-        for node in list(executor.get_nodes()):
-            executor.remove_node(node)
-            node.destroy_node()
-        executor.shutdown()
-        rclpy.shutdown(context=context)
 
 
 @pytest.mark.ros

@@ -129,10 +129,10 @@ def ros_graph(ros_domain_id):
     yield make
     for context, executor, thread, head, client in made:
         executor.shutdown(timeout_sec=2.0)
+        thread.join(timeout=5.0)  # before destroying what the spin thread may still wait on
         head.destroy_node()
         client.destroy_node()
         rclpy.shutdown(context=context)
-        thread.join(timeout=5.0)
 
 
 VERGENCE_ONLY = {"lockstep_joints": ["eyes_vergence"], "stall_timeout": 0.5}

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable, Iterator
 
 import numpy as np
 import pytest
@@ -11,7 +9,6 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 
 from geometry_msgs.msg import PointStamped  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import CameraInfo, Image, JointState  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
@@ -106,29 +103,6 @@ def test_encoder_learn_frame_rejects_a_stale_pending_frame() -> None:
         enc.learn_frame(old)
 
 
-@pytest.fixture()
-def ros(ros_domain_id: int) -> Iterator[SingleThreadedExecutor]:
-    context = rclpy.context.Context()
-    rclpy.init(context=context)
-    executor = SingleThreadedExecutor(context=context)
-    try:
-        yield executor
-    finally:
-        for node in list(executor.get_nodes()):
-            executor.remove_node(node)
-            node.destroy_node()
-        executor.shutdown()
-        rclpy.shutdown(context=context)
-
-
-def _spin_until(executor, done: Callable[[], bool], timeout: float = 10.0) -> None:
-    deadline = time.monotonic() + timeout
-    while not done():
-        if time.monotonic() > deadline:
-            raise AssertionError("timed out waiting for the node under test")
-        executor.spin_once(timeout_sec=0.02)
-
-
 def _probe(executor, name: str = "probe"):
     node = rclpy.node.Node(name, context=executor.context)
     executor.add_node(node)
@@ -144,8 +118,8 @@ def _add(executor, cls, **params):
     return node
 
 
-def _wait_matched(executor, pubs, subs=()) -> None:
-    _spin_until(
+def _wait_matched(spin_until, executor, pubs, subs=()) -> None:
+    spin_until(
         executor,
         lambda: all(p.get_subscription_count() > 0 for p in pubs)
         and all(s.get_publisher_count() > 0 for s in subs),
@@ -166,7 +140,7 @@ def test_parameters_are_declared_with_ranges_and_choices(ros) -> None:
         _add(ros, SaliencyNode, n_features=0)
 
 
-def test_saliency_node_drops_malformed_maps_with_the_reason_and_keeps_running(ros, capfd) -> None:
+def test_saliency_node_drops_malformed_maps_with_the_reason_and_keeps_running(ros, capfd, spin_until) -> None:
     from aec_nodes.nodes.saliency_node import SaliencyNode
 
     _add(ros, SaliencyNode, kind="gbaim", n_features=3)
@@ -174,25 +148,25 @@ def test_saliency_node_drops_malformed_maps_with_the_reason_and_keeps_running(ro
     got: list[Image] = []
     pub = probe.create_publisher(Image, "/aec/saliency_responses", FRAME_QOS)
     sub = probe.create_subscription(Image, "/aec/saliency_map", got.append, FRAME_QOS)
-    _wait_matched(ros, [pub], [sub])
+    _wait_matched(spin_until, ros, [pub], [sub])
     rng = np.random.default_rng(0)
     rows, cols = 240 // 4 - 9, 320 // 4 - 9
     pub.publish(array_to_image(rng.random((3 * rows, cols)).astype(np.uint8), stamp=frame_stamp(9)))
     pub.publish(array_to_image(rng.random((rows * 3 + 1, cols), np.float32), stamp=frame_stamp(19)))
     good = array_to_image(rng.random((3 * rows, cols), np.float32), stamp=frame_stamp(29))
     pub.publish(good)
-    _spin_until(ros, lambda: len(got) >= 1)
+    spin_until(ros, lambda: len(got) >= 1)
     err = capfd.readouterr().err
     assert "expected encoding '32FC1', got 'mono8'" in err
     assert "multiple of K=3" in err
     assert [stamp_to_frame(m.header.stamp) for m in got] == [29]
     assert (got[0].height, got[0].width, got[0].encoding) == (240, 320, "32FC1")
     pub.publish(good)  # the head re-sent frame 29: the same answer again, no recomputation
-    _spin_until(ros, lambda: len(got) >= 2)
+    spin_until(ros, lambda: len(got) >= 2)
     assert bytes(got[1].data) == bytes(got[0].data)
 
 
-def test_scheduler_holds_gaze_saccades_to_the_salient_pixel_and_changes_scenes(ros) -> None:
+def test_scheduler_holds_gaze_saccades_to_the_salient_pixel_and_changes_scenes(ros, spin_until) -> None:
     from aec_nodes.nodes.saccade_scheduler_node import SaccadeSchedulerNode
 
     _add(ros, SaccadeSchedulerNode, frames_per_fixation=2, fixations_per_scene=2)
@@ -214,7 +188,7 @@ def test_scheduler_holds_gaze_saccades_to_the_salient_pixel_and_changes_scenes(r
         probe.create_subscription(JointState, "/head/command", commands.append, COMMAND_QOS),
         probe.create_subscription(PointStamped, "/aec/fixation", fixations.append, FRAME_QOS),
     ]
-    _wait_matched(ros, [joints, info, saliency], subs)
+    _wait_matched(spin_until, ros, [joints, info, saliency], subs)
     pose = {"eyes_tilt": 0.01, "eyes_version": -0.02, "eyes_vergence": 0.05}
     peak = (60, 250)  # (row, col), away from the inhibited centre
     for frame in range(4):
@@ -225,7 +199,7 @@ def test_scheduler_holds_gaze_saccades_to_the_salient_pixel_and_changes_scenes(r
             s = np.zeros((240, 320), np.float32)
             s[peak] = 1.0
             saliency.publish(array_to_image(s, stamp=stamp))
-        _spin_until(ros, lambda: len(commands) > frame)
+        spin_until(ros, lambda: len(commands) > frame)
         cmd = dict(zip(commands[-1].name, commands[-1].position))
         assert stamp_to_frame(commands[-1].header.stamp) == frame
         if frame == 0:
@@ -248,7 +222,7 @@ def _eyes(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     return left, np.roll(left, 2, axis=1)
 
 
-def test_encoder_publishes_stamped_features_rewards_maps_and_checkpoints(ros, capfd, tmp_path) -> None:
+def test_encoder_publishes_stamped_features_rewards_maps_and_checkpoints(ros, capfd, tmp_path, spin_until) -> None:
     from aec_nodes.nodes.encoder_node import EncoderNode
     from aec_nodes.state import load_state
 
@@ -262,7 +236,7 @@ def test_encoder_publishes_stamped_features_rewards_maps_and_checkpoints(ros, ca
         for key, topic in (("features", "/aec/vergence_features"), ("reward", "/aec/reward"),
                            ("responses", "/aec/saliency_responses"))
     ]  # fmt: skip
-    _wait_matched(ros, pubs, subs)
+    _wait_matched(spin_until, ros, pubs, subs)
     rng = np.random.default_rng(1)
     left, right = _eyes(rng)
     pubs[0].publish(array_to_image(left, stamp=frame_stamp(0)))
@@ -273,7 +247,7 @@ def test_encoder_publishes_stamped_features_rewards_maps_and_checkpoints(ros, ca
         left, right = _eyes(rng)
         for pub, eye in zip(pubs, (left, right)):
             pub.publish(array_to_image(eye, stamp=frame_stamp(frame)))
-    _spin_until(ros, lambda: len(got["reward"]) >= 3 and len(got["responses"]) >= 2, timeout=30)
+    spin_until(ros, lambda: len(got["reward"]) >= 3 and len(got["responses"]) >= 2, timeout=30)
     err = capfd.readouterr().err
     assert "expected equal eye sizes" in err and "expected encoding 'mono8'" in err
     assert [stamp_to_frame(m.header.stamp) for m in got["reward"]] == [1, 2, 3]
@@ -292,12 +266,12 @@ def test_encoder_publishes_stamped_features_rewards_maps_and_checkpoints(ros, ca
     client = probe.create_client(Trigger, "/encoder/save_state")
     assert client.wait_for_service(timeout_sec=5)
     future = client.call_async(Trigger.Request())
-    _spin_until(ros, future.done)
+    spin_until(ros, future.done)
     assert future.result().success and future.result().message.endswith("encoder_00000004.npz")
     assert int(load_state(future.result().message)["encoder"]["n_frames"]) == 3
 
 
-def test_vergence_policy_keeps_commands_in_its_range(ros) -> None:
+def test_vergence_policy_keeps_commands_in_its_range(ros, spin_until) -> None:
     from aec_nodes.nodes.vergence_policy_node import VergencePolicyNode
 
     node = _add(ros, VergencePolicyNode)
@@ -307,7 +281,7 @@ def test_vergence_policy_keeps_commands_in_its_range(ros) -> None:
     rew = probe.create_publisher(Image, "/aec/reward", FRAME_QOS)
     joints = probe.create_publisher(JointState, "/head/joint_states", FRAME_QOS)
     sub = probe.create_subscription(JointState, "/head/command", commands.append, COMMAND_QOS)
-    _wait_matched(ros, [feat, rew, joints], [sub])
+    _wait_matched(spin_until, ros, [feat, rew, joints], [sub])
     lo, hi = np.radians(node.cfg.vergence_range_deg)
     features = np.zeros((1, 972), np.float32)
     for frame, vergence in enumerate((hi + 0.2, lo - 0.2)):  # a head far outside the range
@@ -315,12 +289,12 @@ def test_vergence_policy_keeps_commands_in_its_range(ros) -> None:
         joints.publish(joint_state_msg({"eyes_vergence": vergence}, stamp=stamp))
         rew.publish(array_to_image(np.array([[-0.5, 0.4, 0.5, 0.6]], np.float32), stamp=stamp))
         feat.publish(array_to_image(features, stamp=stamp))
-        _spin_until(ros, lambda: len(commands) > frame)
+        spin_until(ros, lambda: len(commands) > frame)
     assert commands[0].position[0] == pytest.approx(hi)
     assert commands[1].position[0] == pytest.approx(lo)
 
 
-def test_vergence_policy_commands_current_plus_the_chosen_action(ros) -> None:
+def test_vergence_policy_commands_current_plus_the_chosen_action(ros, spin_until) -> None:
     from aec_nodes.nodes.vergence_policy_node import VergencePolicyNode
 
     node = _add(ros, VergencePolicyNode)
@@ -335,7 +309,7 @@ def test_vergence_policy_commands_current_plus_the_chosen_action(ros) -> None:
         probe.create_subscription(JointState, "/head/command", commands.append, COMMAND_QOS),
         probe.create_subscription(Image, "/aec/vergence_policy", policy.append, FRAME_QOS),
     ]
-    _wait_matched(ros, [feat, rew, joints], subs)
+    _wait_matched(spin_until, ros, [feat, rew, joints], subs)
     rng = np.random.default_rng(2)
     vergence = 0.1
     for frame in range(3):
@@ -343,7 +317,7 @@ def test_vergence_policy_commands_current_plus_the_chosen_action(ros) -> None:
         joints.publish(joint_state_msg({"eyes_tilt": 0.0, "eyes_vergence": vergence}, stamp=stamp))
         rew.publish(array_to_image(np.array([[-0.5, 0.4, 0.5, 0.6]], np.float32), stamp=stamp))
         feat.publish(array_to_image(rng.standard_normal((1, 972)).astype(np.float32) / 30, stamp=stamp))
-        _spin_until(ros, lambda: len(commands) > frame and len(policy) > frame)
+        spin_until(ros, lambda: len(commands) > frame and len(policy) > frame)
         row = np.frombuffer(policy[-1].data, np.float32)
         action = int(row[0])
         assert row.shape == (12,) and row[1:].sum() == pytest.approx(1.0, abs=1e-5)

@@ -11,6 +11,7 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 from rosbags.interfaces import QosReliability
 
@@ -77,7 +78,9 @@ def publisher(ros_domain_id: int) -> Iterator[dict]:
 
     def tick() -> None:
         chatter.publish(String(data=f"message {sent['n']}"))
-        camera.publish(Image(height=2, width=2, encoding="mono8", step=2, data=bytes(4)))
+        image = Image(height=2, width=2, encoding="mono8", step=2, data=bytes(4))
+        image.header.frame_id = str(sent["n"])  # the tick, to check decimation
+        camera.publish(image)
         sent["n"] += 1
 
     node.create_timer(0.02, tick)
@@ -129,13 +132,16 @@ def test_records_topics_and_closes_cleanly_on_sigint(publisher: dict, tmp_path: 
     with BagReader(bag) as reader:
         counts = {t.name: t.count for t in reader.topics}
         chatter = [msg.data for _, msg in reader.decoded(["/test/chatter"])]
+        image_ticks = [int(msg.header.frame_id) for _, msg in reader.decoded(["/test/cam/image_raw"])]
         stamps = [m.timestamp for m in reader.messages()]
     assert set(counts) == {"/test/chatter", "/test/cam/image_raw"}  # /rosout not asked for
     assert counts["/test/chatter"] >= 20
     # Every message in order, none lost; images decimated to 1 in 2.
     first = int(chatter[0].split()[1])
     assert chatter == [f"message {first + i}" for i in range(len(chatter))]
-    assert abs(counts["/test/cam/image_raw"] - counts["/test/chatter"] / 2) <= 2
+    # (the two subscriptions may start a few ticks apart, so compare ticks, not counts)
+    assert len(image_ticks) >= 10
+    assert np.diff(image_ticks).tolist() == [2] * (len(image_ticks) - 1)
     assert stamps == sorted(stamps)
     assert abs(stamps[0] / 1e9 - time.time()) < 60  # wall-clock receive time
 
@@ -160,6 +166,7 @@ def test_sigkilled_recording_is_recovered_by_reindex(publisher: dict, tmp_path: 
     assert result.recovered and result.message_count > 0
     with BagReader(bag) as reader:
         chatter = [msg.data for _, msg in reader.decoded(["/test/chatter"])]
+        image_ticks = [int(msg.header.frame_id) for _, msg in reader.decoded(["/test/cam/image_raw"])]
         assert reader.has_metadata
     assert len(chatter) >= 20  # about 2 s at 50 Hz, minus at most the last 0.2 s flush interval
     first = int(chatter[0].split()[1])

@@ -57,7 +57,9 @@ def _recorded(bag: Path) -> dict[str, dict[int, bytes]]:
     return {t: _first_by_stamp(v) for t, v in by_topic.items()}
 
 
-def test_play_into_a_fresh_encoder_reproduces_its_recorded_outputs(tmp_path, ros_domain_id) -> None:
+def test_play_into_a_fresh_encoder_reproduces_its_recorded_outputs(
+    tmp_path, ros_domain_id, spin_until
+) -> None:
     (tmp_path / "run").mkdir()
     run = GraphRun(tmp_path / "run", SEED, "recorder.image_decimation=1", composed=True)
     try:
@@ -87,22 +89,29 @@ def test_play_into_a_fresh_encoder_reproduces_its_recorded_outputs(tmp_path, ros
         got: dict[str, list] = defaultdict(list)
         deep = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                           reliability=ReliabilityPolicy.RELIABLE)
-        for topic in OUTPUTS:
+        subscriptions = [
             probe.create_subscription(
                 Image, topic,
                 lambda m, t=topic: got[t].append((stamp_to_ns(m.header.stamp), bytes(m.data))),
                 deep,
-            )  # fmt: skip
+            )
+            for topic in OUTPUTS
+        ]  # fmt: skip
         executor.add_node(encoder)
         executor.add_node(probe)
+        # the encoder's first outputs are lost unless the probe has discovered it
+        spin_until(executor, lambda: all(s.get_publisher_count() for s in subscriptions), 30)
         env = {**os.environ, "PYTHONPATH": str(ROOT)}
         player = subprocess.Popen(
             [sys.executable, "-m", "aec_nodes.tools.bag", "play", str(run.bag), "--topics", *EYES,
-             "--wait-for-subscribers", "1", "--wait-timeout", "30"],
+             "--wait-for-subscribers", "1", "--wait-timeout", "30",
+             # a quarter speed: frames must not outrun an encoder that shares a loaded 2-core
+             # machine (the eyes' QoS is keep-last 5, as recorded, so a backlog drops frames)
+             "--rate", "0.25"],
             cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         )  # fmt: skip
         want = len(recorded["/aec/vergence_features"])
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 120
         while player.poll() is None or len(got["/aec/vergence_features"]) < want:
             assert time.monotonic() < deadline, f"replay produced {len(got[OUTPUTS[0]])}/{want}"
             if player.poll() not in (None, 0):

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -48,35 +46,11 @@ def test_saliency_image_marks_the_fixations_on_a_colour_map() -> None:
 rclpy = pytest.importorskip("rclpy")
 
 from geometry_msgs.msg import PointStamped  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import Image  # noqa: E402
 
 from aec_nodes.nodes.visualizer_node import VisualizerNode  # noqa: E402
 from aec_nodes.ros_io import FRAME_QOS, array_to_image, frame_stamp, stamp_to_frame  # noqa: E402
-
-
-@pytest.fixture()
-def ros(ros_domain_id: int) -> Iterator[SingleThreadedExecutor]:
-    context = rclpy.context.Context()
-    rclpy.init(context=context)
-    executor = SingleThreadedExecutor(context=context)
-    try:
-        yield executor
-    finally:
-        for node in list(executor.get_nodes()):
-            executor.remove_node(node)
-            node.destroy_node()
-        executor.shutdown()
-        rclpy.shutdown(context=context)
-
-
-def _spin_until(executor, done, timeout: float = 10.0) -> None:
-    deadline = time.monotonic() + timeout
-    while not done():
-        if time.monotonic() > deadline:
-            raise AssertionError("timed out waiting for the visualizer")
-        executor.spin_once(timeout_sec=0.02)
 
 
 def _visualizer(executor, **params) -> VisualizerNode:
@@ -87,7 +61,7 @@ def _visualizer(executor, **params) -> VisualizerNode:
 
 
 @pytest.mark.ros
-def test_node_publishes_rgb8_anaglyph_and_marked_saliency(ros) -> None:
+def test_node_publishes_rgb8_anaglyph_and_marked_saliency(ros, spin_until) -> None:
     viz = _visualizer(ros, anaglyph_every=2)
     probe = rclpy.node.Node("probe", context=ros.context)
     ros.add_node(probe)
@@ -98,7 +72,7 @@ def test_node_publishes_rgb8_anaglyph_and_marked_saliency(ros) -> None:
     fix_pub = probe.create_publisher(PointStamped, "/aec/fixation", FRAME_QOS)
     subs = [probe.create_subscription(Image, "/aec/viz/anaglyph", anaglyphs.append, FRAME_QOS),
             probe.create_subscription(Image, "/aec/viz/saliency", pictures.append, FRAME_QOS)]
-    _spin_until(ros, lambda: all(p.get_subscription_count() for p in [*pubs.values(), fix_pub])
+    spin_until(ros, lambda: all(p.get_subscription_count() for p in [*pubs.values(), fix_pub])
                 and all(s.get_publisher_count() for s in subs))
     rng = np.random.default_rng(1)
     eyes = {}
@@ -115,7 +89,7 @@ def test_node_publishes_rgb8_anaglyph_and_marked_saliency(ros) -> None:
     point.header.stamp = frame_stamp(9)
     point.point.x, point.point.y, point.point.z = 4.0, 4.0, 1.0
     fix_pub.publish(point)
-    _spin_until(ros, lambda: len(anaglyphs) >= 2 and len(pictures) >= 1)
+    spin_until(ros, lambda: len(anaglyphs) >= 2 and len(pictures) >= 1)
     assert [stamp_to_frame(m.header.stamp) for m in anaglyphs] == [0, 2]  # every 2nd frame
     for msg in anaglyphs:
         assert (msg.encoding, msg.height, msg.width, msg.step) == ("rgb8", 24, 32, 96)
