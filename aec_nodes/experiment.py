@@ -367,8 +367,9 @@ def run_experiment(cfg: ExperimentConfig, *, out=sys.stdout) -> dict:
         "rmse_before": curve[min(curve)],
         "rmse_after": curve[cfg.frames],
         "rmse_curve": {str(k): v for k, v in curve.items()},
-        "bag": str(run_dir / "bag"),
-        "learning_curve": str(png),
+        # relative to the run folder, which moves (a sweep tars it back from its worker)
+        "bag": "bag",
+        "learning_curve": png.name,
     }
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     say("")
@@ -376,7 +377,7 @@ def run_experiment(cfg: ExperimentConfig, *, out=sys.stdout) -> dict:
     say(f"vergence RMSE before: {summary['rmse_before']:.3f} {unit}")
     say(f"vergence RMSE after:  {summary['rmse_after']:.3f} {unit}  ({cfg.frames} frames)")
     say(f"throughput: {summary['frames_per_second']} frames/s (wall, incl. start-up)")
-    say(f"bag: {summary['bag']}\nlearning curve: {png}\nsummary: {run_dir / 'summary.json'}")
+    say(f"bag: {run_dir / 'bag'}\nlearning curve: {png}\nsummary: {run_dir / 'summary.json'}")
     return summary
 
 

@@ -34,7 +34,10 @@ from gymnasium import spaces
 
 from sim_head.pairs_dataset import SPLITS, DiskPairs, PairSource, StereoPair
 
-__all__ = ["VERGENCE_ACTIONS_PX", "StereoPairConfig", "StereoPairEnv", "StereoPairSimulator"]
+__all__ = [
+    "VERGENCE_ACTIONS_PX", "StereoPairConfig", "StereoPairEnv", "StereoPairSimulator",
+    "central_correlation",
+]  # fmt: skip
 
 VERGENCE_ACTIONS_PX: tuple[float, ...] = (
     -16.0,
@@ -518,7 +521,8 @@ class StereoPairEnv(gymnasium.Env):
         return self._obs(), float(reward), False, truncated, self.sim.ground_truth()
 
 
-def _central_corr(left: np.ndarray, right: np.ndarray, size: int = 55) -> float:
+def central_correlation(left: np.ndarray, right: np.ndarray, size: int = 55) -> float:
+    """Pixel correlation of the central ``size`` x ``size`` windows: high when the eyes fixate."""
     h, w = left.shape
     y0, x0 = h // 2 - size // 2, w // 2 - size // 2
     a = left[y0 : y0 + size, x0 : x0 + size].astype(np.float64).ravel()
@@ -560,9 +564,9 @@ def main(n_pairs: int = 5, n_frames: int = 200, seed: int = 0) -> None:
         left, right = sim.render()
         render_ms.append(1e3 * (time.perf_counter() - t0))
         if k % 10 == 0:
-            aligned.append(_central_corr(left, right))
+            aligned.append(central_correlation(left, right))
             sim.apply_vergence_delta(4)
-            off.append(_central_corr(*sim.render()))
+            off.append(central_correlation(*sim.render()))
         sim.saccade_to_pixel(*rng.integers((60, 60), (260, 180)))
     print(f"pair_generate_ms_median: {np.median(gen_ms):.1f}")
     print(f"pair_generate_warm_ms_median: {np.median(warm_ms):.1f}")

@@ -24,7 +24,12 @@ from sim_head.pairs_dataset import (
     write_pair,
     write_pfm,
 )
-from sim_head.stereo_pairs import StereoPairConfig, StereoPairEnv, StereoPairSimulator
+from sim_head.stereo_pairs import (
+    StereoPairConfig,
+    StereoPairEnv,
+    StereoPairSimulator,
+    central_correlation,
+)
 from sim_head.textures import TextureBank
 
 BG_DISPARITY, FG_DISPARITY = 20, 40
@@ -65,14 +70,6 @@ def _source(n_train: int = 3, n_test: int = 2) -> InMemoryPairs:
     train = [_layered_pair(i, f"train{i}") for i in range(n_train)]
     test = [_layered_pair(100 + i, f"test{i}") for i in range(n_test)]
     return InMemoryPairs(train, test)
-
-
-def _central_corr(left: np.ndarray, right: np.ndarray, size: int = 55) -> float:
-    h, w = left.shape
-    y0, x0 = h // 2 - size // 2, w // 2 - size // 2
-    a = left[y0 : y0 + size, x0 : x0 + size].astype(np.float64).ravel()
-    b = right[y0 : y0 + size, x0 : x0 + size].astype(np.float64).ravel()
-    return float(np.corrcoef(a, b)[0, 1])
 
 
 # ------------------------------------------------------------------ file formats
@@ -203,11 +200,11 @@ def test_shift_equal_true_disparity_aligns_windows(where, true):
     assert sim.true_disparity() == true and sim.vergence_error() == 0
     left, right = sim.render()
     assert left.shape == right.shape == (240, 320) and left.dtype == np.uint8
-    aligned = _central_corr(left, right)
+    aligned = central_correlation(left, right)
     assert aligned >= 0.9
     sim.apply_vergence_delta(4)
     assert sim.vergence_error() == 4
-    assert _central_corr(*sim.render()) < aligned - 0.3
+    assert central_correlation(*sim.render()) < aligned - 0.3
 
 
 def test_windows_centre_on_fixations_and_pad_with_zeros():
@@ -432,9 +429,9 @@ def test_generated_shift_equal_true_disparity_aligns_windows():
         if np.ptp(window) > 0.5:
             continue  # the window straddles an occlusion edge: no single shift aligns it
         sim.set_fixation(fx, fy, shift=round(sim.true_disparity()))
-        aligned.append(_central_corr(*sim.render()))
+        aligned.append(central_correlation(*sim.render()))
         sim.apply_vergence_delta(4)
-        off.append(_central_corr(*sim.render()))
+        off.append(central_correlation(*sim.render()))
     assert min(aligned) >= 0.9
     assert np.mean(off) < np.mean(aligned) - 0.2
 
