@@ -75,10 +75,13 @@ class ExperimentConfig:
         if self.env != "head":
             msg = f"expected --env head (the graph's simulator), got {self.env!r}"
             raise ValueError(msg)
+        if not self.run_name:  # stamped once: folder, summary and log all use the same name
+            stamp = time.strftime("%Y%m%d-%H%M%S")
+            object.__setattr__(self, "run_name", f"{self.saccades}_{self.env}_seed{self.seed}_{stamp}")
 
     @property
     def name(self) -> str:
-        return self.run_name or f"{self.saccades}_{self.env}_seed{self.seed}_{time.strftime('%Y%m%d-%H%M%S')}"
+        return self.run_name
 
     @property
     def checkpoint_every(self) -> int:

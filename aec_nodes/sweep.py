@@ -31,7 +31,9 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 POLICIES = ("random", "itti", "aim", "gbaim", "lbaim")
-ENVIRONMENTS = ("head", "pairs")
+# The graph runs the simulated head only: the head node has no stereo-pair mode yet (the pairs
+# environment trains in-process, `python -m aec_nodes.bench_learning --env pairs`).
+ENVIRONMENTS = ("head",)
 
 
 @dataclass(frozen=True)

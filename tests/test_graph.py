@@ -272,6 +272,19 @@ def _cmdline(pid: int) -> str:
         return ""
 
 
+def test_default_run_name_is_stamped_once(monkeypatch) -> None:
+    """Folder, summary and final log line must agree even when the clock ticks in between."""
+    import itertools
+
+    from aec_nodes import experiment
+
+    ticks = itertools.count()
+    monkeypatch.setattr(experiment.time, "strftime", lambda fmt: f"t{next(ticks)}")
+    cfg = experiment.ExperimentConfig(saccades="gbaim", seed=4)
+    assert cfg.name == cfg.name == "gbaim_head_seed4_t0"
+    assert experiment.ExperimentConfig(run_name="mine").name == "mine"
+
+
 def test_main_job_trains_records_and_ends_with_the_evaluation_summary(tmp_path, ros_domain_id) -> None:
     import json
 
