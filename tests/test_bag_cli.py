@@ -7,6 +7,7 @@ import re
 import subprocess
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -164,11 +165,9 @@ def test_play_delivers_every_message_in_order_with_relative_timing(
     # Every message, each topic in the bag's order; across topics in the bag's order wherever
     # the bag separates them by more than delivery jitter (an image 1 us after its string may
     # reach the subscriber's executor first).
-    topics = sorted({t for t, _ in written})
-    assert {t: sum(1 for g, _, _ in got if g == t) for t in topics} == {
-        t: sum(1 for w, _ in written if w == t) for t in topics}
+    assert Counter(t for t, _, _ in got) == Counter(t for t, _ in written)
     arrival = {}  # index in the bag -> arrival time
-    for t in topics:
+    for t in {t for t, _ in written}:
         in_bag = [i for i, (w, _) in enumerate(written) if w == t]
         arrival.update(zip(in_bag, (a for g, _, a in got if g == t)))
     for i, (_, stamp_i) in enumerate(written):
