@@ -8,7 +8,7 @@ patches it explains, weighted by ``h``: the posterior over units under a hidden 
 over frames separately for every patch position, then spread on the map by a shrinking
 neighbourhood as in ASSOM.
 
-Speed: projections for all units are one ``(n, dim) @ (dim, 2N)`` product; residual norms come
+Speed: projections for all units are one ``(2N, dim) @ (dim, n)`` product; residual norms come
 from ``|x|^2 - |c|^2`` and the update from two matrix products, so the ``n x N x dim`` residual
 tensor is never built.
 """
@@ -72,7 +72,7 @@ class Encoding(NamedTuple):
     responses : (n, N) squared projection lengths (Eq. 2).
     best : (n,) index of the best-fitting unit (Eq. 12).
     errors : (n,) squared residual to the best unit (Eq. 11 before averaging).
-    coefficients : (n, 2, N) projections ``Phi_n^T x`` (reused by the update).
+    coefficients : (2, N, n) projections ``Phi_k^T x_j``, units-first (reused by the update).
     sq_norms : (n,) ``|x|^2``.
     """
 
@@ -98,26 +98,34 @@ def _gauss(sq: np.ndarray, sigma: float) -> np.ndarray:
     return np.where(g > 1e-20, g, 0.0)
 
 
-def _orthonormalise_inplace(basis: np.ndarray, tmp: np.ndarray) -> None:
-    """Gram-Schmidt on the two columns of every unit, vectorised, in place.
+def _orthonormalise_inplace(basis: np.ndarray) -> None:
+    """Gram-Schmidt on the two vectors of every unit, vectorised, in place.
 
-    ``basis`` is (d, 2, N) float32 (the internal layout), ``tmp`` a (d, N) float32 scratch.
+    ``basis`` is (2, N, d) float32, the internal layout (each vector contiguous). The
+    coefficients come from the 2x2 Gram matrix of every unit, so the vectors are read for it
+    once and rewritten once.
     """
-    b1, b2 = basis[:, 0], basis[:, 1]
-    b1 *= 1.0 / np.sqrt(np.einsum("dn,dn->n", b1, b1))
-    np.multiply(b1, np.einsum("dn,dn->n", b1, b2), out=tmp)
-    b2 -= tmp
-    b2 *= 1.0 / np.sqrt(np.einsum("dn,dn->n", b2, b2))
+    b1, b2 = basis
+    gram = np.einsum("akd,bkd->abk", basis, basis)
+    n11, n12, n22 = gram[0, 0], gram[0, 1], gram[1, 1]
+    # b2 - (b1.b2 / |b1|^2) b1 has squared norm |b2|^2 - (b1.b2)^2 / |b1|^2
+    along = n12 / n11
+    inv2 = 1.0 / np.sqrt(n22 - n12 * along)
+    b2 *= inv2[:, None]
+    b2 -= b1 * (along * inv2)[:, None]
+    b1 *= (1.0 / np.sqrt(n11))[:, None]
 
 
 def _apply_map_kernel(p: np.ndarray, k_r: np.ndarray, k_c: np.ndarray) -> np.ndarray:
-    """``p @ kron(k_r, k_c)`` for p (n, R*C) without forming the (RC, RC) kernel."""
-    n = p.shape[0]
+    """``kron(k_r, k_c).T @ p`` for p (R*C, n) without forming the (RC, RC) kernel.
+
+    Units-first layout: the row factor is one GEMM over the leading axis, the column factor
+    R small GEMMs, and no array is transposed.
+    """
     rows, cols = k_r.shape[0], k_c.shape[0]
-    # two plain 2-D GEMMs (batched small matmuls are slow in numpy)
-    q = (p.reshape(n * rows, cols) @ k_c).reshape(n, rows, cols).transpose(0, 2, 1)
-    q = q.reshape(n * cols, rows) @ k_r
-    return q.reshape(n, cols, rows).transpose(0, 2, 1).reshape(n, rows * cols)
+    n = p.shape[1]
+    q = (k_r.T @ p.reshape(rows, cols * n)).reshape(rows, cols, n)
+    return np.matmul(k_c.T, q).reshape(rows * cols, n)
 
 
 class Gassom:
@@ -130,11 +138,14 @@ class Gassom:
 
     Attributes
     ----------
-    bases_ : (N, dim, 2) float32 view, orthonormal columns per unit (stored as (dim, 2, N) so
-        one matrix product projects onto all units).
+    bases_ : (N, dim, 2) float32 view, orthonormal columns per unit (stored as (2, N, dim), so
+        one matrix product projects onto all units and every vector is contiguous).
     n_updates_ : number of :meth:`partial_fit` calls (drives the schedules).
     belief_ : (n_positions, N) float32 filtered posterior of the last frame, or None at the start
         of a sequence (see :meth:`reset_sequence`).
+
+    Internally every per-patch quantity is held units-first, (N, n): the map kernels then act
+    on the leading axis and the update's products need no transposed copies.
     """
 
     def __init__(self, config: GassomConfig | None = None, rng: np.random.Generator | None = None):
@@ -142,10 +153,11 @@ class Gassom:
         if rng is None:
             raise ValueError("expected an explicit np.random.Generator for the initial bases")
         c = self.config
-        self._basis = rng.standard_normal((c.dim, 2, c.n_subspaces)).astype(np.float32)
-        _orthonormalise_inplace(self._basis, np.empty((c.dim, c.n_subspaces), np.float32))
+        init = rng.standard_normal((c.dim, 2, c.n_subspaces)).astype(np.float32)
+        self._basis = np.ascontiguousarray(init.transpose(1, 2, 0))
+        _orthonormalise_inplace(self._basis)
         self.n_updates_ = 0
-        self.belief_: np.ndarray | None = None
+        self._belief: np.ndarray | None = None  # (N, n)
         # Both map kernels are Gaussians of squared map distance, hence separable into a row and
         # a column factor: applying them costs two (18 x 18) products instead of one (324 x 324).
         rows, cols = c.map_shape
@@ -161,7 +173,12 @@ class Gassom:
     @property
     def bases_(self) -> np.ndarray:
         """(N, dim, 2) float32 view of the bases."""
-        return self._basis.transpose(2, 0, 1)
+        return self._basis.transpose(1, 2, 0)
+
+    @property
+    def belief_(self) -> np.ndarray | None:
+        """(n_positions, N) filtered posterior of the last frame (a view), or None."""
+        return None if self._belief is None else self._belief.T
 
     # --- inference -----------------------------------------------------------------------
     def _check(self, x: np.ndarray) -> np.ndarray:
@@ -179,13 +196,12 @@ class Gassom:
         x = self._check(x)
         n = x.shape[0]
         c = self.config
-        coef = (x @ self._basis.reshape(c.dim, 2 * c.n_subspaces)).reshape(n, 2, c.n_subspaces)
-        c0, c1 = coef[:, 0], coef[:, 1]
-        resp = c0 * c0 + c1 * c1
-        best = np.argmax(resp, axis=1)
-        sq_norms = np.einsum("nd,nd->n", x, x)
-        errors = np.maximum(sq_norms - resp[np.arange(n), best], 0.0)
-        return Encoding(resp, best, errors, coef, sq_norms)
+        coef = (self._basis.reshape(2 * c.n_subspaces, c.dim) @ x.T).reshape(2, c.n_subspaces, n)
+        resp = np.einsum("akj,akj->kj", coef, coef)  # (N, n)
+        best = np.argmax(resp, axis=0)
+        sq_norms = np.einsum("jd,jd->j", x, x)
+        errors = np.maximum(sq_norms - resp[best, np.arange(n)], 0.0)
+        return Encoding(resp.T, best, errors, coef, sq_norms)
 
     # --- learning --------------------------------------------------------------------------
     def learning_rate(self) -> float:
@@ -204,7 +220,7 @@ class Gassom:
         Call it when the patch at a position no longer continues the previous one (saccade,
         new scene); the slowness prior only holds within a fixation.
         """
-        self.belief_ = None
+        self._belief = None
 
     def posterior(self, enc: Encoding, *, advance: bool = True) -> np.ndarray:
         """Filtered posterior over units per patch position, (n, N) float32.
@@ -214,24 +230,28 @@ class Gassom:
         frame's belief at the same position (uniform at the start of a sequence).
         ``advance=False`` leaves the stored belief untouched.
         """
-        sq = np.maximum(enc.sq_norms, 1e-12)[:, None]
-        loglik = self._gain * (enc.responses / sq)
-        loglik -= loglik.max(axis=1, keepdims=True)
-        post = np.exp(loglik)
-        prev = self.belief_
+        return self._posterior(enc, advance).T
+
+    def _posterior(self, enc: Encoding, advance: bool) -> np.ndarray:
+        """:meth:`posterior`, units-first (N, n)."""
+        # log emission up to a constant: gain * Proj / |x|^2 lies in [0, gain] (gain ~12), so
+        # its exp needs no max-subtraction in float32
+        post = enc.responses.T * (self._gain / np.maximum(enc.sq_norms, 1e-12))
+        np.exp(post, out=post)
+        prev = self._belief
         if prev is not None:
             if prev.shape != post.shape:
-                msg = (f"expected {prev.shape[0]} patch positions as in the previous frame, "
-                       f"got {post.shape[0]}")
+                msg = (f"expected {prev.shape[1]} patch positions as in the previous frame, "
+                       f"got {post.shape[1]}")
                 raise ValueError(msg)
             c = self.config
             prior = _apply_map_kernel(prev, self._trans_r, self._trans_c)
             prior *= np.float32(1.0 - c.p_uniform)
-            prior += np.float32(c.p_uniform / c.n_subspaces)  # belief rows sum to 1
+            prior += np.float32(c.p_uniform / c.n_subspaces)  # belief columns sum to 1
             post *= prior
-        post /= post.sum(axis=1, keepdims=True)
+        post /= post.sum(axis=0)
         if advance:
-            self.belief_ = post
+            self._belief = post
         return post
 
     def partial_fit(self, x: np.ndarray, encoding: Encoding | None = None) -> Gassom:
@@ -245,33 +265,31 @@ class Gassom:
         x = self._check(x)
         enc = self.encode(x) if encoding is None else encoding
         c = self.config
-        n = x.shape[0]
-        post = self.posterior(enc)
+        post = self._posterior(enc, advance=True)
         width = self.neighbourhood_width()
         k_r = _gauss(self._sq_r, width).astype(np.float32)
         k_c = _gauss(self._sq_c, width).astype(np.float32)
         h = _apply_map_kernel(post, k_r, k_c)  # posterior spread on the map, winner weight ~1
-        sq = enc.sq_norms[:, None]
-        norms2 = np.maximum(sq - enc.responses, 0.0) * sq  # (|x~| |x|)^2
-        w = np.where(norms2 > 1e-16, h / np.sqrt(np.maximum(norms2, 1e-16)), 0.0)
-        coef = enc.coefficients
-        wc = coef * w.astype(np.float32)[:, None, :]  # (n, 2, N)
+        # lr w = lr h / (|x~| |x|), |x~|^2 = |x|^2 - Proj; 0 where the residual vanishes
+        norms2 = enc.sq_norms - enc.responses.T
+        norms2 *= enc.sq_norms
+        degenerate = norms2 <= 1e-16
+        np.maximum(norms2, 1e-16, out=norms2)
+        np.sqrt(norms2, out=norms2)
+        norms2 *= np.float32(1.0 / self.learning_rate())
+        lr_w = np.divide(h, norms2, out=h)
+        lr_w[degenerate] = 0.0
+        coef = enc.coefficients  # (2, N, n)
+        wc = coef * lr_w
         # sum_j w (x_j - Phi c_j) c_j^T  ==  sum_j w x_j c_j^T - Phi sum_j w c_j c_j^T, so
         # Phi + lr dPhi = lr sum_j w x_j c_j^T + Phi (I - lr M),  M = sum_j w c_j c_j^T
-        lr = np.float32(self.learning_rate())
-        mix = np.einsum("jan,jbn->abn", wc, coef)  # M, (2, 2, N)
-        mix *= -lr
+        mix = np.einsum("akj,bkj->abk", wc, coef)  # lr M, (2, 2, N)
+        np.negative(mix, out=mix)
         mix[0, 0] += 1.0
         mix[1, 1] += 1.0
-        new = (x.T @ wc.reshape(n, 2 * c.n_subspaces)).reshape(c.dim, 2, c.n_subspaces)
-        new *= lr
-        b = self._basis
-        tmp = np.empty((c.dim, c.n_subspaces), np.float32)
-        for j in (0, 1):
-            for i in (0, 1):
-                np.multiply(b[:, i], mix[i, j], out=tmp)
-                new[:, j] += tmp
-        _orthonormalise_inplace(new, tmp)
+        new = (wc.reshape(2 * c.n_subspaces, -1) @ x).reshape(2, c.n_subspaces, c.dim)
+        new += np.einsum("akd,abk->bkd", self._basis, mix)
+        _orthonormalise_inplace(new)
         self._basis = new
         self.n_updates_ += 1
         return self
@@ -291,8 +309,9 @@ class Gassom:
         expected = (c.n_subspaces, c.dim, 2)
         if bases.shape != expected:
             raise ValueError(f"expected bases of shape {expected}, got {bases.shape}")
-        self._basis = np.ascontiguousarray(bases.transpose(1, 2, 0))
+        self._basis = np.ascontiguousarray(bases.transpose(2, 0, 1))
         self.n_updates_ = int(state["n_updates"])
         belief = state.get("belief")
-        self.belief_ = None if belief is None else np.asarray(belief, dtype=np.float32).copy()
+        self._belief = None if belief is None else np.ascontiguousarray(
+            np.asarray(belief, dtype=np.float32).T)
         return self
