@@ -21,6 +21,7 @@ untrained). All-flat patches stay zero.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -91,6 +92,21 @@ def _kernel(factor: int) -> np.ndarray:
     return k
 
 
+@lru_cache(maxsize=32)
+def _resize_matrix(n: int, factor: int) -> np.ndarray:
+    """(n // factor, n) float32: the anti-aliased cubic of ``factor`` with symmetric edges
+    folded in, so down-sampling one axis is one matrix product (read-only, cached)."""
+    k = _kernel(factor).astype(np.float64)
+    pad = 3 * factor // 2  # output i reads input f*i - 1.5f .. f*i + 2.5f - 1
+    src = factor * np.arange(n // factor)[:, None] + np.arange(k.size)[None, :] - pad
+    src = np.where(src < 0, -src - 1, np.where(src >= n, 2 * n - src - 1, src))  # symmetric
+    mat = np.zeros((n // factor, n))
+    np.add.at(mat, (np.repeat(np.arange(n // factor), k.size), src.ravel()), np.tile(k, n // factor))
+    mat = mat.astype(np.float32)
+    mat.setflags(write=False)
+    return mat
+
+
 def downsample(image: np.ndarray, factor: int) -> np.ndarray:
     """Down-sample by an integer factor like MATLAB ``imresize(image, 1/factor, 'bicubic')``.
 
@@ -113,15 +129,9 @@ def downsample(image: np.ndarray, factor: int) -> np.ndarray:
     h, w = img.shape
     if h % factor or w % factor:
         raise ValueError(f"expected image sides divisible by {factor}, got shape {img.shape}")
-    k = _kernel(factor)
-    pad = 3 * factor // 2  # output i reads input f*i - 1.5f .. f*i + 2.5f - 1
-    padded = np.pad(img, pad, mode="symmetric")
-    n = 4 * factor
-    # rows: windows of n along axis 0, step factor
-    rows = np.lib.stride_tricks.sliding_window_view(padded, n, axis=0)[::factor]
-    tmp = rows @ k  # (H/f, W + 2 pad)
-    cols = np.lib.stride_tricks.sliding_window_view(tmp, n, axis=1)[:, ::factor]
-    return np.ascontiguousarray(cols @ k, dtype=np.float32)
+    if h == 0 or w == 0:
+        return np.zeros((h // factor, w // factor), np.float32)
+    return _resize_matrix(h, factor) @ img @ _resize_matrix(w, factor).T
 
 
 def centre_window(image: np.ndarray, size: int) -> np.ndarray:
@@ -163,19 +173,23 @@ def normalise_patches(left: np.ndarray, right: np.ndarray) -> np.ndarray:
         raise ValueError(
             f"expected two (n, d) arrays of equal shape, got {left.shape} and {right.shape}"
         )
-    x = np.concatenate([left, right], axis=1).astype(np.float32, copy=False)
-    n, d2 = x.shape
-    halves = x.reshape(n, 2, d2 // 2)
-    halves = halves - halves.mean(axis=2, keepdims=True)
-    std = np.sqrt((halves * halves).mean(axis=2, keepdims=True))
+    return _normalise_halves(np.stack([left, right], axis=1).astype(np.float32, copy=False))
+
+
+def _normalise_halves(halves: np.ndarray) -> np.ndarray:
+    """:func:`normalise_patches` of (..., 2, d) float32 monocular pairs -> (..., 2d)."""
+    d = halves.shape[-1]
+    halves = halves - halves.mean(axis=-1, keepdims=True)
+    std = np.sqrt(np.einsum("...d,...d->...", halves, halves) / np.float32(d))[..., None]
     textured = std > _EPS
     # unit variance per textured half, then unit length: each textured half has norm
-    # sqrt(d/2) after the first step, so the vector's squared norm is (d/2) * n_textured
-    n_textured = textured.sum(axis=1, keepdims=True)
+    # sqrt(d) after the first step, so the vector's squared norm is d * n_textured
+    n_textured = textured.sum(axis=-2, keepdims=True)
     scale = np.where(
-        textured, 1.0 / (np.maximum(std, _EPS) * np.sqrt(0.5 * d2 * np.maximum(n_textured, 1))), 0.0
+        textured, 1.0 / (np.maximum(std, _EPS) * np.sqrt(d * np.maximum(n_textured, 1))), 0.0
     )
-    return (halves * scale.astype(np.float32)).reshape(n, d2)
+    halves *= scale.astype(np.float32)
+    return halves.reshape(*halves.shape[:-2], 2 * d)
 
 
 def vergence_patches(left: np.ndarray, right: np.ndarray) -> dict[str, np.ndarray]:
@@ -190,14 +204,18 @@ def vergence_patches(left: np.ndarray, right: np.ndarray) -> dict[str, np.ndarra
     {"coarse", "medium", "fine"} -> (100, 200) float32, see :func:`normalise_patches`.
     """
     _check_pair(left, right)
-    out: dict[str, np.ndarray] = {}
-    for spec in SCALES:
-        pl = image_patches(downsample(centre_window(left, spec.window), spec.factor),
-                           VERGENCE_STRIDE)
-        pr = image_patches(downsample(centre_window(right, spec.window), spec.factor),
-                           VERGENCE_STRIDE)
-        out[spec.name] = normalise_patches(pl.reshape(-1, pl.shape[2]), pr.reshape(-1, pr.shape[2]))
-    return out
+    # the three scales' inputs share one size, so patches and normalisation run on them stacked
+    size = SCALES[0].size
+    inputs = np.empty((len(SCALES), 2, size, size), np.float32)
+    for s, spec in enumerate(SCALES):
+        for e, image in enumerate((left, right)):
+            inputs[s, e] = downsample(centre_window(image, spec.window), spec.factor)
+    win = np.lib.stride_tricks.sliding_window_view(inputs, (PATCH_SIZE, PATCH_SIZE), axis=(2, 3))
+    win = win[:, :, ::VERGENCE_STRIDE, ::VERGENCE_STRIDE]
+    n_pos = win.shape[2] * win.shape[3]
+    halves = win.reshape(len(SCALES), 2, n_pos, PATCH_SIZE * PATCH_SIZE).transpose(0, 2, 1, 3)
+    x = _normalise_halves(np.ascontiguousarray(halves))
+    return {spec.name: x[s] for s, spec in enumerate(SCALES)}
 
 
 def saliency_input(image: np.ndarray, factor: int = 4) -> np.ndarray:
