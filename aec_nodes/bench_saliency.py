@@ -8,11 +8,14 @@ rectangles (a drawn in 0.5..2 per layer, so objects differ in texture), each lay
 between the eyes by its own disparity (-12..12 px, painted back to front), so the binocular
 features see both texture and depth edges. Bases: ``--bases`` loads trained coarse GASSOM bases
 from a state file (:func:`aec_nodes.state.save_state` output with ``encoder/coarse/bases``) or an
-.npz with a ``bases`` (324, 200, 2) array; ``--train-frames N`` trains a fresh GASSOM for N
-frames on such scenes (10 frames per scene, as a fixation); otherwise the bases are random
-orthonormal subspaces. The ``bases:`` line says which. With random bases every feature's
-self-information is nearly independent noise, so the CC grows only like sqrt(k / 324);
-the paper's 0.9 at k = 25 needs learned, redundant features. Fig. 4's CC (Eq. 18) is taken
+.npz with a ``bases`` (324, 200, 2) array; otherwise a fresh GASSOM is trained for
+``--train-frames`` frames (default 2000, 10 frames per scene as a fixation; 0 = random
+orthonormal subspaces). The ``bases:`` line says which. With random bases and the paper-text
+maps every feature's self-information is nearly independent noise, so the CC grows only like
+sqrt(k / 324); the paper's 0.9 at k = 25 needs learned, redundant features. Both saliency
+variants are reported: in the released code's the patches are not normalised, every feature
+tracks local contrast, and the CC is high even with random bases (measured 0.99).
+Fig. 4's CC (Eq. 18) is taken
 over the patch grid (one value per coarse patch, the zero padding excluded), with LBAIM at the
 image centre, the policy the paper's system uses.
 """
@@ -32,6 +35,7 @@ from aec_nodes.saliency import (
     feature_subset,
     make_saliency,
     response_maps,
+    SaliencyConfig,
 )
 
 __all__ = ["stereo_scene", "random_bases", "load_bases", "train_bases", "saliency_ms", "fig4_curve", "figures",
@@ -129,9 +133,11 @@ def fig4_curve(
     n_scenes: int = 6,
     n_draws: int = 5,
     kind: str = "lbaim",
+    variant: str = "paper",
     seed: int = 0,
 ) -> dict[str, np.ndarray]:
-    """Fig. 4: CC between k-random-feature and all-feature BAIM maps.
+    """Fig. 4: CC between k-random-feature and all-feature BAIM maps (``variant`` as in
+    :class:`aec_nodes.saliency.SaliencyConfig`: "paper" text or the authors' "released" code).
 
     Returns
     -------
@@ -140,14 +146,14 @@ def fig4_curve(
     """
     rng = np.random.default_rng(seed)
     b = random_bases(rng) if bases is None else np.asarray(bases, dtype=np.float32)
-    sal = make_saliency(kind)
+    sal = make_saliency(kind, SaliencyConfig(variant=variant))
     ks = np.asarray(ks, dtype=int)
     if ks.min() < 1 or ks.max() > len(b):
         raise ValueError(f"expected ks in [1, {len(b)}], got {ks.min()}..{ks.max()}")
     ccs = np.zeros((len(ks), n_scenes * n_draws))
     for s in range(n_scenes):
         left, right = stereo_scene(rng)
-        maps = response_maps(left, right, b)
+        maps = response_maps(left, right, b, variant=variant)
         grid = maps.shape[1:]
         full = _patch_values(sal(maps=maps, fixation=FIXATION), grid)
         for i, k in enumerate(ks):
@@ -159,20 +165,34 @@ def fig4_curve(
             "cc_ci95": 1.96 * ccs.std(axis=1, ddof=1) / np.sqrt(n) if n > 1 else np.zeros(len(ks))}
 
 
+DEFAULT_TRAIN_FRAMES = 2000
+
+
 def figures(bases: np.ndarray | None = None, seed: int = 0) -> dict[str, float]:
-    """``saliency_ms_median`` (target <= 15) and ``fig4_cc_25_features`` (target >= 0.9)."""
+    """``saliency_ms_median`` (target <= 15) and Fig. 4's CC at k = 25 (target >= 0.9).
+
+    ``bases`` None: a GASSOM trained :data:`DEFAULT_TRAIN_FRAMES` frames on the synthetic
+    scenes (Fig. 4 is about learned features; random ones are near-independent noise).
+    ``fig4_cc_25_features`` follows Eqs. 13-17 as the paper writes them (the project's
+    default), ``fig4_cc_25_features_released`` the authors' released code (whose un-normalised
+    patches make every feature follow local contrast: it is as high with random bases).
+    """
     rng = np.random.default_rng(seed)
-    b = random_bases(rng) if bases is None else bases
-    cc = fig4_curve([25], bases=b, seed=seed + 1)["cc_mean"][0]
-    return {"saliency_ms_median": saliency_ms(b, rng), "fig4_cc_25_features": float(cc)}
+    b = train_bases(DEFAULT_TRAIN_FRAMES, np.random.default_rng(seed + 2)) if bases is None else bases
+    out = {"saliency_ms_median": saliency_ms(b, rng)}
+    for name, variant in (("fig4_cc_25_features", "paper"),
+                          ("fig4_cc_25_features_released", "released")):
+        out[name] = float(fig4_curve([25], bases=b, variant=variant, seed=seed + 1)["cc_mean"][0])
+    return out
 
 
 def main(argv: list[str] | None = None) -> None:
     """Print the figures; ``--curve`` adds Fig. 4's CC for k = 1..324 (log-spaced)."""
     ap = argparse.ArgumentParser(description="saliency benchmark (Fig. 4, LBAIM time)")
     ap.add_argument("--bases", type=Path, help="state file or .npz with trained coarse bases")
-    ap.add_argument("--train-frames", type=int, default=0,
-                    help="train a GASSOM this many frames on synthetic scenes for the bases")
+    ap.add_argument("--train-frames", type=int, default=DEFAULT_TRAIN_FRAMES,
+                    help="without --bases: train a GASSOM this many frames on synthetic scenes "
+                         f"for the bases (default {DEFAULT_TRAIN_FRAMES}; 0 = random bases)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--curve", action="store_true", help="also print the Fig. 4 curve")
     a = ap.parse_args(argv)
@@ -182,15 +202,16 @@ def main(argv: list[str] | None = None) -> None:
         bases = train_bases(a.train_frames, np.random.default_rng(a.seed + 2))
         label = f"gassom-trained-{a.train_frames}-frames"
     else:
-        bases, label = None, "random-orthonormal"
+        bases, label = random_bases(np.random.default_rng(a.seed)), "random-orthonormal"
     print(f"bases: {label}")
     for name, value in figures(bases, a.seed).items():
         print(f"{name}: {value:.4g}")
     if a.curve:
         ks = np.unique(np.round(np.logspace(0, np.log10(N_SUBSPACES), 12)).astype(int))
-        curve = fig4_curve(ks, bases=bases, seed=a.seed + 1)
-        for k, m, ci in zip(curve["k"], curve["cc_mean"], curve["cc_ci95"]):
-            print(f"fig4_cc_k{k}: {m:.4f} +- {ci:.4f}")
+        for variant in ("paper", "released"):
+            curve = fig4_curve(ks, bases=bases, variant=variant, seed=a.seed + 1)
+            for k, m, ci in zip(curve["k"], curve["cc_mean"], curve["cc_ci95"]):
+                print(f"fig4_{variant}_cc_k{k}: {m:.4f} +- {ci:.4f}")
 
 
 if __name__ == "__main__":
