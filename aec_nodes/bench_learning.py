@@ -8,6 +8,7 @@ unit, ``none`` if never), and the final test's ``final_abs_error_median``, ``...
 ``final_fraction_within_1`` (a few diverging conditions dominate an RMSE); for ``--env pairs``
 also ``rmse_final_one_surface`` (the same test on fixations whose fine window is one surface). It writes ``learning_curve_<run>.csv``, ``learning_curve_<run>.png``
 and the trained agent ``agent_<run>.npz`` (:func:`aec_nodes.state.save_state`) to DIR.
+``--compare CSV... --out FILE.png`` trains nothing and overlays saved curves (seeds, policies).
 
 ``--env synthetic`` is :class:`SyntheticPlaneRig`: one frontoparallel 1/f texture per fixation
 at a random true disparity, eyes as shifted windows. It needs no simulator and renders in
@@ -25,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["pink_texture", "SyntheticPlaneRig", "main"]
+__all__ = ["pink_texture", "SyntheticPlaneRig", "read_curve", "compare", "main"]
 
 VERGENCE_ACTIONS_PX = (-16.0, -8.0, -4.0, -2.0, -1.0, 0.0, 1.0, 2.0, 4.0, 8.0, 16.0)
 
@@ -162,7 +163,9 @@ class SyntheticPlaneRig:
         self.shift = d + r0
 
 
-def _plot(path: Path, frames: list[int], rmse: list[float], unit: str, title: str) -> None:
+def _plot(path: Path, curves: dict[str, tuple[list[int], list[float]]], unit: str,
+          title: str) -> None:
+    """Learning curves ``{label: (frames, rmse)}`` on one log-scale axes, as a PNG."""
     try:
         import matplotlib
     except ImportError:  # pragma: no cover - matplotlib is in requirements.txt
@@ -172,16 +175,46 @@ def _plot(path: Path, frames: list[int], rmse: list[float], unit: str, title: st
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(5, 3.5))
-    ax.plot(frames, rmse, "o-")
+    fig, ax = plt.subplots(figsize=(5, 3.5) if len(curves) == 1 else (6.5, 4))
+    for label, (frames, rmse) in curves.items():
+        ax.plot(frames, rmse, "o-", label=label, markersize=4)
     ax.set_xlabel("training frames")
     ax.set_ylabel(f"vergence RMSE ({unit})")
     ax.set_yscale("log")
     ax.grid(True, which="both", alpha=0.3)
     ax.set_title(title, fontsize=9)
+    if len(curves) > 1:
+        ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def read_curve(path: Path) -> tuple[list[int], list[float], str]:
+    """``(frames, rmse, unit)`` of a ``learning_curve_<run>.csv`` this benchmark wrote."""
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    header = rows[0] if rows else []
+    if len(header) < 2 or header[0] != "frame" or not header[1].startswith("rmse_"):
+        raise ValueError(f"expected a learning-curve CSV (frame, rmse_<unit>, ...), got {path} "
+                         f"with header {header}")
+    return ([int(r[0]) for r in rows[1:]], [float(r[1]) for r in rows[1:]],
+            header[1].removeprefix("rmse_"))
+
+
+def compare(paths: list[Path], out: Path) -> int:
+    """Overlay saved learning curves (``--compare``); labels are the runs' names."""
+    curves, units = {}, set()
+    for path in paths:
+        frames, rmse, unit = read_curve(path)
+        curves[path.stem.removeprefix("learning_curve_")] = (frames, rmse)
+        units.add(unit)
+    if len(units) != 1:
+        raise ValueError(f"expected curves in one unit, got {sorted(units)}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    _plot(out, curves, units.pop(), f"{len(curves)} learning curves")
+    print(f"curves: {out}", file=sys.stderr)
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -210,7 +243,14 @@ def main(argv: list[str] | None = None) -> int:
                    help="NAC discount gamma (default: NacConfig's 0.3)")
     p.add_argument("--reset-on-scene", action="store_true",
                    help="fresh initial vergence at every scene change (rig.reset())")
+    p.add_argument("--compare", type=Path, nargs="+", metavar="CSV",
+                   help="train nothing: overlay these learning_curve_*.csv in --out (a .png)")
     args = p.parse_args(argv)
+    if args.compare:
+        try:
+            return compare(args.compare, args.out)
+        except (OSError, ValueError) as exc:
+            p.error(str(exc))
 
     rig = make_rig(args.env, seed=args.seed)
     overrides = {k: v for k, v in (("actor_rate", args.actor_rate), ("discount", args.discount))
@@ -264,7 +304,7 @@ def main(argv: list[str] | None = None) -> int:
         for c in checkpoints:
             w.writerow([c.frame, f"{c.rmse:.6f}", len(c.evaluation.final_errors)])
     save_state(args.out / f"agent_{stem}.npz", agent.state_dict())
-    _plot(args.out / f"learning_curve_{stem}.png", frames, rmse, rig.vergence_unit,
+    _plot(args.out / f"learning_curve_{stem}.png", {stem: (frames, rmse)}, rig.vergence_unit,
           f"{args.env}, {args.saccades} saccades, {args.scaling} features, seed {args.seed}")
     print(f"curve: {args.out / f'learning_curve_{stem}.png'}", file=sys.stderr)
     return 0

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from aec_nodes.agent import AecAgent, AgentConfig
-from aec_nodes.bench_learning import SyntheticPlaneRig, main
+from aec_nodes.bench_learning import SyntheticPlaneRig, compare, main, read_curve
 from aec_nodes.gassom import GassomConfig
 from aec_nodes.nac import NacConfig
 from aec_nodes.state import load_state
@@ -114,6 +114,25 @@ def test_bench_learning_prints_results_and_writes_curve(tmp_path, capsys):
     state = load_state(state_file)
     agent = AecAgent(AgentConfig(nac=NacConfig(discount=0.5)), seed=1).load_state_dict(state)
     assert agent.config.nac.discount == 0.5
+
+
+def test_bench_learning_compare_overlays_saved_curves(tmp_path, capsys):
+    main(["--frames", "10", "--checkpoints", "1", "--env", "synthetic", "--eval-conditions",
+          "2", "--final-eval-conditions", "2", "--out", str(tmp_path), "--progress-every", "0"])
+    (csv_file,) = tmp_path.glob("learning_curve_*.csv")
+    frames, rmse, unit = read_curve(csv_file)
+    printed = dict(line.split(": ") for line in capsys.readouterr().out.strip().splitlines())
+    assert frames == [0, 10] and unit == "px"
+    assert rmse[-1] == pytest.approx(float(printed["rmse_final"]), abs=1e-4)
+    out = tmp_path / "both.png"
+    assert main(["--compare", str(csv_file), str(csv_file), "--out", str(out)]) == 0
+    assert out.stat().st_size > 0
+    other = tmp_path / "deg.csv"
+    other.write_text("frame,rmse_deg,conditions\n0,3.5,42\n")
+    with pytest.raises(ValueError, match="one unit"):
+        compare([csv_file, other], tmp_path / "mixed.png")
+    with pytest.raises(SystemExit):  # not a curve: argparse error, exit status 2
+        main(["--compare", str(tmp_path / "both.png"), "--out", str(out)])
 
 
 def test_scene_changes_every_fixations_per_scene():
