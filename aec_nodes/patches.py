@@ -173,13 +173,16 @@ def normalise_patches(left: np.ndarray, right: np.ndarray) -> np.ndarray:
         raise ValueError(
             f"expected two (n, d) arrays of equal shape, got {left.shape} and {right.shape}"
         )
-    return _normalise_halves(np.stack([left, right], axis=1).astype(np.float32, copy=False))
+    return _normalise_halves(np.stack([left, right], axis=1).astype(np.float32))
 
 
 def _normalise_halves(halves: np.ndarray) -> np.ndarray:
-    """:func:`normalise_patches` of (..., 2, d) float32 monocular pairs -> (..., 2d)."""
+    """:func:`normalise_patches` of (..., 2, d) float32 monocular pairs -> (..., 2d), in place.
+
+    ``halves`` must be a C-contiguous array the caller owns: it is overwritten.
+    """
     d = halves.shape[-1]
-    halves = halves - halves.mean(axis=-1, keepdims=True)
+    halves -= halves.mean(axis=-1, keepdims=True)
     std = np.sqrt(np.einsum("...d,...d->...", halves, halves) / np.float32(d))[..., None]
     textured = std > _EPS
     # unit variance per textured half, then unit length: each textured half has norm
@@ -236,11 +239,17 @@ def saliency_patches(
     grid : (rows, cols) = (H/4 - 9, W/4 - 9), e.g. (51, 71) for 240x320.
     """
     _check_pair(left, right)
-    pl = image_patches(saliency_input(left), 1)
-    pr = image_patches(saliency_input(right), 1)
-    rows, cols = pl.shape[:2]
-    x = normalise_patches(pl.reshape(-1, pl.shape[2]), pr.reshape(-1, pr.shape[2]))
-    return x, (rows, cols)
+    inputs = [saliency_input(image) for image in (left, right)]
+    rows, cols = (n - PATCH_SIZE + 1 for n in inputs[0].shape)
+    if rows < 1 or cols < 1:
+        raise ValueError(f"expected images of at least {4 * PATCH_SIZE} px a side, got {left.shape}")
+    # each window is copied once, straight into its half of the binocular array
+    halves = np.empty((rows, cols, 2, PATCH_SIZE * PATCH_SIZE), np.float32)
+    for e, image in enumerate(inputs):
+        win = np.lib.stride_tricks.sliding_window_view(image, (PATCH_SIZE, PATCH_SIZE))
+        np.copyto(halves[:, :, e].reshape(rows, cols, PATCH_SIZE, PATCH_SIZE), win)
+    x = _normalise_halves(halves)
+    return x.reshape(rows * cols, -1), (rows, cols)
 
 
 def _check_pair(left: np.ndarray, right: np.ndarray) -> None:
