@@ -14,10 +14,9 @@ orthonormal subspaces). The ``bases:`` line says which. With random bases and th
 maps every feature's self-information is nearly independent noise, so the CC grows only like
 sqrt(k / 324); the paper's 0.9 at k = 25 needs learned, redundant features. Both saliency
 variants are reported: in the released code's the patches are not normalised, every feature
-tracks local contrast, and the CC is high even with random bases (measured 0.99).
-Fig. 4's CC (Eq. 18) is taken
-over the patch grid (one value per coarse patch, the zero padding excluded), with LBAIM at the
-image centre, the policy the paper's system uses.
+tracks local contrast, and the CC is high even with random bases (measured 0.99). Fig. 4's CC
+(Eq. 18) is taken over the patch grid (one value per coarse patch, the zero padding excluded),
+with LBAIM at the image centre, the policy the paper's system uses.
 """
 
 from __future__ import annotations
@@ -31,14 +30,14 @@ import numpy as np
 from aec_nodes.aim_basis import pink_noise
 from aec_nodes.saliency import (
     COARSE_FACTOR,
+    SaliencyConfig,
     correlation_coefficient,
     feature_subset,
     make_saliency,
     response_maps,
-    SaliencyConfig,
 )
 
-__all__ = ["stereo_scene", "random_bases", "load_bases", "train_bases", "saliency_ms", "fig4_curve", "figures",
+__all__ = ["stereo_scene", "random_bases", "load_bases", "train_bases", "saliency_ms", "fig4_curve", "seeded_bases", "figures",
            "main"]
 
 H, W = 240, 320
@@ -168,6 +167,14 @@ def fig4_curve(
 DEFAULT_TRAIN_FRAMES = 2000
 
 
+def seeded_bases(train_frames: int, seed: int) -> np.ndarray:
+    """The benchmark's bases for ``seed``: a GASSOM trained ``train_frames`` frames, or random
+    orthonormal subspaces for 0."""
+    if train_frames > 0:
+        return train_bases(train_frames, np.random.default_rng(seed + 2))
+    return random_bases(np.random.default_rng(seed))
+
+
 def figures(bases: np.ndarray | None = None, seed: int = 0) -> dict[str, float]:
     """``saliency_ms_median`` (target <= 15) and Fig. 4's CC at k = 25 (target >= 0.9).
 
@@ -178,7 +185,7 @@ def figures(bases: np.ndarray | None = None, seed: int = 0) -> dict[str, float]:
     patches make every feature follow local contrast: it is as high with random bases).
     """
     rng = np.random.default_rng(seed)
-    b = train_bases(DEFAULT_TRAIN_FRAMES, np.random.default_rng(seed + 2)) if bases is None else bases
+    b = seeded_bases(DEFAULT_TRAIN_FRAMES, seed) if bases is None else bases
     out = {"saliency_ms_median": saliency_ms(b, rng)}
     for name, variant in (("fig4_cc_25_features", "paper"),
                           ("fig4_cc_25_features_released", "released")):
@@ -198,11 +205,10 @@ def main(argv: list[str] | None = None) -> None:
     a = ap.parse_args(argv)
     if a.bases is not None:
         bases, label = load_bases(a.bases), str(a.bases)
-    elif a.train_frames > 0:
-        bases = train_bases(a.train_frames, np.random.default_rng(a.seed + 2))
-        label = f"gassom-trained-{a.train_frames}-frames"
     else:
-        bases, label = random_bases(np.random.default_rng(a.seed)), "random-orthonormal"
+        bases = seeded_bases(a.train_frames, a.seed)
+        label = (f"gassom-trained-{a.train_frames}-frames" if a.train_frames > 0
+                 else "random-orthonormal")
     print(f"bases: {label}")
     for name, value in figures(bases, a.seed).items():
         print(f"{name}: {value:.4g}")

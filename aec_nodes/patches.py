@@ -129,8 +129,6 @@ def downsample(image: np.ndarray, factor: int) -> np.ndarray:
     h, w = img.shape
     if h % factor or w % factor:
         raise ValueError(f"expected image sides divisible by {factor}, got shape {img.shape}")
-    if h == 0 or w == 0:
-        return np.zeros((h // factor, w // factor), np.float32)
     return _resize_matrix(h, factor) @ img @ _resize_matrix(w, factor).T
 
 
@@ -173,7 +171,8 @@ def normalise_patches(left: np.ndarray, right: np.ndarray) -> np.ndarray:
         raise ValueError(
             f"expected two (n, d) arrays of equal shape, got {left.shape} and {right.shape}"
         )
-    return _normalise_halves(np.stack([left, right], axis=1).astype(np.float32))
+    # np.stack returns a new array, so the in-place normalisation never touches the inputs
+    return _normalise_halves(np.stack([left, right], axis=1).astype(np.float32, copy=False))
 
 
 def _normalise_halves(halves: np.ndarray) -> np.ndarray:
@@ -195,6 +194,21 @@ def _normalise_halves(halves: np.ndarray) -> np.ndarray:
     return halves.reshape(*halves.shape[:-2], 2 * d)
 
 
+def _binocular_halves(eyes: np.ndarray, stride: int) -> np.ndarray:
+    """Raw patches of (..., 2, H, W) eye images at ``stride`` -> (..., positions, 2, 100) float32.
+
+    Each window is copied once, straight into its eye's half (row-major positions), so the
+    result is a fresh contiguous array :func:`_normalise_halves` may overwrite.
+    """
+    win = np.lib.stride_tricks.sliding_window_view(eyes, (PATCH_SIZE, PATCH_SIZE), axis=(-2, -1))
+    win = win[..., ::stride, ::stride, :, :]  # (..., 2, rows, cols, P, P)
+    rows, cols = win.shape[-4:-2]
+    lead = eyes.shape[:-3]
+    halves = np.empty((*lead, rows, cols, 2, PATCH_SIZE * PATCH_SIZE), np.float32)
+    np.copyto(halves.reshape(*lead, rows, cols, 2, PATCH_SIZE, PATCH_SIZE), np.moveaxis(win, -5, -3))
+    return halves.reshape(*lead, rows * cols, 2, PATCH_SIZE * PATCH_SIZE)
+
+
 def vergence_patches(left: np.ndarray, right: np.ndarray) -> dict[str, np.ndarray]:
     """The three-scale vergence input: 100 binocular patches per scale, fixation at the centre.
 
@@ -213,11 +227,7 @@ def vergence_patches(left: np.ndarray, right: np.ndarray) -> dict[str, np.ndarra
     for s, spec in enumerate(SCALES):
         for e, image in enumerate((left, right)):
             inputs[s, e] = downsample(centre_window(image, spec.window), spec.factor)
-    win = np.lib.stride_tricks.sliding_window_view(inputs, (PATCH_SIZE, PATCH_SIZE), axis=(2, 3))
-    win = win[:, :, ::VERGENCE_STRIDE, ::VERGENCE_STRIDE]
-    n_pos = win.shape[2] * win.shape[3]
-    halves = win.reshape(len(SCALES), 2, n_pos, PATCH_SIZE * PATCH_SIZE).transpose(0, 2, 1, 3)
-    x = _normalise_halves(np.ascontiguousarray(halves))
+    x = _normalise_halves(_binocular_halves(inputs, VERGENCE_STRIDE))
     return {spec.name: x[s] for s, spec in enumerate(SCALES)}
 
 
@@ -239,17 +249,11 @@ def saliency_patches(
     grid : (rows, cols) = (H/4 - 9, W/4 - 9), e.g. (51, 71) for 240x320.
     """
     _check_pair(left, right)
-    inputs = [saliency_input(image) for image in (left, right)]
-    rows, cols = (n - PATCH_SIZE + 1 for n in inputs[0].shape)
+    eyes = np.stack([saliency_input(image) for image in (left, right)])
+    rows, cols = (n - PATCH_SIZE + 1 for n in eyes.shape[1:])
     if rows < 1 or cols < 1:
         raise ValueError(f"expected images of at least {4 * PATCH_SIZE} px a side, got {left.shape}")
-    # each window is copied once, straight into its half of the binocular array
-    halves = np.empty((rows, cols, 2, PATCH_SIZE * PATCH_SIZE), np.float32)
-    for e, image in enumerate(inputs):
-        win = np.lib.stride_tricks.sliding_window_view(image, (PATCH_SIZE, PATCH_SIZE))
-        np.copyto(halves[:, :, e].reshape(rows, cols, PATCH_SIZE, PATCH_SIZE), win)
-    x = _normalise_halves(halves)
-    return x.reshape(rows * cols, -1), (rows, cols)
+    return _normalise_halves(_binocular_halves(eyes, 1)), (rows, cols)
 
 
 def _check_pair(left: np.ndarray, right: np.ndarray) -> None:
