@@ -56,7 +56,8 @@ def test_list_info_echo_hz_on_the_live_graph(publisher: dict) -> None:  # noqa: 
     assert out.returncode == 0, out.stderr
     assert wanted <= set(out.stdout.splitlines()), out.stdout
 
-    out = _until(("info", "/test/chatter", "-v"), lambda text: "Publisher count: 1" in text)
+    out = _until(("info", "/test/chatter", "-v"),
+                 lambda text: "Publisher count: 1" in text and "Node name: test_publisher" in text)
     assert out.returncode == 0, out.stderr
     assert "Type: std_msgs/msg/String" in out.stdout
     assert "Publisher count: 1" in out.stdout and "Node name: test_publisher" in out.stdout

@@ -221,9 +221,7 @@ def _cmd_info(node: Any, rclpy: Any, ns: argparse.Namespace) -> int:
     found = _topics(node, rclpy, ns.spin_time, ns.topic)
     if ns.topic not in found:
         raise TopicError(f"topic {ns.topic} not found on ROS_DOMAIN_ID {_domain()}")
-    rclpy.spin_once(node, timeout_sec=0.2)  # let the endpoints of the topic arrive too
-    pubs = node.get_publishers_info_by_topic(ns.topic)
-    subs = [s for s in node.get_subscriptions_info_by_topic(ns.topic)]
+    pubs, subs = _named_endpoints(node, rclpy, ns.topic, ns.spin_time)
     print(f"Type: {', '.join(found[ns.topic])}")
     print(f"Publisher count: {len(pubs)}")
     if ns.verbose:
@@ -232,6 +230,23 @@ def _cmd_info(node: Any, rclpy: Any, ns: argparse.Namespace) -> int:
     if ns.verbose:
         _endpoints(subs, "SUBSCRIPTION")
     return 0
+
+
+_UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
+
+
+def _named_endpoints(node: Any, rclpy: Any, topic: str, spin_time: float) -> tuple[list, list]:
+    """Publishers and subscriptions of ``topic``, waiting (up to ``spin_time``) until each
+    endpoint's node name is known: DDS reports an endpoint before the ROS graph information
+    that names its node, so a fresh process can otherwise print ``_NODE_NAME_UNKNOWN_``."""
+    deadline = time.monotonic() + spin_time
+    while True:
+        rclpy.spin_once(node, timeout_sec=0.05)
+        pubs = node.get_publishers_info_by_topic(topic)
+        subs = node.get_subscriptions_info_by_topic(topic)
+        named = all(i.node_name != _UNKNOWN_NODE for i in [*pubs, *subs])
+        if ((pubs or subs) and named) or time.monotonic() >= deadline:
+            return pubs, subs
 
 
 def _endpoints(infos: list[Any], kind: str) -> None:
