@@ -10,7 +10,10 @@ neighbourhood as in ASSOM.
 
 Speed: projections for all units are one ``(2N, dim) @ (dim, n)`` product; residual norms come
 from ``|x|^2 - |c|^2`` and the update from two matrix products, so the ``n x N x dim`` residual
-tensor is never built.
+tensor is never built. What lies between the products (responses, best unit, posterior, update
+weights, the 2x2 mixing and the orthonormalisation) is a handful of compiled loops (numba), one
+pass over each array instead of one numpy call per operation; they release the GIL, so a node's
+update thread overlaps with the rest of its process.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from dataclasses import dataclass, fields
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 __all__ = ["GassomConfig", "Encoding", "Gassom"]
 
@@ -98,22 +102,114 @@ def _gauss(sq: np.ndarray, sigma: float) -> np.ndarray:
     return np.where(g > 1e-20, g, 0.0)
 
 
-def _orthonormalise_inplace(basis: np.ndarray) -> None:
-    """Gram-Schmidt on the two vectors of every unit, vectorised, in place.
+# Compiled loops: float32 arrays in, results written into given arrays. fastmath without the
+# finite-math flags, so a NaN or inf input stays visible instead of being assumed away; numpy's
+# error model (x / 0 = inf) spares the zero-division checks that keep loops from vectorising.
+_jit = njit(cache=True, nogil=True, error_model="numpy", fastmath={"nsz", "arcp", "contract", "afn", "reassoc"})
 
-    ``basis`` is (2, N, d) float32, the internal layout (each vector contiguous). The
-    coefficients come from the 2x2 Gram matrix of every unit, so the vectors are read for it
-    once and rewritten once.
-    """
-    b1, b2 = basis
-    gram = np.einsum("akd,bkd->abk", basis, basis)
-    n11, n12, n22 = gram[0, 0], gram[0, 1], gram[1, 1]
+
+@_jit
+def _normalise_unit(basis, k, n11, n12, n22):  # noqa: ANN001, ANN202
+    """Gram-Schmidt of unit ``k``'s two vectors in place, from their 2x2 Gram matrix."""
     # b2 - (b1.b2 / |b1|^2) b1 has squared norm |b2|^2 - (b1.b2)^2 / |b1|^2
     along = n12 / n11
     inv2 = 1.0 / np.sqrt(n22 - n12 * along)
-    b2 *= inv2[:, None]
-    b2 -= b1 * (along * inv2)[:, None]
-    b1 *= (1.0 / np.sqrt(n11))[:, None]
+    inv1 = 1.0 / np.sqrt(n11)
+    shift = along * inv2
+    for i in range(basis.shape[2]):
+        v0 = basis[0, k, i]
+        basis[1, k, i] = basis[1, k, i] * inv2 - v0 * shift
+        basis[0, k, i] = v0 * inv1
+
+
+@_jit
+def _orthonormalise(basis):  # noqa: ANN001, ANN202
+    """Orthonormalise the two vectors of every unit of ``basis`` (2, N, d) in place."""
+    for k in range(basis.shape[1]):
+        n11 = n12 = n22 = 0.0
+        for i in range(basis.shape[2]):
+            v0, v1 = basis[0, k, i], basis[1, k, i]
+            n11 += v0 * v0
+            n12 += v0 * v1
+            n22 += v1 * v1
+        _normalise_unit(basis, k, n11, n12, n22)
+
+
+@_jit
+def _code(coef, x, resp, best, errors, sq_norms):  # noqa: ANN001, ANN202
+    """Responses (N, n), best unit, squared residual to it and ``|x|^2`` from the projections."""
+    n_units, n = resp.shape
+    for j in range(n):
+        total = 0.0
+        for i in range(x.shape[1]):
+            total += x[j, i] * x[j, i]
+        sq_norms[j] = total
+        best[j] = 0
+        errors[j] = -1.0  # running top response until the last line
+    for k in range(n_units):
+        for j in range(n):
+            r = coef[0, k, j] * coef[0, k, j] + coef[1, k, j] * coef[1, k, j]
+            resp[k, j] = r
+            if r > errors[j]:  # strict: the first maximum wins, as np.argmax
+                errors[j] = r
+                best[j] = k
+    for j in range(n):
+        errors[j] = max(sq_norms[j] - errors[j], 0.0)
+
+
+@_jit
+def _filter(post, prior, prior_weight, prior_floor):  # noqa: ANN001, ANN202
+    """Emissions ``post`` (N, n) times ``prior * weight + floor``, columns normalised to 1."""
+    n_units, n = post.shape
+    total = np.zeros(n, np.float32)
+    for k in range(n_units):
+        for j in range(n):
+            p = post[k, j] * (prior[k, j] * prior_weight + prior_floor)
+            post[k, j] = p
+            total[j] += p
+    for j in range(n):
+        total[j] = 1.0 / total[j]
+    for k in range(n_units):
+        for j in range(n):
+            post[k, j] *= total[j]
+
+
+@_jit
+def _update_weights(h, coef, resp, sq_norms, lr, weighted, mix):  # noqa: ANN001, ANN202
+    """``weighted = coef * lr h / (|x~| |x|)`` (0 where the residual vanishes), (2, N, n), and
+    ``mix = sum_j weighted_a coef_b`` as its three distinct entries (3, N)."""
+    n_units, n = h.shape
+    for k in range(n_units):
+        m00 = m01 = m11 = 0.0
+        for j in range(n):
+            norms2 = (sq_norms[j] - resp[k, j]) * sq_norms[j]  # |x~|^2 |x|^2
+            w = lr * h[k, j] / np.sqrt(norms2) if norms2 > 1e-16 else 0.0
+            c0, c1 = coef[0, k, j], coef[1, k, j]
+            a0, a1 = c0 * w, c1 * w
+            weighted[0, k, j] = a0
+            weighted[1, k, j] = a1
+            m00 += a0 * c0
+            m01 += a0 * c1
+            m11 += a1 * c1
+        mix[0, k], mix[1, k], mix[2, k] = m00, m01, m11
+
+
+@_jit
+def _mix_and_orthonormalise(new, basis, mix):  # noqa: ANN001, ANN202
+    """``new += basis (I - mix)`` per unit, then orthonormalise ``new`` in place."""
+    for k in range(new.shape[1]):
+        m00, m01, m11 = 1.0 - mix[0, k], -mix[1, k], 1.0 - mix[2, k]
+        n11 = n12 = n22 = 0.0
+        for i in range(new.shape[2]):
+            p0, p1 = basis[0, k, i], basis[1, k, i]
+            v0 = new[0, k, i] + p0 * m00 + p1 * m01
+            v1 = new[1, k, i] + p0 * m01 + p1 * m11
+            new[0, k, i] = v0
+            new[1, k, i] = v1
+            n11 += v0 * v0
+            n12 += v0 * v1
+            n22 += v1 * v1
+        _normalise_unit(new, k, n11, n12, n22)
 
 
 def _apply_map_kernel(p: np.ndarray, k_r: np.ndarray, k_c: np.ndarray) -> np.ndarray:
@@ -155,7 +251,7 @@ class Gassom:
         c = self.config
         init = rng.standard_normal((c.dim, 2, c.n_subspaces)).astype(np.float32)
         self._basis = np.ascontiguousarray(init.transpose(1, 2, 0))
-        _orthonormalise_inplace(self._basis)
+        _orthonormalise(self._basis)
         self.n_updates_ = 0
         self._belief: np.ndarray | None = None  # (N, n)
         # Both map kernels are Gaussians of squared map distance, hence separable into a row and
@@ -197,10 +293,11 @@ class Gassom:
         n = x.shape[0]
         c = self.config
         coef = (self._basis.reshape(2 * c.n_subspaces, c.dim) @ x.T).reshape(2, c.n_subspaces, n)
-        resp = np.einsum("akj,akj->kj", coef, coef)  # (N, n)
-        best = np.argmax(resp, axis=0)
-        sq_norms = np.einsum("jd,jd->j", x, x)
-        errors = np.maximum(sq_norms - resp[best, np.arange(n)], 0.0)
+        resp = np.empty((c.n_subspaces, n), np.float32)
+        best = np.empty(n, np.intp)
+        errors = np.empty(n, np.float32)
+        sq_norms = np.empty(n, np.float32)
+        _code(coef, x, resp, best, errors, sq_norms)
         return Encoding(resp.T, best, errors, coef, sq_norms)
 
     # --- learning --------------------------------------------------------------------------
@@ -237,19 +334,20 @@ class Gassom:
         # log emission up to a constant: gain * Proj / |x|^2 lies in [0, gain] (gain ~12), so
         # its exp needs no max-subtraction in float32
         post = enc.responses.T * (self._gain / np.maximum(enc.sq_norms, 1e-12))
-        np.exp(post, out=post)
+        np.exp(post, out=post)  # numpy's exp is vectorised, the compiled loop's is not
         prev = self._belief
-        if prev is not None:
+        if prev is None:
+            post /= post.sum(axis=0)
+        else:
             if prev.shape != post.shape:
                 msg = (f"expected {prev.shape[1]} patch positions as in the previous frame, "
                        f"got {post.shape[1]}")
                 raise ValueError(msg)
             c = self.config
             prior = _apply_map_kernel(prev, self._trans_r, self._trans_c)
-            prior *= np.float32(1.0 - c.p_uniform)
-            prior += np.float32(c.p_uniform / c.n_subspaces)  # belief columns sum to 1
-            post *= prior
-        post /= post.sum(axis=0)
+            # belief columns sum to 1, so the mixed prior does too
+            _filter(post, prior, np.float32(1.0 - c.p_uniform),
+                    np.float32(c.p_uniform / c.n_subspaces))
         if advance:
             self._belief = post
         return post
@@ -270,26 +368,15 @@ class Gassom:
         k_r = _gauss(self._sq_r, width).astype(np.float32)
         k_c = _gauss(self._sq_c, width).astype(np.float32)
         h = _apply_map_kernel(post, k_r, k_c)  # posterior spread on the map, winner weight ~1
-        # lr w = lr h / (|x~| |x|), |x~|^2 = |x|^2 - Proj; 0 where the residual vanishes
-        norms2 = enc.sq_norms - enc.responses.T
-        norms2 *= enc.sq_norms
-        degenerate = norms2 <= 1e-16
-        np.maximum(norms2, 1e-16, out=norms2)
-        np.sqrt(norms2, out=norms2)
-        norms2 *= np.float32(1.0 / self.learning_rate())
-        lr_w = np.divide(h, norms2, out=h)
-        lr_w[degenerate] = 0.0
-        coef = enc.coefficients  # (2, N, n)
-        wc = coef * lr_w
         # sum_j w (x_j - Phi c_j) c_j^T  ==  sum_j w x_j c_j^T - Phi sum_j w c_j c_j^T, so
-        # Phi + lr dPhi = lr sum_j w x_j c_j^T + Phi (I - lr M),  M = sum_j w c_j c_j^T
-        mix = np.einsum("akj,bkj->abk", wc, coef)  # lr M, (2, 2, N)
-        np.negative(mix, out=mix)
-        mix[0, 0] += 1.0
-        mix[1, 1] += 1.0
-        new = (wc.reshape(2 * c.n_subspaces, -1) @ x).reshape(2, c.n_subspaces, c.dim)
-        new += np.einsum("akd,abk->bkd", self._basis, mix)
-        _orthonormalise_inplace(new)
+        # Phi + lr dPhi = lr sum_j w x_j c_j^T + Phi (I - lr M),  M = sum_j w c_j c_j^T,
+        # with w = h / (|x~| |x|), |x~|^2 = |x|^2 - Proj
+        weighted = np.empty_like(enc.coefficients)
+        mix = np.empty((3, c.n_subspaces), np.float32)  # lr M: entries 00, 01 (= 10), 11
+        _update_weights(h, enc.coefficients, enc.responses.T, enc.sq_norms,
+                        np.float32(self.learning_rate()), weighted, mix)
+        new = (weighted.reshape(2 * c.n_subspaces, -1) @ x).reshape(2, c.n_subspaces, c.dim)
+        _mix_and_orthonormalise(new, self._basis, mix)
         self._basis = new
         self.n_updates_ += 1
         return self

@@ -58,6 +58,42 @@ def test_reconstruction_error_falls_and_bases_stay_orthonormal():
     np.testing.assert_allclose(gram, np.broadcast_to(np.eye(2), gram.shape), atol=1e-5)
 
 
+def test_update_follows_eqs_3_4_term_by_term():
+    """One update against a float64 loop over units and patches written from the equations:
+    dPhi_k = lr sum_j h_kj (x_j - Phi_k Phi_k^T x_j) x_j^T Phi_k / (|x~_kj| |x_j|), then
+    Gram-Schmidt; h = the posterior spread by a Gaussian of map distance (neighbourhood width)."""
+    rng = np.random.default_rng(7)
+    g = Gassom(SMALL, np.random.default_rng(8))
+    for _, x in _stream(3, seed=1):  # a belief to carry over: the prior path is exercised
+        g.partial_fit(x)
+    x = next(_stream(1, seed=2))[1]
+    x[3] = 0.0  # a flat patch contributes nothing
+    x[4] = _unit(rng, 1)[0] * np.sqrt(2)
+    post = g.posterior(g.encode(x), advance=False).astype(np.float64)
+    lr, width = g.learning_rate(), g.neighbourhood_width()
+    rows, cols = SMALL.map_shape
+    pos = np.array([(k // cols, k % cols) for k in range(SMALL.n_subspaces)], np.float64)
+    neighbourhood = np.exp(-((pos[:, None] - pos[None]) ** 2).sum(-1) / (2 * width**2))
+    h = post @ neighbourhood  # (patches, units)
+    expected = []
+    for k, phi in enumerate(g.bases_.astype(np.float64)):
+        step = np.zeros_like(phi)
+        for j, xj in enumerate(x.astype(np.float64)):
+            c = phi.T @ xj
+            resid = xj - phi @ c
+            scale = np.linalg.norm(resid) * np.linalg.norm(xj)
+            if scale > 1e-8:
+                step += h[j, k] * np.outer(resid, c) / scale
+        b1, b2 = (phi + lr * step).T
+        b1 = b1 / np.linalg.norm(b1)
+        b2 = b2 - (b1 @ b2) * b1
+        expected.append(np.stack([b1, b2 / np.linalg.norm(b2)], axis=1))
+    before = g.bases_.astype(np.float64)
+    g.partial_fit(x)
+    change, expected_change = g.bases_ - before, np.array(expected) - before
+    np.testing.assert_allclose(change, expected_change, atol=5e-3 * np.abs(expected_change).max())
+
+
 def test_posterior_is_a_distribution_and_slowness_prior_carries_over():
     rng = np.random.default_rng(3)
     g = Gassom(SMALL, np.random.default_rng(4))

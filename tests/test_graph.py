@@ -188,7 +188,8 @@ def test_saccades_every_fixation_and_scenes_on_schedule(runs) -> None:
     topics = _read_bag(runs[0][0].bag)
     maps = _frames(topics["/aec/saliency_map"])
     assert maps and all(f % FPF == FPF - 1 for f in maps)
-    responses = _frames(topics["/aec/saliency_responses"])
+    # a stalled frame is published again and answered again (same stamp): count it once
+    responses = list(dict.fromkeys(_frames(topics["/aec/saliency_responses"])))
     assert responses == maps
     # saccades end every fixation but those after which a new scene starts
     fixations = [(f, int(m.point.z)) for f, (_, m) in zip(_frames(topics["/aec/fixation"]), topics["/aec/fixation"])]
