@@ -243,6 +243,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="NAC discount gamma (default: NacConfig's 0.3)")
     p.add_argument("--reset-on-scene", action="store_true",
                    help="fresh initial vergence at every scene change (rig.reset())")
+    p.add_argument("--fresh-disparity", type=float, nargs=2, metavar=("LOW", "HIGH"),
+                   help="diagnostic: after every saccade set the vergence error uniform in "
+                        "[LOW, HIGH] rig units (ground truth; the paper keeps vergence)")
     p.add_argument("--compare", type=Path, nargs="+", metavar="CSV",
                    help="train nothing: overlay these learning_curve_*.csv in --out (a .png)")
     args = p.parse_args(argv)
@@ -262,6 +265,7 @@ def main(argv: list[str] | None = None) -> int:
         eval_conditions=args.eval_conditions or None,
         final_eval_conditions=args.final_eval_conditions or None,
         progress_every=args.progress_every, reset_on_scene=args.reset_on_scene,
+        fresh_disparity=tuple(args.fresh_disparity) if args.fresh_disparity else None,
     )
     chooser = SaccadeChooser(args.saccades, np.random.default_rng([args.seed, 1]))
     trainer = Trainer(rig, agent, cfg, saccades=chooser, log=sys.stderr)
@@ -295,6 +299,7 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     stem = "_".join([args.env, args.saccades, args.scaling]
                     + (["reset"] if args.reset_on_scene else [])
+                    + (["fresh{:g}_{:g}".format(*args.fresh_disparity)] if args.fresh_disparity else [])
                     + ([f"actor{args.actor_rate:g}"] if args.actor_rate is not None else [])
                     + ([f"gamma{args.discount:g}"] if args.discount is not None else [])
                     + [f"seed{args.seed}"])

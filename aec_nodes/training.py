@@ -66,6 +66,11 @@ class TrainingConfig:
         ``rig.randomize_scene`` (vergence kept). The paper keeps vergence across saccades and
         says nothing about scene changes; resetting bounds the time an untrained policy spends
         at a vergence limit, where the input carries no disparity signal.
+    fresh_disparity : None (the paper: vergence kept across saccades) or a (low, high) range in
+        rig units: after every saccade the vergence is set, from the ground truth, so that the
+        vergence error is uniform in that range (as the paper's Figs. 8-9 set the input
+        disparities for feature learning). A diagnostic of the training distribution: it
+        separates "which errors the learner sees" from "what the scenes look like".
     """
 
     frames: int = 100_000
@@ -77,6 +82,7 @@ class TrainingConfig:
     eval_seed: int = 12345
     progress_every: int = 5000
     reset_on_scene: bool = False
+    fresh_disparity: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         for name in ("frames", "frames_per_fixation", "fixations_per_scene", "n_checkpoints"):
@@ -85,6 +91,10 @@ class TrainingConfig:
                 raise ValueError(f"The {name!r} parameter of TrainingConfig must be an int >= 1. Got {v}.")
         if self.progress_every < 0:
             raise ValueError(f"expected progress_every >= 0, got {self.progress_every}")
+        if self.fresh_disparity is not None:
+            lo, hi = self.fresh_disparity
+            if not lo <= hi:
+                raise ValueError(f"expected fresh_disparity (low, high) with low <= high, got {self.fresh_disparity}")
 
     def checkpoint_frames(self) -> list[int]:
         """Frames at which to evaluate (0 and ``frames`` included), equally spaced."""
@@ -184,7 +194,7 @@ class Trainer:
     agent : the learner (``AecAgent``).
     config : TrainingConfig.
     saccades : SaccadeChooser (default: random saccades, seeded from ``seed``).
-    seed : seeds the saccade chooser when it is created here.
+    seed : seeds the saccade chooser when it is created here, and the ``fresh_disparity`` draws.
     log : stream for progress lines (None = silent).
     """
 
@@ -203,6 +213,7 @@ class Trainer:
     def __post_init__(self) -> None:
         if self.saccades is None:
             self.saccades = SaccadeChooser("random", np.random.default_rng([self.seed, 1]))
+        self._disparity_rng = np.random.default_rng([self.seed, 2])
         self._actions = np.asarray(self.rig.vergence_actions, dtype=np.float64)
         if self._actions.shape != (self.agent.config.nac.n_actions,):
             msg = (f"expected the rig to offer {self.agent.config.nac.n_actions} vergence actions, "
@@ -227,6 +238,9 @@ class Trainer:
             left = right = np.zeros((h, w), np.uint8)
         u, v = self.saccades.choose(left, right, self.agent.encoder.coarse_bases)
         self.rig.saccade_to_pixel(u, v)
+        if self.config.fresh_disparity is not None:
+            wanted = self._disparity_rng.uniform(*self.config.fresh_disparity)
+            self.rig.apply_vergence_delta(wanted - self.rig.vergence_error())
 
     def frame_step(self) -> FrameRecord:
         """One frame: (saccade/scene change at a fixation start,) render, learn, act."""

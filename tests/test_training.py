@@ -155,6 +155,39 @@ def test_reset_on_scene_uses_rig_reset():
     assert calls == [None]  # fixation 2 is a scene change; the one at 40 is the evaluation's
 
 
+def test_fresh_disparity_sets_the_error_after_every_saccade_only():
+    """The diagnostic re-draws the vergence error right after each saccade (from the ground
+    truth); scene changes and the policy's actions within a fixation leave it alone."""
+    def run(fresh):
+        rig = _rig()
+        after_saccade, moved = [], [False]
+        saccade, delta = rig.saccade_to_pixel, rig.apply_vergence_delta
+
+        def saccade_to_pixel(u, v):
+            saccade(u, v)
+            moved[0] = True
+
+        def apply_vergence_delta(d):
+            delta(d)
+            if moved[0]:  # the first vergence change after a saccade
+                after_saccade.append(rig.vergence_error())
+                moved[0] = False
+
+        rig.saccade_to_pixel, rig.apply_vergence_delta = saccade_to_pixel, apply_vergence_delta
+        cfg = TrainingConfig(frames=100, fixations_per_scene=5, n_checkpoints=1,
+                             progress_every=0, fresh_disparity=fresh)
+        Trainer(rig, AecAgent(SMALL, seed=0), cfg, log=None).run()
+        return after_saccade
+
+    fresh = run((-12.0, -8.0))  # a range the untrained policy's first step cannot produce
+    assert len(fresh) == 8 and all(-12.0 <= e <= -8.0 for e in fresh), fresh
+    assert len(set(fresh)) > 1  # drawn, not fixed
+    kept = run(None)
+    assert not all(-12.0 <= e <= -8.0 for e in kept), kept
+    with pytest.raises(ValueError, match="low <= high"):
+        TrainingConfig(fresh_disparity=(5.0, -5.0))
+
+
 def test_head_learning_rig_verges_within_the_training_range():
     import math
 
