@@ -1,6 +1,6 @@
 """Throughput of the whole training graph in lock-step, against the in-process driver.
 
-``python -m aec_nodes.bench_graph [--frames 300] [--warmup 40] [--saccades lbaim] [--profile]``
+``python -m aec_nodes.bench_graph [--frames 1200] [--warmup 40] [--saccades lbaim] [--profile]``
 
 Runs ``ros_ws/graphs/train_head.yaml`` without the recorder (the head renders with the fast
 renderer, the four aec nodes learn) for ``warmup + frames`` frames, once as one process per node
@@ -200,7 +200,8 @@ def profile_composed(graph: GraphSpec, *, warmup: int, frames: int, top: int = 2
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m aec_nodes.bench_graph", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--frames", type=int, default=300, help="timed frames per run")
+    parser.add_argument("--frames", type=int, default=1200,
+                        help="timed frames per run (runs of 300 frames scattered by +-25 %% here)")
     parser.add_argument("--warmup", type=int, default=40, help="untimed frames first")
     parser.add_argument("--saccades", default="lbaim")
     parser.add_argument("--seed", type=int, default=0)
