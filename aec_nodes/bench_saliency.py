@@ -129,7 +129,7 @@ def fig4_curve(
     ks: list[int] | np.ndarray,
     *,
     bases: np.ndarray | None = None,
-    n_scenes: int = 6,
+    n_scenes: int = 20,
     n_draws: int = 5,
     kind: str = "lbaim",
     variant: str = "paper",
@@ -141,23 +141,25 @@ def fig4_curve(
     Returns
     -------
     {"k": (n,), "cc_mean": (n,), "cc_ci95": (n,) half-width of the 95% interval of the mean}
-    over ``n_scenes`` scenes x ``n_draws`` random subsets per k.
+    over ``n_scenes`` scenes x ``n_draws`` random subsets per k. Scenes, subsets and random
+    bases draw from streams of their own, so the scenes do not depend on which ``ks`` are asked.
     """
-    rng = np.random.default_rng(seed)
-    b = random_bases(rng) if bases is None else np.asarray(bases, dtype=np.float32)
+    scene_rng, subset_rng, basis_rng = np.random.default_rng(seed).spawn(3)
+    b = random_bases(basis_rng) if bases is None else np.asarray(bases, dtype=np.float32)
     sal = make_saliency(kind, SaliencyConfig(variant=variant))
     ks = np.asarray(ks, dtype=int)
     if ks.min() < 1 or ks.max() > len(b):
         raise ValueError(f"expected ks in [1, {len(b)}], got {ks.min()}..{ks.max()}")
     ccs = np.zeros((len(ks), n_scenes * n_draws))
     for s in range(n_scenes):
-        left, right = stereo_scene(rng)
+        left, right = stereo_scene(scene_rng)
         maps = response_maps(left, right, b, variant=variant)
         grid = maps.shape[1:]
         full = _patch_values(sal(maps=maps, fixation=FIXATION), grid)
         for i, k in enumerate(ks):
             for d in range(n_draws):
-                sub = sal(maps=maps[feature_subset(len(b), int(k), rng)], fixation=FIXATION)
+                subset = feature_subset(len(b), int(k), subset_rng)
+                sub = sal(maps=maps[subset], fixation=FIXATION)
                 ccs[i, s * n_draws + d] = correlation_coefficient(_patch_values(sub, grid), full)
     n = ccs.shape[1]
     return {"k": ks, "cc_mean": ccs.mean(axis=1),
