@@ -39,6 +39,7 @@ from aec_nodes.tools.launch import (
     GraphSpec,
     apply_overrides,
     child_env,
+    die_with_parent,
     graph_document,
     load_graph,
     ros_params_document,
@@ -129,7 +130,8 @@ def bench_graph(graph: GraphSpec, *, composed: bool, warmup: int, frames: int
         argv = [sys.executable, "-m", "aec_nodes.tools.launch", str(path)]
         log = (Path(tmp) / "launch.log").open("w")
         launcher = subprocess.Popen(argv + (["--composed"] if composed else []), stdout=log,
-                                    stderr=subprocess.STDOUT, cwd=ROOT)  # fmt: skip
+                                    stderr=subprocess.STDOUT, cwd=ROOT,
+                                    preexec_fn=die_with_parent)  # fmt: skip
         monitor = RewardMonitor()
         try:
             fps, cpu = _timed(monitor, warmup, frames, launcher, 300.0)

@@ -3,10 +3,13 @@
 ``python -m aec_nodes.bench_saliency [--bases FILE] [--curve]`` prints ``name: value`` lines;
 :func:`figures` is what ``python -m aec_nodes.bench`` collects.
 
-Scenes are synthetic stereo pairs (the sim is not needed): a 1/f^a background and three 1/f^a
-rectangles (a drawn in 0.5..2 per layer, so objects differ in texture), each layer shifted
-between the eyes by its own disparity (-12..12 px, painted back to front), so the binocular
-features see both texture and depth edges. Bases: ``--bases`` loads trained coarse GASSOM bases
+Fig. 4 scenes (``--scenes``): ``pairs`` (default), the centre 320x240 windows (the eye-image
+size the system's saliency runs at) of the rendered Tsukuba-like test pairs of
+:class:`sim_head.pairs_dataset.TsukubaLikePairs`, the project's stand-in for the Tsukuba images
+the paper's Fig. 4 averages over; or ``synthetic``, pairs made here without the simulator: a
+1/f^a background and three 1/f^a rectangles (a drawn in 0.5..2 per layer, so objects differ in
+texture), each layer shifted between the eyes by its own disparity (-12..12 px, painted back to
+front). The synthetic scenes are also what the default bases are trained on. Bases: ``--bases`` loads trained coarse GASSOM bases
 from a state file (:func:`aec_nodes.state.save_state` output with ``encoder/coarse/bases``) or an
 .npz with a ``bases`` (324, 200, 2) array; otherwise a fresh GASSOM is trained for
 ``--train-frames`` frames (default 2000, 10 frames per scene as a fixation; 0 = random
@@ -37,7 +40,7 @@ from aec_nodes.saliency import (
     response_maps,
 )
 
-__all__ = ["stereo_scene", "random_bases", "load_bases", "train_bases", "saliency_ms", "fig4_curve", "seeded_bases", "figures",
+__all__ = ["stereo_scene", "fig4_scenes", "random_bases", "load_bases", "train_bases", "saliency_ms", "fig4_curve", "seeded_bases", "figures",
            "main"]
 
 H, W = 240, 320
@@ -67,6 +70,29 @@ def stereo_scene(
         src = slice(shifted.start + d, shifted.stop + d)
         right[rows, shifted] = tex[rows, src]
     return (left * 255).astype(np.uint8), (right * 255).astype(np.uint8)
+
+
+SCENES = ("pairs", "synthetic")
+
+
+def fig4_scenes(kind: str, n: int, rng: np.random.Generator):  # noqa: ANN201
+    """``n`` (left, right) uint8 (H, W) pairs of ``kind`` in :data:`SCENES`; pairs: the centre
+    windows of the first ``n`` Tsukuba-like test pairs (fixed; ``rng`` unused)."""
+    if kind == "synthetic":
+        return (stereo_scene(rng) for _ in range(n))
+    if kind != "pairs":
+        raise ValueError(f"expected scenes in {SCENES}, got {kind!r}")
+    from sim_head.pairs_dataset import TsukubaLikePairs
+
+    source = TsukubaLikePairs(n_train=0, n_test=n, cache_size=0)
+
+    def window(index: int) -> tuple[np.ndarray, np.ndarray]:
+        pair = source.get("test", index)
+        top, left = (pair.left.shape[0] - H) // 2, (pair.left.shape[1] - W) // 2
+        rows, cols = slice(top, top + H), slice(left, left + W)
+        return pair.left[rows, cols], pair.right[rows, cols]
+
+    return (window(i) for i in range(n))
 
 
 def random_bases(rng: np.random.Generator, n: int = N_SUBSPACES) -> np.ndarray:
@@ -133,10 +159,12 @@ def fig4_curve(
     n_draws: int = 5,
     kind: str = "lbaim",
     variant: str = "paper",
+    scenes: str = "pairs",
     seed: int = 0,
 ) -> dict[str, np.ndarray]:
     """Fig. 4: CC between k-random-feature and all-feature BAIM maps (``variant`` as in
-    :class:`aec_nodes.saliency.SaliencyConfig`: "paper" text or the authors' "released" code).
+    :class:`aec_nodes.saliency.SaliencyConfig`: "paper" text or the authors' "released" code)
+    on ``n_scenes`` scenes of ``scenes`` (:data:`SCENES`, module docstring).
 
     Returns
     -------
@@ -151,8 +179,7 @@ def fig4_curve(
     if ks.min() < 1 or ks.max() > len(b):
         raise ValueError(f"expected ks in [1, {len(b)}], got {ks.min()}..{ks.max()}")
     ccs = np.zeros((len(ks), n_scenes * n_draws))
-    for s in range(n_scenes):
-        left, right = stereo_scene(scene_rng)
+    for s, (left, right) in enumerate(fig4_scenes(scenes, n_scenes, scene_rng)):
         maps = response_maps(left, right, b, variant=variant)
         grid = maps.shape[1:]
         full = _patch_values(sal(maps=maps, fixation=FIXATION), grid)
@@ -177,21 +204,26 @@ def seeded_bases(train_frames: int, seed: int) -> np.ndarray:
     return random_bases(np.random.default_rng(seed))
 
 
-def figures(bases: np.ndarray | None = None, seed: int = 0) -> dict[str, float]:
+RELEASED_SCENES = 6  # its full-resolution maps take ~5 s per scene; its CC varies by < 0.01
+
+
+def figures(bases: np.ndarray | None = None, seed: int = 0, scenes: str = "pairs") -> dict[str, float]:
     """``saliency_ms_median`` (target <= 15) and Fig. 4's CC at k = 25 (target >= 0.9).
 
     ``bases`` None: a GASSOM trained :data:`DEFAULT_TRAIN_FRAMES` frames on the synthetic
     scenes (Fig. 4 is about learned features; random ones are near-independent noise).
     ``fig4_cc_25_features`` follows Eqs. 13-17 as the paper writes them (the project's
     default), ``fig4_cc_25_features_released`` the authors' released code (whose un-normalised
-    patches make every feature follow local contrast: it is as high with random bases).
+    patches make every feature follow local contrast: it is as high with random bases), on
+    the first :data:`RELEASED_SCENES` of the same scenes.
     """
     rng = np.random.default_rng(seed)
     b = seeded_bases(DEFAULT_TRAIN_FRAMES, seed) if bases is None else bases
     out = {"saliency_ms_median": saliency_ms(b, rng)}
-    for name, variant in (("fig4_cc_25_features", "paper"),
-                          ("fig4_cc_25_features_released", "released")):
-        out[name] = float(fig4_curve([25], bases=b, variant=variant, seed=seed + 1)["cc_mean"][0])
+    for name, variant, n in (("fig4_cc_25_features", "paper", 20),
+                             ("fig4_cc_25_features_released", "released", RELEASED_SCENES)):
+        curve = fig4_curve([25], bases=b, variant=variant, scenes=scenes, n_scenes=n, seed=seed + 1)
+        out[name] = float(curve["cc_mean"][0])
     return out
 
 
@@ -203,6 +235,8 @@ def main(argv: list[str] | None = None) -> None:
                     help="without --bases: train a GASSOM this many frames on synthetic scenes "
                          f"for the bases (default {DEFAULT_TRAIN_FRAMES}; 0 = random bases)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--scenes", choices=SCENES, default="pairs",
+                    help="Fig. 4 scenes: Tsukuba-like test pairs (default) or synthetic layers")
     ap.add_argument("--curve", action="store_true", help="also print the Fig. 4 curve")
     a = ap.parse_args(argv)
     if a.bases is not None:
@@ -212,12 +246,15 @@ def main(argv: list[str] | None = None) -> None:
         label = (f"gassom-trained-{a.train_frames}-frames" if a.train_frames > 0
                  else "random-orthonormal")
     print(f"bases: {label}")
-    for name, value in figures(bases, a.seed).items():
+    print(f"scenes: {a.scenes}")
+    for name, value in figures(bases, a.seed, a.scenes).items():
         print(f"{name}: {value:.4g}")
     if a.curve:
         ks = np.unique(np.round(np.logspace(0, np.log10(N_SUBSPACES), 12)).astype(int))
         for variant in ("paper", "released"):
-            curve = fig4_curve(ks, bases=bases, variant=variant, seed=a.seed + 1)
+            curve = fig4_curve(ks, bases=bases, variant=variant, scenes=a.scenes,
+                               n_scenes=20 if variant == "paper" else RELEASED_SCENES,
+                               seed=a.seed + 1)
             for k, m, ci in zip(curve["k"], curve["cc_mean"], curve["cc_ci95"]):
                 print(f"fig4_{variant}_cc_k{k}: {m:.4f} +- {ci:.4f}")
 

@@ -309,6 +309,8 @@ def run_experiment(cfg: ExperimentConfig, *, out=sys.stdout) -> dict:
 
     say(f"[experiment] run {cfg.name}: {cfg.frames} frames, saccades {cfg.saccades}, env "
         f"{cfg.env}, seed {cfg.seed}, ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} -> {run_dir}")  # fmt: skip
+    from aec_nodes.tools.launch import die_with_parent
+
     argv = [sys.executable, "-m", "aec_nodes.tools.launch", str(GRAPH)]
     for item in graph_overrides(cfg, run_dir):
         argv += ["--set", item]
@@ -320,7 +322,8 @@ def run_experiment(cfg: ExperimentConfig, *, out=sys.stdout) -> dict:
     live = _LiveEvaluation(seed=cfg.seed)
     t_start = time.monotonic()
     with log_path.open("w") as log:
-        launcher = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT)
+        launcher = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT,
+                                    preexec_fn=die_with_parent)
         try:
             first: tuple[float, int] | None = None  # (time, frame) when frames started coming
             next_line = time.monotonic()

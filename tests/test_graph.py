@@ -7,6 +7,7 @@ is stopped with SIGINT; the bag is checked with rosbags and the mcap reader afte
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -264,6 +265,40 @@ def test_killing_a_node_stops_the_graph_nonzero_with_a_readable_bag(tmp_path, ro
     assert not _children(run.tag)
     topics = _read_bag(run.bag)
     assert len(topics["/head/joint_states"]) >= 20
+
+
+def _descendants(pid: int) -> list[int]:
+    from aec_nodes.bench_graph import _descendants as descendants
+
+    return descendants(pid)
+
+
+def test_killing_the_main_job_stops_its_graph_and_keeps_the_bag(tmp_path, ros_domain_id) -> None:
+    """SIGKILL of ``aec_nodes.experiment`` (no handler runs): its launcher still stops every node
+    as on Ctrl-C, so nothing is left running and the bag is closed and readable."""
+    cmd = [sys.executable, "-m", "aec_nodes.experiment", "--frames", "100000", "--run-name", "k",
+           "--bags-dir", str(tmp_path)]
+    out = (tmp_path / "out.txt").open("w")
+    job = subprocess.Popen(cmd, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 120
+        while max(map(int, re.findall(r"frames +(\d+)/100000", (tmp_path / "out.txt").read_text())),
+                  default=0) < 50:  # progress lines come every 5 s
+            assert job.poll() is None and time.monotonic() < deadline, (tmp_path / "out.txt").read_text()
+            time.sleep(0.2)
+        graph = _descendants(job.pid)
+        job.kill()
+        job.wait(timeout=10)
+        deadline = time.monotonic() + 60
+        while [p for p in graph if Path(f"/proc/{p}").exists() and _cmdline(p)]:
+            assert time.monotonic() < deadline, [_cmdline(p) for p in graph if _cmdline(p)]
+            time.sleep(0.2)
+    finally:
+        if job.poll() is None:
+            job.kill()
+        out.close()
+    topics = _read_bag(tmp_path / "k" / "bag")
+    assert len(topics["/head/joint_states"]) >= 10
 
 
 def _cmdline(pid: int) -> str:

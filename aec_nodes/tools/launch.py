@@ -49,6 +49,7 @@ import yaml
 
 __all__ = [
     "GraphError",
+    "die_with_parent",
     "GraphSpec",
     "NodeSpec",
     "load_graph",
@@ -223,8 +224,9 @@ def child_env() -> dict[str, str]:
     return env
 
 
-def _die_with_parent() -> None:
-    """Runs in the child before exec: new process group, SIGTERM when the launcher dies."""
+def die_with_parent() -> None:
+    """``preexec_fn`` of a child: new process group, SIGTERM when its parent dies (no orphans
+    even if the parent is SIGKILLed; the child then stops as on Ctrl-C)."""
     os.setpgid(0, 0)
     try:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
@@ -243,7 +245,7 @@ class _Child:
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
             env=env,
-            preexec_fn=_die_with_parent,
+            preexec_fn=die_with_parent,
         )
         self._pump = threading.Thread(target=self._copy_output, args=(out_lock,), daemon=True)
         self._pump.start()
