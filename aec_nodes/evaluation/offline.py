@@ -24,7 +24,7 @@ Where each figure's numbers come from (README topic table for the layouts):
 - Fig. 12: per fixation, (E_start - E_end) / E_start from ``/aec/reward`` at its first and last
   frame, and the trailing running mean over ``running_window`` fixations (paper: 3000).
 - Fig. 4: :func:`aec_nodes.bench_saliency.fig4_curve` with the final encoder checkpoint's coarse
-  bases (on that module's synthetic layered stereo scenes, which have known depth structure).
+  bases, on the centre windows of the rendered Tsukuba-like test pairs (as the benchmark).
 - Fig. 5: :mod:`aec_nodes.vergence_eval` on every checkpoint pair (encoder + vergence policy).
 - Fig. 6: the final checkpoint's greedy action probabilities vs. input disparity on the test
   protocol's rig.
@@ -853,7 +853,7 @@ def fig4_cc(paths: RunPaths, cfg: EvalConfig) -> FigureData:
         "fig4_cc", "Saliency from feature subsets (Fig. 4)",
         "Mean correlation coefficient (95% CI) between the LBAIM saliency map from k random coarse "
         "features and the map from all of them, with the final encoder checkpoint's bases, on "
-        "synthetic layered stereo scenes (aec_nodes.bench_saliency).",
+        "the Tsukuba-like test pairs (aec_nodes.bench_saliency).",
     )  # fmt: skip
     for cp in reversed(paths.checkpoints):
         parts = cp.parts()
