@@ -50,7 +50,9 @@ class SyntheticPlaneRig:
 
     Every fixation (saccade or scene change) shows a new random texture of the split at a new
     random integer true disparity ``d``; the eyes are windows of it, the right one displaced
-    by the retinal disparity ``shift - d`` pixels. Vergence (the shift) is kept across
+    by the retinal disparity ``r = shift - d`` pixels with the stereo pairs' sign (right pixel
+    ``c`` shows left pixel ``c - r``, as in ``sim_head.stereo_pairs``), so a policy learned on
+    one rig means the same on the other. Vergence (the shift) is kept across
     saccades, so a saccade leaves a random retinal disparity as on a real head. Saccade
     targets are ignored (the plane is uniform).
 
@@ -148,7 +150,7 @@ class SyntheticPlaneRig:
         h, w = self.eye_size
         r = self.shift - self.disparity
         left = t[self.y : self.y + h, self.x : self.x + w]
-        right = t[self.y : self.y + h, self.x + r : self.x + r + w]
+        right = t[self.y : self.y + h, self.x - r : self.x - r + w]
         return left, right
 
     def test_conditions(self, rng: np.random.Generator) -> Iterator[Callable[[], None]]:

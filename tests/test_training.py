@@ -188,6 +188,31 @@ def test_fresh_disparity_sets_the_error_after_every_saccade_only():
         TrainingConfig(fresh_disparity=(5.0, -5.0))
 
 
+@pytest.mark.parametrize("r", [3, -5])
+def test_synthetic_rig_and_stereo_pairs_agree_on_the_disparity_sign(r):
+    """At retinal disparity r both rigs show right pixel c = left pixel c - r, so a policy
+    learned on one means the same on the other (found wrong once: the pairs-trained policy
+    then diverged on the synthetic planes)."""
+    from sim_head.pairs_dataset import InMemoryPairs, StereoPair
+    from sim_head.stereo_pairs import StereoPairConfig, StereoPairSimulator
+
+    from aec_nodes.bench_learning import pink_texture
+
+    d = 12  # the pair's constant true disparity: right image column x - d shows left column x
+    tex = pink_texture((480, 700), np.random.default_rng(0))
+    pair = StereoPair(tex[:, 30:670], tex[:, 30 + d : 670 + d],
+                      np.full((480, 640), d, np.float32), "plane")  # fmt: skip
+    sim = StereoPairSimulator(InMemoryPairs([pair], [pair]), StereoPairConfig(), seed=0)
+    sim.set_fixation(320, 240, shift=d + r)
+    synthetic = SyntheticPlaneRig(seed=0, n_train=1, n_test=1)
+    synthetic.shift = synthetic.disparity + r
+    for rig in (sim, synthetic):
+        assert rig.vergence_error() == r
+        left, right = rig.render()
+        c = np.arange(40, 280)
+        np.testing.assert_array_equal(right[:, c], left[:, c - r])
+
+
 def test_head_learning_rig_verges_within_the_training_range():
     import math
 
