@@ -1,0 +1,83 @@
+"""Where a stereo-pair vergence policy fails: the numbers behind docs/results.md (pairs section).
+
+    .venv/bin/python scripts/diagnose_pairs_policy.py runs/learn100k/agent_pairs_lbaim_zscore_seed0.npz
+
+Loads a saved agent (``bench_learning --out`` writes one), runs the Fig. 5 pairs protocol on an
+evenly spaced subset of its test conditions and prints ``name: value`` lines: the RMSE split by
+whether a coarse window ever left the image (zero padding), by the fixated surface (the 2.5 m
+background or a nearer plane), and by the initial disparity; then the same greedy policy on the
+synthetic rig's single 1/f planes (a policy that verges there has learned vergence as such).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from aec_nodes.agent import AecAgent  # noqa: E402
+from aec_nodes.state import load_state  # noqa: E402
+from aec_nodes.training import make_rig  # noqa: E402
+from aec_nodes.vergence_eval import evaluate_vergence  # noqa: E402
+
+COARSE_HALF = 110  # half the 220 px coarse vergence window
+BACKGROUND_DISPARITY = 14.5  # px; the generated pairs' 2.5 m background is at ~13.9 px
+
+
+def _coarse_window_padded(rig) -> bool:  # noqa: ANN001
+    cols = rig.pair.shape[1]
+    fx, shift = rig.ground_truth()["fixation"][0], rig.ground_truth()["shift"]
+    return any(x - COARSE_HALF < 0 or x + COARSE_HALF > cols for x in (fx, fx - shift))
+
+
+def _line(name: str, errors: np.ndarray) -> None:
+    e = np.abs(errors)
+    print(f"{name}_n: {e.size}")
+    if e.size:
+        print(f"{name}_rmse: {np.sqrt(np.mean(e * e)):.3f}")
+        print(f"{name}_fraction_over_3: {np.mean(e > 3):.3f}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("agent", help="saved agent state (.npz)")
+    p.add_argument("--conditions", type=int, default=420, help="pairs test conditions used")
+    p.add_argument("--seed", type=int, default=0, help="rig seed (the training run's)")
+    args = p.parse_args(argv)
+    agent = AecAgent(seed=args.seed)
+    agent.load_state_dict(load_state(args.agent))
+
+    rig = make_rig("pairs", seed=args.seed)
+    setups = list(rig.test_conditions(np.random.default_rng(12345)))
+    pick = np.linspace(0, len(setups) - 1, min(args.conditions, len(setups))).round().astype(int)
+    actions = np.asarray(rig.vergence_actions, dtype=np.float64)
+    rows = []  # (padded, initial, final, true disparity)
+    for i in pick:
+        setups[i]()
+        initial, padded = rig.vergence_error(), _coarse_window_padded(rig)
+        for it in range(10):
+            left, right = rig.render()
+            action, _ = agent.step(left, right, new_fixation=it == 0, learn=False, greedy=True)
+            rig.apply_vergence_delta(float(actions[action]))
+            padded = padded or _coarse_window_padded(rig)
+        rows.append((padded, initial, rig.vergence_error(), rig.true_disparity()))
+    padded, initial, final, true = map(np.asarray, zip(*rows))
+    _line("pairs_all", final)
+    _line("pairs_padded", final[padded])
+    _line("pairs_background", final[true < BACKGROUND_DISPARITY])
+    _line("pairs_planes", final[true >= BACKGROUND_DISPARITY])
+    for lo, hi in ((0, 2.5), (2.5, 6.5), (6.5, 12.5), (12.5, 21)):
+        near = (np.abs(initial) >= lo) & (np.abs(initial) < hi)
+        _line(f"pairs_initial_{lo:g}_{hi:g}", final[near])
+
+    synthetic = evaluate_vergence(agent, make_rig("synthetic", seed=args.seed),
+                                  np.random.default_rng(12345), max_conditions=210)
+    _line("synthetic_planes", synthetic.final_errors)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
