@@ -6,7 +6,8 @@ Parameters (all read-only: they are frozen into :class:`HeadNodeConfig` at start
 * ``lockstep`` (training, deterministic for a seed): publish frame k, then render frame k+1 only
   once, for every joint in ``lockstep_joints``, a ``/head/command`` stamped with frame k's stamp
   arrived. Commands for older frames are dropped with a warning. Frame 0 waits until a commander
-  is connected (and ``start_after_node``, e.g. the recorder, subscribes to the eyes); a missing
+  is connected (and ``start_after_node``, e.g. the recorder, subscribes to the
+  ``start_after_topics``: the left eye and the commands by default); a missing
   answer is reported every ``stall_timeout`` seconds and frame k is published again unchanged
   (same stamp, same pixels), so a subscriber that connected late still gets it. Consumers must treat a repeated stamp as a duplicate.
 * ``realtime``: a 25 Hz steady timer renders with the latest commands, like a real camera.
@@ -103,8 +104,14 @@ class HeadNodeConfig:
     )
     start_after_node: str = param(
         "",
-        "lock-step: frame 0 also waits until the node of this name subscribes to "
-        "/head/left/image_raw ('recorder': the bag then holds every frame from 0; '' = no wait)",
+        "lock-step: frame 0 also waits until the node of this name subscribes to every topic of "
+        "start_after_topics ('recorder': the bag then holds every frame from 0; '' = no wait)",
+    )
+    start_after_topics: tuple[str, ...] = param(
+        ("/head/left/image_raw", "/head/command"),
+        "lock-step, with start_after_node: the topics it must subscribe to before frame 0 (a "
+        "recorder subscribes to /head/command only once a commander publishes it, so waiting "
+        "for that keeps the first frames' commands in the bag)",
     )
     publish_depth: bool = param(
         False, "also publish /head/{left,right}/depth (32FC1, metres; ground truth)"
@@ -140,6 +147,11 @@ class HeadNodeConfig:
             )
             raise ValueError(msg)
         object.__setattr__(self, "lockstep_joints", joints)
+        topics = tuple(self.start_after_topics)
+        if not all(isinstance(t, str) and t.startswith("/") for t in topics):
+            msg = f"The 'start_after_topics' parameter must list absolute topic names. Got {list(topics)}."
+            raise ValueError(msg)
+        object.__setattr__(self, "start_after_topics", topics)
 
 
 def parameters_help() -> str:
@@ -326,18 +338,21 @@ class HeadNode(Node):
             pub.get_subscription_count() > 0
             for pub in (*self._image_pubs.values(), self._joint_pub)
         )
-        if self._command_sub.get_publisher_count() > 0 and has_subscriber and self._awaited_ready():
+        if self._command_sub.get_publisher_count() > 0 and has_subscriber and not self._awaited_missing():
             self._start_timer.cancel()
             self.destroy_timer(self._start_timer)
             self._publish_frame(0)
 
-    def _awaited_ready(self) -> bool:
-        """Whether ``start_after_node`` (if set) subscribes to the left eye's images."""
+    def _awaited_missing(self) -> list[str]:
+        """Topics of ``start_after_topics`` that ``start_after_node`` (if set) does not
+        subscribe to yet."""
         name = self.config.start_after_node
         if not name:
-            return True
-        infos = self.get_subscriptions_info_by_topic(self._image_pubs["left"].topic_name)
-        return any(info.node_name == name for info in infos)
+            return []
+        return [
+            topic for topic in self.config.start_after_topics
+            if not any(i.node_name == name for i in self.get_subscriptions_info_by_topic(topic))
+        ]  # fmt: skip
 
     def _check_stall(self) -> None:
         waited = time.monotonic() - self._last_progress
@@ -349,8 +364,9 @@ class HeadNode(Node):
             awaited = self.config.start_after_node
             node = ""
             if awaited:
-                state = "subscribed" if self._awaited_ready() else "not subscribed yet"
-                node = f" and node {awaited!r} on the left eye ({state})"
+                missing_topics = self._awaited_missing()
+                state = f"not yet on {missing_topics}" if missing_topics else "subscribed"
+                node = f" and node {awaited!r} on {list(self.config.start_after_topics)} ({state})"
             self.get_logger().warning(
                 f"lock-step not started after {waited:.1f} s: waiting for a /head/command "
                 f"publisher ({commanders} connected) and a subscriber of the eyes or "

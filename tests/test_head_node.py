@@ -175,6 +175,21 @@ def test_lockstep_renders_the_next_frame_only_after_every_awaited_joint(ros_grap
         assert client.next_frame()[0] == k + 1
 
 
+def test_frame_0_waits_until_the_awaited_node_subscribes_to_every_start_topic(ros_graph):
+    """A recorder subscribes to /head/command only once a commander publishes it; frame 0 waits
+    for that too, so the bag holds the first frames' commands (not only their images)."""
+    head, client = ros_graph({**VERGENCE_ONLY, "start_after_node": "late_recorder"})
+    recorder = Node("late_recorder", context=head.context)
+    try:
+        recorder.create_subscription(Image, "/head/left/image_raw", lambda _m: None, 10)
+        with pytest.raises(queue.Empty):
+            client.next("/head/left/image_raw", timeout=1.5)
+        recorder.create_subscription(JointState, "/head/command", lambda _m: None, 10)
+        assert client.next_frame()[0] == 0
+    finally:
+        recorder.destroy_node()
+
+
 BAD_COMMANDS = [
     (["eyes_vergence"], [math.nan], None, "expected finite positions, got {'eyes_vergence': nan}"),
     (["eyes_vergence"], [math.inf], None, "expected finite positions, got {'eyes_vergence': inf}"),
@@ -319,6 +334,7 @@ def test_config_built_without_ros_applies_the_same_rules():
         ({"seed": -3}, "'seed' parameter must be in [0, inf]"),
         ({"stall_timeout": 1e4}, "'stall_timeout' parameter must be in [0.05, 3600.0]"),
         ({"lockstep_joints": ()}, "at least one joint in lockstep mode"),
+        ({"start_after_topics": ("head/command",)}, "absolute topic names"),
     ]:
         with pytest.raises(ValueError) as err:
             HeadNodeConfig(**bad)
