@@ -207,7 +207,9 @@ def seeded_bases(train_frames: int, seed: int) -> np.ndarray:
 RELEASED_SCENES = 6  # its full-resolution maps take ~5 s per scene; its CC varies by < 0.01
 
 
-def figures(bases: np.ndarray | None = None, seed: int = 0, scenes: str = "pairs") -> dict[str, float]:
+def figures(
+    bases: np.ndarray | None = None, seed: int = 0, scenes: str = "pairs"
+) -> dict[str, float]:
     """``saliency_ms_median`` (target <= 15) and Fig. 4's CC at k = 25 (target >= 0.9).
 
     ``bases`` None: a GASSOM trained :data:`DEFAULT_TRAIN_FRAMES` frames on the synthetic

@@ -105,7 +105,8 @@ def _gauss(sq: np.ndarray, sigma: float) -> np.ndarray:
 # Compiled loops: float32 arrays in, results written into given arrays. fastmath without the
 # finite-math flags, so a NaN or inf input stays visible instead of being assumed away; numpy's
 # error model (x / 0 = inf) spares the zero-division checks that keep loops from vectorising.
-_jit = njit(cache=True, nogil=True, error_model="numpy", fastmath={"nsz", "arcp", "contract", "afn", "reassoc"})
+_FASTMATH_KEEPING_NAN_INF = {"nsz", "arcp", "contract", "afn", "reassoc"}
+_jit = njit(cache=True, nogil=True, error_model="numpy", fastmath=_FASTMATH_KEEPING_NAN_INF)
 
 
 @_jit

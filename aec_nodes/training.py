@@ -94,7 +94,8 @@ class TrainingConfig:
         if self.fresh_disparity is not None:
             lo, hi = self.fresh_disparity
             if not lo <= hi:
-                raise ValueError(f"expected fresh_disparity (low, high) with low <= high, got {self.fresh_disparity}")
+                msg = f"expected fresh_disparity (low, high) with low <= high, got {self.fresh_disparity}"
+                raise ValueError(msg)
 
     def checkpoint_frames(self) -> list[int]:
         """Frames at which to evaluate (0 and ``frames`` included), equally spaced."""

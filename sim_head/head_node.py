@@ -149,7 +149,8 @@ class HeadNodeConfig:
         object.__setattr__(self, "lockstep_joints", joints)
         topics = tuple(self.start_after_topics)
         if not all(isinstance(t, str) and t.startswith("/") for t in topics):
-            msg = f"The 'start_after_topics' parameter must list absolute topic names. Got {list(topics)}."
+            msg = ("The 'start_after_topics' parameter must list absolute topic names. "
+                   f"Got {list(topics)}.")
             raise ValueError(msg)
         object.__setattr__(self, "start_after_topics", topics)
 
@@ -338,7 +339,8 @@ class HeadNode(Node):
             pub.get_subscription_count() > 0
             for pub in (*self._image_pubs.values(), self._joint_pub)
         )
-        if self._command_sub.get_publisher_count() > 0 and has_subscriber and not self._awaited_missing():
+        commander = self._command_sub.get_publisher_count() > 0
+        if commander and has_subscriber and not self._awaited_missing():
             self._start_timer.cancel()
             self.destroy_timer(self._start_timer)
             self._publish_frame(0)

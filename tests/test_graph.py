@@ -284,7 +284,8 @@ def test_killing_the_main_job_stops_its_graph_and_keeps_the_bag(tmp_path, ros_do
         deadline = time.monotonic() + 120
         while max(map(int, re.findall(r"frames +(\d+)/100000", (tmp_path / "out.txt").read_text())),
                   default=0) < 50:  # progress lines come every 5 s
-            assert job.poll() is None and time.monotonic() < deadline, (tmp_path / "out.txt").read_text()
+            log = (tmp_path / "out.txt").read_text()
+            assert job.poll() is None and time.monotonic() < deadline, log
             time.sleep(0.2)
         graph = _descendants(job.pid)
         job.kill()
