@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import re
 import sys
 from collections.abc import Callable, Iterator
 from functools import partial
@@ -26,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["pink_texture", "SyntheticPlaneRig", "read_curve", "compare", "main"]
+__all__ = ["pink_texture", "SyntheticPlaneRig", "read_curve", "group_by_seed", "compare", "main"]
 
 VERGENCE_ACTIONS_PX = (-16.0, -8.0, -4.0, -2.0, -1.0, 0.0, 1.0, 2.0, 4.0, 8.0, 16.0)
 
@@ -178,8 +179,19 @@ def _plot(path: Path, curves: dict[str, tuple[list[int], list[float]]], unit: st
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5, 3.5) if len(curves) == 1 else (6.5, 4))
-    for label, (frames, rmse) in curves.items():
-        ax.plot(frames, rmse, "o-", label=label, markersize=4)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, (group, labels) in enumerate(group_by_seed(list(curves)).items()):
+        colour = colours[i % len(colours)]
+        if len(labels) == 1:
+            ax.plot(*curves[labels[0]], "o-", color=colour, label=labels[0], markersize=4)
+            continue
+        for label in labels:  # one thin line per seed, the median bold
+            ax.plot(*curves[label], "-", color=colour, alpha=0.35, linewidth=1)
+        frames = curves[labels[0]][0]
+        if all(curves[label][0] == frames for label in labels):
+            median = np.median([curves[label][1] for label in labels], axis=0)
+            ax.plot(frames, median, "o-", color=colour, linewidth=2.2, markersize=4,
+                    label=f"{group}: median of {len(labels)} seeds")
     ax.set_xlabel("training frames")
     ax.set_ylabel(f"vergence RMSE ({unit})")
     ax.set_yscale("log")
@@ -190,6 +202,14 @@ def _plot(path: Path, curves: dict[str, tuple[list[int], list[float]]], unit: st
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def group_by_seed(labels: list[str]) -> dict[str, list[str]]:
+    """Run names grouped by what they share once ``_seed<N>`` is dropped, in first-seen order."""
+    groups: dict[str, list[str]] = {}
+    for label in labels:
+        groups.setdefault(re.sub(r"_seed\d+$", "", label), []).append(label)
+    return groups
 
 
 def read_curve(path: Path) -> tuple[list[int], list[float], str]:

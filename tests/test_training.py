@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from aec_nodes.agent import AecAgent, AgentConfig
-from aec_nodes.bench_learning import SyntheticPlaneRig, compare, main, read_curve
+from aec_nodes.bench_learning import SyntheticPlaneRig, compare, group_by_seed, main, read_curve
 from aec_nodes.gassom import GassomConfig
 from aec_nodes.nac import NacConfig
 from aec_nodes.state import load_state
@@ -133,6 +133,17 @@ def test_bench_learning_compare_overlays_saved_curves(tmp_path, capsys):
         compare([csv_file, other], tmp_path / "mixed.png")
     with pytest.raises(SystemExit):  # not a curve: argparse error, exit status 2
         main(["--compare", str(tmp_path / "both.png"), "--out", str(out)])
+
+
+def test_compare_groups_the_seeds_of_one_set_up():
+    labels = ["head_lbaim_zscore_seed0", "head_random_zscore_seed0", "head_lbaim_zscore_seed12",
+              "pairs_lbaim_zscore_fresh-20_20_seed0", "my_run"]
+    assert group_by_seed(labels) == {
+        "head_lbaim_zscore": ["head_lbaim_zscore_seed0", "head_lbaim_zscore_seed12"],
+        "head_random_zscore": ["head_random_zscore_seed0"],
+        "pairs_lbaim_zscore_fresh-20_20": ["pairs_lbaim_zscore_fresh-20_20_seed0"],
+        "my_run": ["my_run"],
+    }
 
 
 def test_scene_changes_every_fixations_per_scene():
