@@ -321,7 +321,8 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     stem = "_".join([args.env, args.saccades, args.scaling]
                     + (["reset"] if args.reset_on_scene else [])
-                    + (["fresh{:g}_{:g}".format(*args.fresh_disparity)] if args.fresh_disparity else [])
+                    + (["fresh{:g}_{:g}".format(*args.fresh_disparity)]
+                       if args.fresh_disparity else [])
                     + ([f"actor{args.actor_rate:g}"] if args.actor_rate is not None else [])
                     + ([f"gamma{args.discount:g}"] if args.discount is not None else [])
                     + [f"seed{args.seed}"])

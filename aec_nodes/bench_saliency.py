@@ -9,9 +9,10 @@ size the system's saliency runs at) of the rendered Tsukuba-like test pairs of
 the paper's Fig. 4 averages over; or ``synthetic``, pairs made here without the simulator: a
 1/f^a background and three 1/f^a rectangles (a drawn in 0.5..2 per layer, so objects differ in
 texture), each layer shifted between the eyes by its own disparity (-12..12 px, painted back to
-front). The synthetic scenes are also what the default bases are trained on. Bases: ``--bases`` loads trained coarse GASSOM bases
-from a state file (:func:`aec_nodes.state.save_state` output with ``encoder/coarse/bases``) or an
-.npz with a ``bases`` (324, 200, 2) array; otherwise a fresh GASSOM is trained for
+front). The synthetic scenes are also what the default bases are trained on. Bases:
+``--bases`` loads trained coarse GASSOM bases from a state file
+(:func:`aec_nodes.state.save_state` output with ``encoder/coarse/bases``) or an .npz with a
+``bases`` (324, 200, 2) array; otherwise a fresh GASSOM is trained for
 ``--train-frames`` frames (default 2000, 10 frames per scene as a fixation; 0 = random
 orthonormal subspaces). The ``bases:`` line says which. With random bases and the paper-text
 maps every feature's self-information is nearly independent noise, so the CC grows only like
@@ -40,8 +41,8 @@ from aec_nodes.saliency import (
     response_maps,
 )
 
-__all__ = ["stereo_scene", "fig4_scenes", "random_bases", "load_bases", "train_bases", "saliency_ms", "fig4_curve", "seeded_bases", "figures",
-           "main"]
+__all__ = ["stereo_scene", "fig4_scenes", "random_bases", "load_bases", "train_bases",
+           "saliency_ms", "fig4_curve", "seeded_bases", "figures", "main"]
 
 H, W = 240, 320
 N_SUBSPACES = 324
@@ -73,6 +74,8 @@ def stereo_scene(
 
 
 SCENES = ("pairs", "synthetic")
+PAPER_SCENES = 20  # Fig. 4 scenes of the paper-text maps: CC to +-0.01
+RELEASED_SCENES = 6  # its full-resolution maps take ~5 s per scene; its CC varies by < 0.01
 
 
 def fig4_scenes(kind: str, n: int, rng: np.random.Generator):  # noqa: ANN201
@@ -155,7 +158,7 @@ def fig4_curve(
     ks: list[int] | np.ndarray,
     *,
     bases: np.ndarray | None = None,
-    n_scenes: int = 20,
+    n_scenes: int = PAPER_SCENES,
     n_draws: int = 5,
     kind: str = "lbaim",
     variant: str = "paper",
@@ -204,9 +207,6 @@ def seeded_bases(train_frames: int, seed: int) -> np.ndarray:
     return random_bases(np.random.default_rng(seed))
 
 
-RELEASED_SCENES = 6  # its full-resolution maps take ~5 s per scene; its CC varies by < 0.01
-
-
 def figures(
     bases: np.ndarray | None = None, seed: int = 0, scenes: str = "pairs"
 ) -> dict[str, float]:
@@ -222,7 +222,7 @@ def figures(
     rng = np.random.default_rng(seed)
     b = seeded_bases(DEFAULT_TRAIN_FRAMES, seed) if bases is None else bases
     out = {"saliency_ms_median": saliency_ms(b, rng)}
-    for name, variant, n in (("fig4_cc_25_features", "paper", 20),
+    for name, variant, n in (("fig4_cc_25_features", "paper", PAPER_SCENES),
                              ("fig4_cc_25_features_released", "released", RELEASED_SCENES)):
         curve = fig4_curve([25], bases=b, variant=variant, scenes=scenes, n_scenes=n, seed=seed + 1)
         out[name] = float(curve["cc_mean"][0])
@@ -255,7 +255,7 @@ def main(argv: list[str] | None = None) -> None:
         ks = np.unique(np.round(np.logspace(0, np.log10(N_SUBSPACES), 12)).astype(int))
         for variant in ("paper", "released"):
             curve = fig4_curve(ks, bases=bases, variant=variant, scenes=a.scenes,
-                               n_scenes=20 if variant == "paper" else RELEASED_SCENES,
+                               n_scenes=PAPER_SCENES if variant == "paper" else RELEASED_SCENES,
                                seed=a.seed + 1)
             for k, m, ci in zip(curve["k"], curve["cc_mean"], curve["cc_ci95"]):
                 print(f"fig4_{variant}_cc_k{k}: {m:.4f} +- {ci:.4f}")

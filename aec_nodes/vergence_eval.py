@@ -10,6 +10,7 @@ evaluating during training does not change the training run.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -47,6 +48,7 @@ def evaluate_vergence(
     *,
     iterations: int = 10,
     max_conditions: int | None = None,
+    on_step: Callable[[int], None] | None = None,
 ) -> VergenceEvaluation:
     """Run the Fig. 5 protocol; leaves ``rig`` at the last test condition.
 
@@ -59,6 +61,8 @@ def evaluate_vergence(
     iterations : greedy vergence steps per condition (paper: 10).
     max_conditions : evaluate only an evenly spaced subset of this many conditions (quick
         checkpoints); None = all (paper protocol).
+    on_step : called with the condition's index after its set-up and after every step, to
+        inspect the rig there (diagnostics); None = nothing.
     """
     if iterations < 1:
         raise ValueError(f"expected iterations >= 1, got {iterations}")
@@ -76,10 +80,14 @@ def evaluate_vergence(
     for i, setup in enumerate(setups):
         setup()
         initial[i] = rig.vergence_error()
+        if on_step is not None:
+            on_step(i)
         for it in range(iterations):
             left, right = rig.render()
             a, _ = agent.step(left, right, new_fixation=it == 0, learn=False, greedy=True)
             rig.apply_vergence_delta(float(actions[a]))
+            if on_step is not None:
+                on_step(i)
         final[i] = rig.vergence_error()
     rmse = float(np.sqrt(np.mean(final * final)))
     return VergenceEvaluation(rmse, initial, final, str(rig.vergence_unit))

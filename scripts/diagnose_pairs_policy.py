@@ -28,8 +28,9 @@ BACKGROUND_DISPARITY = 14.5  # px; the generated pairs' 2.5 m background is at ~
 
 
 def _coarse_window_padded(rig) -> bool:  # noqa: ANN001
+    truth = rig.ground_truth()
+    fx, shift = truth["fixation"][0], truth["shift"]
     cols = rig.pair.shape[1]
-    fx, shift = rig.ground_truth()["fixation"][0], rig.ground_truth()["shift"]
     return any(x - COARSE_HALF < 0 or x + COARSE_HALF > cols for x in (fx, fx - shift))
 
 
@@ -51,20 +52,18 @@ def main(argv: list[str] | None = None) -> int:
     agent.load_state_dict(load_state(args.agent))
 
     rig = make_rig("pairs", seed=args.seed)
-    setups = list(rig.test_conditions(np.random.default_rng(12345)))
-    pick = np.linspace(0, len(setups) - 1, min(args.conditions, len(setups))).round().astype(int)
-    actions = np.asarray(rig.vergence_actions, dtype=np.float64)
-    rows = []  # (padded, initial, final, true disparity)
-    for i in pick:
-        setups[i]()
-        initial, padded = rig.vergence_error(), _coarse_window_padded(rig)
-        for it in range(10):
-            left, right = rig.render()
-            action, _ = agent.step(left, right, new_fixation=it == 0, learn=False, greedy=True)
-            rig.apply_vergence_delta(float(actions[action]))
-            padded = padded or _coarse_window_padded(rig)
-        rows.append((padded, initial, rig.vergence_error(), rig.true_disparity()))
-    padded, initial, final, true = map(np.asarray, zip(*rows))
+    padded_at: dict[int, bool] = {}  # condition -> a coarse window left the image
+    true_at: dict[int, float] = {}  # condition -> true disparity at the fixation
+
+    def watch(i: int) -> None:
+        padded_at[i] = padded_at.get(i, False) or _coarse_window_padded(rig)
+        true_at[i] = rig.true_disparity()
+
+    ev = evaluate_vergence(agent, rig, np.random.default_rng(12345),
+                           max_conditions=args.conditions, on_step=watch)
+    initial, final = ev.initial_errors, ev.final_errors
+    padded = np.array([padded_at[i] for i in range(final.size)])
+    true = np.array([true_at[i] for i in range(final.size)])
     _line("pairs_all", final)
     _line("pairs_padded", final[padded])
     _line("pairs_background", final[true < BACKGROUND_DISPARITY])

@@ -23,6 +23,7 @@ import yaml
 pytest.importorskip("rclpy")
 pytest.importorskip("sim_head.head")
 
+from aec_nodes.bench_graph import _descendants  # noqa: E402  (pids below a process)
 from aec_nodes.state import load_state  # noqa: E402
 from aec_nodes.tools.launch import apply_overrides, graph_document, load_graph  # noqa: E402
 
@@ -265,12 +266,6 @@ def test_killing_a_node_stops_the_graph_nonzero_with_a_readable_bag(tmp_path, ro
     assert not _children(run.tag)
     topics = _read_bag(run.bag)
     assert len(topics["/head/joint_states"]) >= 20
-
-
-def _descendants(pid: int) -> list[int]:
-    from aec_nodes.bench_graph import _descendants as descendants
-
-    return descendants(pid)
 
 
 def test_killing_the_main_job_stops_its_graph_and_keeps_the_bag(tmp_path, ros_domain_id) -> None:
