@@ -10,15 +10,15 @@ z-depth ``z = dist / (n . r)``: the inverse depth is affine in ``(u, v)``, and t
 coordinates ``(X - corner) . e = ((dist e - (corner . e) n) . r) / (n . r)`` are a homography
 of ``(u, v)``. Over the bounding box of the plane's (near-clipped) projection the renderer
 
-1. evaluates ``1/z`` (one broadcast add) and z-tests it against the buffer,
-2. tests "inside the rectangle" exactly: the projected, near-clipped rectangle is a convex
-   polygon, which covers one interval of columns per row, bounded by its edges (per-row work
-   per edge; edges that miss the box cost nothing),
-3. samples the texture bilinearly with ``cv2.warpPerspective`` through the same homography,
-   from a mip level chosen so a pixel covers fewer than two texels (anti-aliasing minified
-   planes; PyBullet's TinyRenderer samples nearest-neighbour without mip-maps),
+1. samples the texture bilinearly with ``cv2.warpPerspective`` through that homography, from a
+   mip level chosen so a pixel covers fewer than two texels (anti-aliasing minified planes;
+   PyBullet's TinyRenderer samples nearest-neighbour without mip-maps),
+2. in one compiled loop (numba), tests "inside the rectangle" exactly (the projected,
+   near-clipped rectangle is a convex polygon, which covers one interval of columns per row,
+   bounded by its edges), evaluates ``1/z`` and z-tests it against the buffer, and copies the
+   pixels that pass,
 
-and draws planes far to near (painter's order) with the z-test, which is exact for any set of
+far to near (painter's order) with the z-test, which is exact for any set of
 planes. Pixel ``(u, v)`` is sampled at its centre; texel ``j`` of a plane spans
 ``[j, j + 1) * width / texture_width`` from the texture's top-left corner.
 """
@@ -31,6 +31,7 @@ from typing import NamedTuple
 
 import cv2
 import numpy as np
+from numba import njit
 
 from sim_head.camera import CameraModel, CameraPose
 from sim_head.scene import Scene, TexturedPlane
@@ -39,6 +40,9 @@ __all__ = ["RenderResult", "render_view", "render_stereo"]
 
 _NEAR = 1e-3
 _SAMPLE_FLAGS = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
+# Compiled as the GASSOM's loops are (see aec_nodes.gassom): numpy's error model, and the GIL
+# released, so other threads of a node run alongside.
+_jit = njit(cache=True, nogil=True, error_model="numpy")
 
 
 class RenderResult(NamedTuple):
@@ -67,47 +71,56 @@ def _clip_near(points: np.ndarray, near: float) -> np.ndarray:
     return np.array(out).reshape(-1, 3)
 
 
-def _inside_polygon(pu: np.ndarray, pv: np.ndarray, x0: int, y0: int, cols: int, rows: int) -> np.ndarray | None:
-    """Mask (uint8 0/1, ``(rows, cols)``, top-left pixel (x0, y0)) of the pixel centres inside
-    the convex polygon with vertices ``(pu, pv)`` (pixel coordinates); ``None`` if all are.
+@_jit
+def _merge_plane(image, inv_depth, sampled, pu, pv, box, inv_z):  # noqa: ANN001, ANN202
+    """Copy ``sampled`` (the plane's texture over ``box = (x0, x1, y0, y1)``) into ``image``
+    where a pixel is inside the plane and nearer than the buffer, and update ``inv_depth``.
 
-    The polygon is the exact projection of the near-clipped rectangle, so this is the exact
-    "ray hits the rectangle" test. A convex polygon covers one interval of columns per row:
-    each edge ``a u + b v + c >= 0`` bounds it from the left (a > 0) or the right (a < 0) at
-    ``u = -(b v + c) / a``, or removes whole rows (a = 0), so the work per edge is per row.
+    Pixel ``(u, v)`` (integer coordinates = pixel centres) is inside when it lies in the convex
+    polygon ``(pu, pv)``, the exact projection of the near-clipped rectangle; its inverse depth
+    is ``float32(du (u - cx)) + float32(dv (v - cy) + d0)`` with ``inv_z = (du, cx, dv, cy, d0)``.
+    A convex polygon covers one interval of columns per row:
+    each edge ``a u + b v + c >= 0`` bounds it from the left (a > 0) or the right (a < 0), or
+    removes whole rows (a = 0), so the inside test costs a few operations per row.
     """
-    xs, ys = pu.tolist(), pv.tolist()
-    n = len(xs)
-    area = sum(xs[i] * ys[(i + 1) % n] - xs[(i + 1) % n] * ys[i] for i in range(n))
-    sign = 1.0 if area >= 0 else -1.0
-    corners = ((x0, y0), (x0 + cols - 1, y0), (x0, y0 + rows - 1), (x0 + cols - 1, y0 + rows - 1))
-    v = None
-    lo = hi = None
+    x0, x1, y0, y1 = box[0], box[1], box[2], box[3]
+    n = pu.shape[0]
+    area = 0.0
     for i in range(n):
-        ax, ay, bx, by = xs[i], ys[i], xs[(i + 1) % n], ys[(i + 1) % n]
-        # e(u, v) = sign * ((b - a) x (p - a)) >= 0 inside
-        a = -sign * (by - ay)
-        b = sign * (bx - ax)
-        c = -(a * ax + b * ay)
-        if a == 0.0 and b == 0.0:
-            continue
-        if all(a * cu + b * cv + c >= 0.0 for cu, cv in corners):
-            continue  # the edge misses the region
-        if v is None:
-            v = np.arange(y0, y0 + rows, dtype=np.float64)
-            lo = np.full(rows, -np.inf)
-            hi = np.full(rows, np.inf)
-        if abs(a) < 1e-12:
-            lo[b * v + c < 0.0] = np.inf
-        elif a > 0:
-            np.maximum(lo, -(b * v + c) / a, out=lo)
-        else:
-            np.minimum(hi, -(b * v + c) / a, out=hi)
-    if v is None:
-        return None
-    u = np.arange(x0, x0 + cols, dtype=np.float64)[None, :]
-    inside = (u >= lo[:, None]) & (u <= hi[:, None])
-    return inside.view(np.uint8)
+        j = (i + 1) % n
+        area += pu[i] * pv[j] - pu[j] * pv[i]
+    sign = 1.0 if area >= 0.0 else -1.0
+    column_term = np.empty(x1 - x0 + 1, np.float32)
+    for u in range(x0, x1 + 1):
+        column_term[u - x0] = inv_z[0] * (u - inv_z[1])
+    for v in range(y0, y1 + 1):
+        lo, hi = -np.inf, np.inf
+        for i in range(n):
+            j = (i + 1) % n
+            # e(u, v) = sign * ((b - a) x (p - a)) >= 0 inside
+            a = -sign * (pv[j] - pv[i])
+            b = sign * (pu[j] - pu[i])
+            if a == 0.0 and b == 0.0:
+                continue
+            c = -(a * pu[i] + b * pv[i])
+            if abs(a) < 1e-12:
+                if b * v + c < 0.0:
+                    hi = -np.inf
+            elif a > 0.0:
+                lo = max(lo, -(b * v + c) / a)
+            else:
+                hi = min(hi, -(b * v + c) / a)
+        if hi < lo or hi < x0 or lo > x1:
+            continue  # the row misses the polygon
+        u_lo = x0 if lo <= x0 else int(np.ceil(lo))
+        u_hi = x1 if hi >= x1 else int(np.floor(hi))
+        row_term = np.float32(inv_z[2] * (v - inv_z[3]) + inv_z[4])
+        image_row, inv_depth_row, sampled_row = image[v], inv_depth[v], sampled[v - y0]
+        for u in range(u_lo, u_hi + 1):  # branch-free, so that it vectorises
+            z_inv = column_term[u - x0] + row_term
+            nearer = z_inv > inv_depth_row[u]
+            image_row[u] = sampled_row[u - x0] if nearer else image_row[u]
+            inv_depth_row[u] = z_inv if nearer else inv_depth_row[u]
 
 
 def render_view(
@@ -176,17 +189,7 @@ def render_view(
     items.sort(key=lambda it: -it[0])
 
     for _, plane, corner, n, dist, z_near, pu, pv, (x0, x1, y0, y1) in items:
-        size = (x1 - x0 + 1, y1 - y0 + 1)
         es, et = plane.u_axis @ rot, plane.v_axis @ rot
-        ndist = n / dist
-        uu = ((np.arange(x0, x1 + 1, dtype=np.float64) - cx) * (ndist[0] / fx)).astype(np.float32)
-        vv = ((np.arange(y0, y1 + 1, dtype=np.float64) - cy) * (ndist[1] / fy) + ndist[2]).astype(np.float32)
-        inv_z = uu[None, :] + vv[:, None]
-        region = inv_depth[y0 : y1 + 1, x0 : x1 + 1]
-        mask = cv2.compare(inv_z, region, cv2.CMP_GT)
-        inside = _inside_polygon(pu, pv, x0, y0, size[0], size[1])
-        if inside is not None:
-            cv2.bitwise_and(mask, inside, dst=mask)  # 255 & 1: nonzero inside
         ks, kt = float(corner @ es), float(corner @ et)
         shift = np.array([[1.0, 0.0, x0], [0.0, 1.0, y0], [0.0, 0.0, 1.0]])
         metric = np.array([dist * es - ks * n, dist * et - kt * n, n]) @ (kinv @ shift)
@@ -199,10 +202,13 @@ def render_view(
         th, tw = tex.shape
         to_texel = np.array([[tw / plane.width, 0.0, -0.5], [0.0, th / plane.height, -0.5], [0.0, 0.0, 1.0]])
         sampled = cv2.warpPerspective(
-            tex, to_texel @ metric, size, flags=_SAMPLE_FLAGS, borderMode=cv2.BORDER_REPLICATE
+            tex, to_texel @ metric, (x1 - x0 + 1, y1 - y0 + 1), flags=_SAMPLE_FLAGS,
+            borderMode=cv2.BORDER_REPLICATE,
         )
-        cv2.copyTo(sampled, mask, image[y0 : y1 + 1, x0 : x1 + 1])
-        cv2.copyTo(inv_z, mask, region)
+        box = np.array((x0, x1, y0, y1), np.int64)
+        ndist = n / dist  # 1/z = ndist . K^-1 (u, v, 1)
+        inv_z = np.array((ndist[0] / fx, cx, ndist[1] / fy, cy, ndist[2]))
+        _merge_plane(image, inv_depth, sampled, pu, pv, box, inv_z)
 
     depth = None
     if with_depth:
