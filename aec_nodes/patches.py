@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from numba import njit
 
 __all__ = [
     "PATCH_SIZE",
@@ -181,32 +182,63 @@ def _normalise_halves(halves: np.ndarray) -> np.ndarray:
     ``halves`` must be a C-contiguous array the caller owns: it is overwritten.
     """
     d = halves.shape[-1]
-    halves -= halves.mean(axis=-1, keepdims=True)
-    std = np.sqrt(np.einsum("...d,...d->...", halves, halves) / np.float32(d))[..., None]
-    textured = std > _EPS
-    # unit variance per textured half, then unit length: each textured half has norm
-    # sqrt(d) after the first step, so the vector's squared norm is d * n_textured
-    n_textured = textured.sum(axis=-2, keepdims=True)
-    scale = np.where(
-        textured, 1.0 / (np.maximum(std, _EPS) * np.sqrt(d * np.maximum(n_textured, 1))), 0.0
-    )
-    halves *= scale.astype(np.float32)
+    _normalise_pairs(halves.reshape(-1, 2, d))
     return halves.reshape(*halves.shape[:-2], 2 * d)
+
+
+@njit(cache=True, nogil=True, error_model="numpy",
+      fastmath={"nsz", "arcp", "contract", "afn", "reassoc"})  # as aec_nodes.gassom: NaN stays
+def _normalise_pairs(pairs):  # noqa: ANN001, ANN202
+    """Normalise (n, 2, d) float32 pairs in place, one pass per half (sums in float64)."""
+    n, _, d = pairs.shape
+    std = np.empty(2)
+    for j in range(n):
+        for e in range(2):
+            total = 0.0
+            for i in range(d):
+                total += pairs[j, e, i]
+            mean = np.float32(total / d)
+            sq = 0.0
+            for i in range(d):
+                c = pairs[j, e, i] - mean
+                pairs[j, e, i] = c
+                sq += c * c
+            std[e] = np.sqrt(sq / d)
+        # unit variance per textured half, then unit length: each textured half has norm
+        # sqrt(d) after the first step, so the vector's squared norm is d * n_textured
+        n_textured = (std[0] > _EPS) + (std[1] > _EPS)
+        for e in range(2):
+            scale = np.float32(0.0)
+            if std[e] > _EPS:
+                scale = np.float32(1.0 / (std[e] * np.sqrt(d * n_textured)))
+            for i in range(d):
+                pairs[j, e, i] *= scale
 
 
 def _binocular_halves(eyes: np.ndarray, stride: int) -> np.ndarray:
     """Raw patches of (..., 2, H, W) eye images at ``stride`` -> (..., positions, 2, 100) float32.
 
-    Each window is copied once, straight into its eye's half (row-major positions), so the
-    result is a fresh contiguous array :func:`_normalise_halves` may overwrite.
+    A fresh contiguous array (row-major positions) :func:`_normalise_halves` may overwrite.
     """
-    win = np.lib.stride_tricks.sliding_window_view(eyes, (PATCH_SIZE, PATCH_SIZE), axis=(-2, -1))
-    win = win[..., ::stride, ::stride, :, :]  # (..., 2, rows, cols, P, P)
-    rows, cols = win.shape[-4:-2]
+    h, w = eyes.shape[-2:]
+    rows, cols = (h - PATCH_SIZE) // stride + 1, (w - PATCH_SIZE) // stride + 1
     lead = eyes.shape[:-3]
-    halves = np.empty((*lead, rows, cols, 2, PATCH_SIZE * PATCH_SIZE), np.float32)
-    np.copyto(halves.reshape(*lead, rows, cols, 2, PATCH_SIZE, PATCH_SIZE), np.moveaxis(win, -5, -3))
+    flat = np.ascontiguousarray(eyes, dtype=np.float32).reshape(-1, 2, h, w)
+    halves = np.empty((flat.shape[0], rows * cols, 2, PATCH_SIZE * PATCH_SIZE), np.float32)
+    _copy_windows(flat, stride, cols, halves)
     return halves.reshape(*lead, rows * cols, 2, PATCH_SIZE * PATCH_SIZE)
+
+
+@njit(cache=True, nogil=True)
+def _copy_windows(eyes, stride, cols, out):  # noqa: ANN001, ANN202
+    """``out[s, p, e]`` = the row-major window of eye ``e`` of stack ``s`` at position ``p``."""
+    for s in range(out.shape[0]):
+        for p in range(out.shape[1]):
+            r0, c0 = (p // cols) * stride, (p % cols) * stride
+            for e in range(2):
+                for r in range(PATCH_SIZE):
+                    for c in range(PATCH_SIZE):
+                        out[s, p, e, r * PATCH_SIZE + c] = eyes[s, e, r0 + r, c0 + c]
 
 
 def vergence_patches(left: np.ndarray, right: np.ndarray) -> dict[str, np.ndarray]:
