@@ -155,12 +155,9 @@ def render_view(
         ``image`` uint8 (H, W), ``depth`` float32 (H, W) (z along the optical axis, ``inf``
         where empty; ``None`` unless ``with_depth``) and ``inv_depth`` float32 (H, W).
     """
-    if isinstance(planes, Scene):
-        if fill_value is None:
-            fill_value = planes.fill_value
-        planes = planes.planes
+    scene = planes if isinstance(planes, Scene) else Scene(tuple(planes))
     if fill_value is None:
-        fill_value = 128
+        fill_value = scene.fill_value if isinstance(planes, Scene) else 128
     h, w = camera.height, camera.width
     fx, fy, cx, cy = camera.fx, camera.fy, camera.cx, camera.cy
     f_min = min(fx, fy)
@@ -169,46 +166,60 @@ def render_view(
     inv_depth = np.zeros((h, w), np.float32)
     kinv = np.array([[1.0 / fx, 0.0, -cx / fx], [0.0, 1.0 / fy, -cy / fy], [0.0, 0.0, 1.0]])
 
+    # every plane at once in the camera frame: corners, then normal, u and v axes
+    geometry = scene.geometry
+    corners = (geometry[:, :4] - pos) @ rot
+    normals, u_axes, v_axes = (geometry[:, k] @ rot for k in (4, 5, 6))
+    top_left = corners[:, 0]
+    dists = np.einsum("pi,pi->p", normals, top_left)
+    ks = np.einsum("pi,pi->p", top_left, u_axes)
+    kt = np.einsum("pi,pi->p", top_left, v_axes)
+    # plane coordinates (unnormalised) of the ray K^-1 (u, v, 1), per plane
+    metrics = np.stack([dists[:, None] * u_axes - ks[:, None] * normals,
+                        dists[:, None] * v_axes - kt[:, None] * normals, normals], axis=1) @ kinv
+    z = corners[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pus = fx * corners[..., 0] / z + cx
+        pvs = fy * corners[..., 1] / z + cy
+
     items = []
-    for plane in planes:
-        n = plane.normal @ rot
-        corner = rot.T @ (plane.corner - pos)
-        dist = float(n @ corner)
+    for i, plane in enumerate(scene.planes):
+        dist = float(dists[i])
         if abs(dist) < 1e-9:
             continue  # seen edge-on
-        poly = _clip_near((plane.corners() - pos) @ rot, _NEAR)
-        if len(poly) < 3:
-            continue
-        pu = fx * poly[:, 0] / poly[:, 2] + cx
-        pv = fy * poly[:, 1] / poly[:, 2] + cy
+        if z[i].min() >= _NEAR:
+            pu, pv = pus[i], pvs[i]
+        else:
+            poly = _clip_near(corners[i], _NEAR)
+            if len(poly) < 3:
+                continue
+            pu = fx * poly[:, 0] / poly[:, 2] + cx
+            pv = fy * poly[:, 1] / poly[:, 2] + cy
         x0, x1 = max(0, math.floor(pu.min())), min(w - 1, math.ceil(pu.max()))
         y0, y1 = max(0, math.floor(pv.min())), min(h - 1, math.ceil(pv.max()))
         if x0 > x1 or y0 > y1:
             continue
-        items.append((abs(dist), plane, corner, n, dist, float(poly[:, 2].min()), pu, pv, (x0, x1, y0, y1)))
+        z_near = max(float(z[i].min()), _NEAR)
+        items.append((abs(dist), i, plane, z_near, pu, pv, (x0, x1, y0, y1)))
     items.sort(key=lambda it: -it[0])
 
-    for _, plane, corner, n, dist, z_near, pu, pv, (x0, x1, y0, y1) in items:
-        es, et = plane.u_axis @ rot, plane.v_axis @ rot
-        ks, kt = float(corner @ es), float(corner @ et)
-        shift = np.array([[1.0, 0.0, x0], [0.0, 1.0, y0], [0.0, 0.0, 1.0]])
-        metric = np.array([dist * es - ks * n, dist * et - kt * n, n]) @ (kinv @ shift)
+    for _, i, plane, z_near, pu, pv, (x0, x1, y0, y1) in items:
         level = 0
         if mipmap:
-            footprint = max(z_near, _NEAR) * plane.texture.shape[1] / (f_min * plane.width)
+            footprint = z_near * plane.texture.shape[1] / (f_min * plane.width)
             if footprint >= 2.0:
                 level = int(math.log2(footprint))
         tex = plane.mip(level)
         th, tw = tex.shape
         to_texel = np.array([[tw / plane.width, 0.0, -0.5], [0.0, th / plane.height, -0.5], [0.0, 0.0, 1.0]])
+        shift = np.array([[1.0, 0.0, x0], [0.0, 1.0, y0], [0.0, 0.0, 1.0]])
         sampled = cv2.warpPerspective(
-            tex, to_texel @ metric, (x1 - x0 + 1, y1 - y0 + 1), flags=_SAMPLE_FLAGS,
+            tex, to_texel @ metrics[i] @ shift, (x1 - x0 + 1, y1 - y0 + 1), flags=_SAMPLE_FLAGS,
             borderMode=cv2.BORDER_REPLICATE,
         )
-        box = np.array((x0, x1, y0, y1), np.int64)
-        ndist = n / dist  # 1/z = ndist . K^-1 (u, v, 1)
+        ndist = normals[i] / dists[i]  # 1/z = ndist . K^-1 (u, v, 1)
         inv_z = np.array((ndist[0] / fx, cx, ndist[1] / fy, cy, ndist[2]))
-        _merge_plane(image, inv_depth, sampled, pu, pv, box, inv_z)
+        _merge_plane(image, inv_depth, sampled, pu, pv, np.array((x0, x1, y0, y1), np.int64), inv_z)
 
     depth = None
     if with_depth:

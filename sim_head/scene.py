@@ -154,6 +154,17 @@ class Scene:
         if not 0 <= int(self.fill_value) <= 255:
             msg = f"Scene.fill_value must be in 0..255, got {self.fill_value}"
             raise ValueError(msg)
+        geometry = np.array(
+            [(*p.corners(), p.normal, p.u_axis, p.v_axis) for p in self.planes], np.float64
+        ).reshape(-1, 7, 3)
+        geometry.setflags(write=False)
+        object.__setattr__(self, "_geometry", geometry)
+
+    @property
+    def geometry(self) -> np.ndarray:
+        """``(P, 7, 3)`` world vectors per plane, stacked so the renderer transforms all planes
+        in one product: the four :meth:`TexturedPlane.corners`, the normal, ``u_axis``, ``v_axis``."""
+        return self._geometry
 
     @property
     def texture_names(self) -> tuple[str, ...]:
