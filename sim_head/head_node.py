@@ -268,20 +268,26 @@ class HeadNode(Node):
     # -- frame production ----------------------------------------------------------------------
 
     def _publish_frame(self, frame: int) -> None:
-        """Render the current pose as frame ``frame`` and publish it (clock first)."""
+        """Render the current pose as frame ``frame`` and publish it (clock first).
+
+        What the lock-step answer waits for (the eyes, the pose) goes out before the ground
+        truth is computed, so the learners start on the frame while the head finishes it.
+        """
         left, right = self.sim.render()
-        truth = self.sim.ground_truth()
         stamp = frame_stamp(frame)
         self._frame = frame
         self._clock_msg.clock = stamp
         for eye, pixels in (("left", left), ("right", right)):
             array_to_image(pixels, stamp=stamp, frame_id=EYE_FRAMES[eye], out=self._images[eye])
-            self._infos[eye].header.stamp = stamp
         pose = self.sim.pose
         joint_state_msg(
             {n: getattr(pose, f) for n, f in _POSE_FIELDS.items()},
             stamp=stamp, frame_id=HEAD_FRAME, out=self._joint_msg,
         )
+        self._send_lockstep_inputs()
+        truth = self.sim.ground_truth()
+        for eye in EYE_FRAMES:
+            self._infos[eye].header.stamp = stamp
         joint_state_msg(
             {"eyes_vergence": truth["ideal_vergence"]},
             stamp=stamp, frame_id=HEAD_FRAME, out=self._truth_msg,
@@ -295,20 +301,27 @@ class HeadNode(Node):
         if self._scene_pending:
             self._scene_pending = False
             self._scene_pub.publish(Header(stamp=stamp, frame_id=self.sim.scene.label))
-        self._send_current()
+        self._send_rest()
 
     def _send_current(self) -> None:
-        """Publish the current frame's messages (also used to repeat it after a stall)."""
+        """Publish the current frame's messages again (after a stall)."""
+        self._send_lockstep_inputs()
+        self._send_rest()
+
+    def _send_lockstep_inputs(self) -> None:
         self._clock_pub.publish(self._clock_msg)
         for eye in EYE_FRAMES:
             self._image_pubs[eye].publish(self._images[eye])
-            self._info_pubs[eye].publish(self._infos[eye])
         self._joint_pub.publish(self._joint_msg)
+        self._last_progress = time.monotonic()
+
+    def _send_rest(self) -> None:
+        for eye in EYE_FRAMES:
+            self._info_pubs[eye].publish(self._infos[eye])
         self._truth_pub.publish(self._truth_msg)
         self._fixation_pub.publish(self._fixation_msg)
         for eye, pub in self._depth_pubs.items():
             pub.publish(self._depths[eye])
-        self._last_progress = time.monotonic()
 
     def _apply_targets(self) -> None:
         """Move to the pending targets (clamped to the limits, with a warning)."""
