@@ -14,8 +14,11 @@ in the tilted eye platform. With nothing hit it is 0 (fixation at infinity).
 
 from __future__ import annotations
 
+import copy
 import math
+import weakref
 from collections.abc import Callable, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -34,7 +37,7 @@ from sim_head.kinematics import (
     ideal_vergence_for_point,
 )
 from sim_head.render_fast import RenderResult, render_view
-from sim_head.scene import Scene, SceneConfig, frontoparallel_scene, random_scene
+from sim_head.scene import Scene, SceneConfig, frontoparallel_scene, random_scene, scene_textures
 from sim_head.textures import SPLITS, TextureBank
 
 __all__ = ["HeadConfig", "HeadSimulator", "VERGENCE_ACTIONS_DEG", "RENDERERS", "anaglyph"]
@@ -165,6 +168,9 @@ class HeadSimulator:
 
             self._bullet = BulletRenderer(cfg.camera, baseline=cfg.baseline)
         self._rng = np.random.default_rng(seed)
+        self._preloader = ThreadPoolExecutor(max_workers=1, thread_name_prefix="texture-preload")
+        weakref.finalize(self, self._preloader.shutdown, wait=False)  # no idle thread per dropped sim
+        self._preload: Future | None = None
         self._pose = cfg.default_pose
         self._scene: Scene | None = None
         self._scene_count = {s: 0 for s in SPLITS}
@@ -228,7 +234,19 @@ class HeadSimulator:
             raise ValueError(msg)
         index = self._scene_count[split]
         self._scene_count[split] += 1
+        self._wait_for_preload()
         self.set_scene(random_scene(self.bank, split, self._rng, self.camera, self.config.scene, index))
+        # The next scene's textures (1/f noise, tens of ms each) are made now on a thread, from
+        # a copy of the generator, so a scene change costs the frame loop almost nothing; the
+        # scenes themselves are drawn as before.
+        textures = scene_textures(self.bank, split, copy.deepcopy(self._rng), self.config.scene)
+        self._preload = self._preloader.submit(self.bank.preload, textures)
+
+    def _wait_for_preload(self) -> None:
+        """Let the pending preload finish (its errors surface here, where the load would be)."""
+        if self._preload is not None:
+            preload, self._preload = self._preload, None
+            preload.result()
 
     def set_frontoparallel_scene(self, depth_m: float, texture_index: int, split: str = "test") -> None:
         """One large frontoparallel plane at ``depth_m`` straight ahead filling the view,
@@ -455,7 +473,9 @@ class HeadSimulator:
     # -- housekeeping ----------------------------------------------------------------------------
 
     def close(self) -> None:
-        """Release the PyBullet client (bullet renderer only); idempotent."""
+        """Stop the texture preloading; release the PyBullet client (bullet renderer). Idempotent."""
+        self._preloader.shutdown(wait=True, cancel_futures=True)
+        self._preload = None
         if self._bullet is not None:
             self._bullet.close()
             self._bullet = None

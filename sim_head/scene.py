@@ -30,6 +30,7 @@ __all__ = [
     "SceneConfig",
     "frontoparallel_plane",
     "random_scene",
+    "scene_textures",
     "frontoparallel_scene",
     "tile_texture",
 ]
@@ -281,9 +282,10 @@ def random_scene(
     background), centres uniform within ``offset_fraction`` of the straight-ahead field of view
     at that depth; textures drawn from ``split`` (distinct while the split allows it).
     """
-    names = bank.sample(split, config.n_planes + 1, rng)
+    textures = scene_textures(bank, split, rng, config)
+    names = [name for name, _ in textures]
     bw, bh = config.background_size
-    shape = (max(1, round(bh / config.background_texel)), max(1, round(bw / config.background_texel)))
+    shape = textures[0][1]
     bg_tex = bank.get(names[0], shape)
     offset = (int(rng.integers(0, 2 * bg_tex.shape[0])), int(rng.integers(0, 2 * bg_tex.shape[1])))
     if bg_tex.shape == shape:
@@ -305,6 +307,17 @@ def random_scene(
         tex = _square_crop(bank.get(name), rng)
         planes.append(frontoparallel_plane(depth, (y, z), (config.plane_size, config.plane_size), tex, name))
     return Scene(planes=tuple(planes), fill_value=config.fill_value, label=f"{split}/{index}", split=split)
+
+
+def scene_textures(
+    bank: TextureBank, split: str, rng: np.random.Generator, config: SceneConfig = SceneConfig()
+) -> list[tuple[str, tuple[int, int] | None]]:
+    """The textures :func:`random_scene` draws first from ``rng``: ``(name, shape)`` pairs for
+    :meth:`TextureBank.get`, the background first (at its tiled size), the planes' at the bank's."""
+    names = bank.sample(split, config.n_planes + 1, rng)
+    bw, bh = config.background_size
+    shape = (max(1, round(bh / config.background_texel)), max(1, round(bw / config.background_texel)))
+    return [(names[0], shape)] + [(name, None) for name in names[1:]]
 
 
 def frontoparallel_scene(

@@ -27,6 +27,7 @@ Textures are ``uint8`` ``(h, w)`` arrays whose longer side is at most ``max_size
 
 from __future__ import annotations
 
+import threading
 import warnings
 import zlib
 from collections.abc import Sequence
@@ -173,6 +174,7 @@ class TextureBank:
         self.seed = int(seed)
         self.normalize_contrast = bool(normalize_contrast)
         self._cache: dict[str, np.ndarray] = {}
+        self._cache_lock = threading.Lock()  # get() may run on a preloading thread too
         self.max_large_cached = 8
         self._loaders: dict[str, object] = {}
         self._names: dict[str, list[str]] = {s: [] for s in SPLITS}
@@ -241,8 +243,17 @@ class TextureBank:
 
         With ``shape``, a procedural texture is generated at that size (same seed and
         spectrum, so the same split; used for large planes, which would otherwise need
-        tiling); other sources ignore ``shape`` and return their image.
+        tiling); other sources ignore ``shape`` and return their image. Thread-safe.
         """
+        with self._cache_lock:
+            return self._get(name, shape)
+
+    def preload(self, textures: Sequence[tuple[str, tuple[int, int] | None]]) -> None:
+        """:meth:`get` each ``(name, shape)`` into the cache (e.g. on a background thread)."""
+        for name, shape in textures:
+            self.get(name, shape)
+
+    def _get(self, name: str, shape: tuple[int, int] | None) -> np.ndarray:
         if name not in self._loaders:
             msg = f"unknown texture {name!r}"
             raise KeyError(msg)

@@ -1,5 +1,6 @@
 """HeadSimulator: vergence geometry, ground truth, saccades, determinism, splits, protocol."""
 
+import copy
 import math
 
 import numpy as np
@@ -7,7 +8,7 @@ import pytest
 
 from sim_head.head import VERGENCE_ACTIONS_DEG, HeadConfig, HeadSimulator
 from sim_head.kinematics import BASELINE_M, DEFAULT_LIMITS, HeadPose
-from sim_head.scene import SceneConfig
+from sim_head.scene import SceneConfig, random_scene, scene_textures
 from sim_head.textures import SKIMAGE_TEST, SKIMAGE_TRAIN, TextureBank
 
 DEPTHS = (0.5, 1.0, 2.0)
@@ -177,6 +178,29 @@ def test_same_seed_same_images_different_seed_different_scene():
     a.reset(seed=7)
     a.saccade_to_pixel(200.0, 100.0)
     assert np.array_equal(a.render()[0], la)
+
+
+def test_next_scene_textures_are_preloaded_without_changing_the_scenes():
+    cfg = HeadConfig(texture_sources=("procedural",))
+    sim = HeadSimulator(cfg, seed=5)
+    rng = np.random.default_rng(5)  # the simulator's draws, replayed without preloading
+    bank = TextureBank(("procedural",))
+    try:
+        for index in range(4):
+            expected = random_scene(bank, "train", rng, sim.camera, cfg.scene, index)
+            if index:
+                sim.randomize_scene("train")
+            assert sim.scene.label == expected.label
+            assert sim.scene.texture_names == expected.texture_names
+            assert all(np.array_equal(p.texture, q.texture) and np.allclose(p.center, q.center)
+                       for p, q in zip(sim.scene.planes, expected.planes))
+            # what the next scene will use is (being) made ahead of the change
+            sim._wait_for_preload()
+            upcoming = scene_textures(bank, "train", copy.deepcopy(rng), cfg.scene)
+            cached = sim.bank._cache
+            assert all((f"{n}@{s[0]}x{s[1]}" if s else n) in cached for n, s in upcoming)
+    finally:
+        sim.close()
 
 
 def test_random_scene_layout(fast_sim):
