@@ -1,15 +1,17 @@
 """Throughput of the whole training graph in lock-step, against the in-process driver.
 
-``python -m aec_nodes.bench_graph [--frames 1200] [--warmup 40] [--saccades lbaim] [--profile]``
+``python -m aec_nodes.bench_graph [--frames 600] [--rounds 3] [--warmup 40] [--saccades lbaim] [--profile]``
 
 Runs ``ros_ws/graphs/train_head.yaml`` without the recorder (the head renders with the fast
 renderer, the four aec nodes learn) for ``warmup + frames`` frames, once as one process per node
 and once composed on one executor, and times the same schedule with the in-process driver
-(:class:`aec_nodes.training.Trainer`, same seed and scene). Prints ``name: value`` lines::
+(:class:`aec_nodes.training.Trainer`, same seed and scene); ``rounds`` times, interleaved. Prints
+``name: value`` lines, medians over the rounds (the ratio: the median of each round's ratio)::
 
     graph_processes_fps: X      graph_composed_fps: Y      in_process_fps: Z
+    composed_over_in_process: Y / Z
 
-plus, per run, each process's CPU milliseconds per frame (``processes_cpu_ms_per_frame_<node>``,
+plus each mode's per-round values and each process's CPU milliseconds per frame (``processes_cpu_ms_per_frame_<node>``,
 ``composed_cpu_ms_per_frame_composed``): on a shared machine wall-clock frames/s swing with the
 load, CPU per frame much less, and it shows which process the critical path runs through.
 
@@ -200,40 +202,59 @@ def profile_composed(graph: GraphSpec, *, warmup: int, frames: int, top: int = 2
     return text.getvalue()
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m aec_nodes.bench_graph", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--frames", type=int, default=1200,
-                        help="timed frames per run (runs of 300 frames scattered by +-25 %% here)")
-    parser.add_argument("--warmup", type=int, default=40, help="untimed frames first")
-    parser.add_argument("--saccades", default="lbaim")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--profile", action="store_true", help="also cProfile the composed graph")
-    parser.add_argument("--in-process-only", action="store_true", help=argparse.SUPPRESS)
-    args = parser.parse_args(argv)
-    runs = dict(warmup=args.warmup, frames=args.frames)
-    if args.in_process_only:
-        print(f"in_process_fps: {bench_in_process(args.saccades, args.seed, **runs):.1f}")
-        return 0
-    default_ros_env()
-    graph = benchmark_graph(args.saccades, args.seed)
-    x, cpu = bench_graph(graph, composed=False, **runs)
-    print(f"graph_processes_fps: {x:.1f}", flush=True)
-    for name, ms in cpu.items():
-        print(f"processes_cpu_ms_per_frame_{name}: {ms:.2f}")
-    y, cpu = bench_graph(graph, composed=True, **runs)
-    print(f"graph_composed_fps: {y:.1f}", flush=True)
-    for name, ms in cpu.items():
-        print(f"composed_cpu_ms_per_frame_{name}: {ms:.2f}")
-    # in a child with the nodes' environment (one BLAS thread), so the comparison is fair
+def _in_process_child(args: argparse.Namespace) -> float:
+    """``bench_in_process`` in a child with the nodes' environment (one BLAS thread), so the
+    comparison is fair."""
     child = subprocess.run(
         [sys.executable, "-m", "aec_nodes.bench_graph", "--in-process-only",
          "--frames", str(args.frames), "--warmup", str(args.warmup),
          "--saccades", args.saccades, "--seed", str(args.seed)],
         env=child_env(), capture_output=True, text=True, check=True,
     )  # fmt: skip
-    print(child.stdout.strip(), flush=True)
-    z = float(child.stdout.split(":")[-1])
-    print(f"composed_over_in_process: {y / z:.2f}")
+    return float(child.stdout.split(":")[-1])
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m aec_nodes.bench_graph", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--frames", type=int, default=600, help="timed frames per run")
+    parser.add_argument("--rounds", type=int, default=3,
+                        help="rounds of the three runs, interleaved (this machine's speed drifts "
+                             "by a third within minutes; medians and per-round ratios absorb it)")
+    parser.add_argument("--warmup", type=int, default=40, help="untimed frames first")
+    parser.add_argument("--saccades", default="lbaim")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--profile", action="store_true", help="also cProfile the composed graph")
+    parser.add_argument("--in-process-only", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.rounds < 1 or args.frames < 1:
+        parser.error(f"expected --rounds and --frames >= 1, got {args.rounds} and {args.frames}")
+    runs = dict(warmup=args.warmup, frames=args.frames)
+    if args.in_process_only:
+        print(f"in_process_fps: {bench_in_process(args.saccades, args.seed, **runs):.1f}")
+        return 0
+    default_ros_env()
+    graph = benchmark_graph(args.saccades, args.seed)
+    fps: dict[str, list[float]] = {"graph_processes_fps": [], "graph_composed_fps": [],
+                                   "in_process_fps": []}
+    cpu: dict[str, list[float]] = {}
+    for r in range(args.rounds):
+        for key, composed in (("graph_processes_fps", False), ("graph_composed_fps", True)):
+            value, per_process = bench_graph(graph, composed=composed, **runs)
+            fps[key].append(value)
+            mode = "composed" if composed else "processes"
+            for name, ms in per_process.items():
+                cpu.setdefault(f"{mode}_cpu_ms_per_frame_{name}", []).append(ms)
+        fps["in_process_fps"].append(_in_process_child(args))
+        print(f"round {r + 1}/{args.rounds}: "
+              + ", ".join(f"{k} {v[-1]:.1f}" for k, v in fps.items()), file=sys.stderr, flush=True)
+    for key, values in fps.items():
+        print(f"{key}: {np.median(values):.1f}")
+    ratios = np.array(fps["graph_composed_fps"]) / np.array(fps["in_process_fps"])
+    print(f"composed_over_in_process: {np.median(ratios):.2f}")  # paired within each round
+    for key, values in fps.items():
+        print(f"{key}_rounds: {', '.join(f'{v:.1f}' for v in values)}")
+    for key, values in cpu.items():
+        print(f"{key}: {np.median(values):.2f}")
     if args.profile:
         print(profile_composed(graph, **runs))
     return 0
