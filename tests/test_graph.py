@@ -188,9 +188,9 @@ def test_graph_runs_cleanly_and_records_every_topic_with_consistent_stamps(runs)
 
 def test_saccades_every_fixation_and_scenes_on_schedule(runs) -> None:
     topics = _read_bag(runs[0][0].bag)
-    maps = _frames(topics["/aec/saliency_map"])
-    assert maps and all(f % FPF == FPF - 1 for f in maps)
     # a stalled frame is published again and answered again (same stamp): count it once
+    maps = list(dict.fromkeys(_frames(topics["/aec/saliency_map"])))
+    assert maps and all(f % FPF == FPF - 1 for f in maps)
     responses = list(dict.fromkeys(_frames(topics["/aec/saliency_responses"])))
     assert responses == maps
     # saccades end every fixation but those after which a new scene starts
