@@ -65,12 +65,15 @@ class InhibitionOfReturn:
     def mask(self, shape: tuple[int, int]) -> np.ndarray:
         """(H, W) float32 mask in [0, 1]; ones if nothing is remembered."""
         h, w = shape
-        rows = np.arange(h, dtype=np.float32)[:, None]
-        cols = np.arange(w, dtype=np.float32)[None, :]
+        rows = np.arange(h, dtype=np.float32)
+        cols = np.arange(w, dtype=np.float32)
         out = np.ones((h, w), dtype=np.float32)
         for (r, c), sigma in zip(self.fixations_, (self.sigma1, self.sigma2)):
-            d2 = (rows - np.float32(r)) ** 2 + (cols - np.float32(c)) ** 2
-            out *= 1.0 - np.exp(-d2 / np.float32(2.0 * sigma * sigma))
+            # a 2-D Gaussian is the outer product of two 1-D ones: H + W exps, not H * W
+            k = np.float32(-0.5 / (sigma * sigma))
+            along_rows = np.exp(k * (rows - np.float32(r)) ** 2)
+            along_cols = np.exp(k * (cols - np.float32(c)) ** 2)
+            out *= 1.0 - np.outer(along_rows, along_cols)
         return out
 
     def state_dict(self) -> dict[str, np.ndarray]:

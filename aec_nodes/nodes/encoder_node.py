@@ -149,17 +149,16 @@ class EncoderNode(Node):
         # lock-step runs stay deterministic.
         self._publish("features", self._features_pub, result.pooled[None, :], stamp)
         self._publish("reward", self._reward_pub, row, stamp)
-        last = self._last_of_fixation(frame)
-        if last:  # the K bases the maps use, copied before the update starts
+        if self._last_of_fixation(frame):
+            # before the update starts: the maps use the bases this frame was encoded with, and
+            # the saccade (the head waits for it) comes sooner without the update beside them
             bases = self.encoder.coarse_bases
             subset = feature_subset(len(bases), self.cfg.n_saliency_features, self._subset_rng)
-            saliency_bases = bases[subset]
+            self._publish_responses(left, right, bases[subset], stamp)
         if self.cfg.learn:
             self._learning = self._learner.submit(
                 self.encoder.learn_frame, pending, new_fixation=new_fixation
             )
-        if last:
-            self._publish_responses(left, right, saliency_bases, stamp)
         self.checkpoints.frame_done(frame)
 
     def _on_repeat(self, frame: int) -> None:
