@@ -12,8 +12,8 @@ Speed: projections for all units are one ``(2N, dim) @ (dim, n)`` product; resid
 from ``|x|^2 - |c|^2`` and the update from two matrix products, so the ``n x N x dim`` residual
 tensor is never built. What lies between the products (responses, best unit, posterior, update
 weights, the 2x2 mixing and the orthonormalisation) is a handful of compiled loops (numba), one
-pass over each array instead of one numpy call per operation; they release the GIL, so a node's
-update thread overlaps with the rest of its process.
+pass over each array instead of one numpy call per operation; they release the GIL, so other
+threads of a process run alongside.
 """
 
 from __future__ import annotations

@@ -2,12 +2,11 @@
 
 Subscribes ``/head/left/image_raw`` and ``/head/right/image_raw`` (``mono8``), pairs them by
 exact stamp and runs :meth:`aec_nodes.agent.AecEncoder.encode_frame` on each pair, publishes,
-then learns from it (:meth:`~aec_nodes.agent.AecEncoder.learn_frame`) on a worker thread, so the
-rest of the graph (and, on the last frame of a fixation, the response maps) work on the frame
-during the basis update; numpy releases the GIL in the heavy parts, so this overlaps even when
-all nodes share one process. The next frame, a checkpoint or shutdown wait for the update, so a
-lock-step run learns exactly as the sequential ``observe`` would. Publishes, stamped with the
-pair's stamp (README topic table):
+then learns from it (:meth:`~aec_nodes.agent.AecEncoder.learn_frame`), so the rest of the graph
+works on the frame during the basis update, and a lock-step run learns exactly as the sequential
+``observe`` would. (A worker thread for the update was no faster with one process per node and
+cost ~4 ms more CPU per frame when all nodes share one process: the two threads fought over the
+GIL.) Publishes, stamped with the pair's stamp (README topic table):
 
 - ``/aec/vergence_features``: ``32FC1`` 1 x 972, scaled pooled responses [coarse, medium, fine].
 - ``/aec/reward``: ``32FC1`` 1 x 4, [reward = -E_avg, E_coarse, E_medium, E_fine].
@@ -20,7 +19,6 @@ pair's stamp (README topic table):
 from __future__ import annotations
 
 import dataclasses
-from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -80,8 +78,6 @@ class EncoderNode(Node):
         encoder_rng, _ = np.random.default_rng(self.cfg.seed).spawn(2)
         self.encoder = AecEncoder(AgentConfig(), encoder_rng)
         self._subset_rng = np.random.default_rng([self.cfg.seed, SUBSET_STREAM])
-        self._learner = ThreadPoolExecutor(max_workers=1, thread_name_prefix="encoder-learn")
-        self._learning: Future | None = None
         self.checkpoints = Checkpointer(self, self.cfg, self._state_parts)
         initial = load_initial(self, self.cfg)
         if initial is not None:
@@ -102,19 +98,7 @@ class EncoderNode(Node):
                 lambda msg, side=side: self._on_image(side, msg), FRAME_QOS,
             )  # fmt: skip
 
-    def destroy_node(self) -> None:
-        self._finish_learning()
-        self._learner.shutdown()
-        super().destroy_node()
-
-    def _finish_learning(self) -> None:
-        """Wait for the pending basis update (re-raises its error here, in the node's thread)."""
-        if self._learning is not None:
-            learning, self._learning = self._learning, None
-            learning.result()
-
     def _state_parts(self) -> dict:
-        self._finish_learning()
         node = {"subset_rng": rng_state(self._subset_rng), "frames": self.checkpoints.frames}
         return {"encoder": self.encoder.state_dict(), "node": node}
 
@@ -138,27 +122,24 @@ class EncoderNode(Node):
         # a gap (frames the head skipped): the previous frame seen is then not this one's past.
         new_fixation = frame % self.cfg.frames_per_fixation == 0 or frame != self._last_frame + 1
         self._last_frame = frame
-        self._finish_learning()
         result, pending = self.encoder.encode_frame(left, right, learn=self.cfg.learn)
         errors = result.errors
         row = np.array(
             [[result.reward, errors["coarse"], errors["medium"], errors["fine"]]], np.float32
         )
-        # Publish first, learn after: the policy, saliency and head work on this frame while the
-        # bases update; every output depends only on the bases before this frame's update, so
-        # lock-step runs stay deterministic.
+        # Publish first, learn after: in a graph of processes the policy, saliency and head work
+        # on this frame while the bases update; every output depends only on the bases before
+        # this frame's update, so lock-step runs stay deterministic.
         self._publish("features", self._features_pub, result.pooled[None, :], stamp)
         self._publish("reward", self._reward_pub, row, stamp)
         if self._last_of_fixation(frame):
-            # before the update starts: the maps use the bases this frame was encoded with, and
-            # the saccade (the head waits for it) comes sooner without the update beside them
+            # before the update: the maps use the bases this frame was encoded with, and the
+            # saccade the head waits for does not wait for the update too
             bases = self.encoder.coarse_bases
             subset = feature_subset(len(bases), self.cfg.n_saliency_features, self._subset_rng)
             self._publish_responses(left, right, bases[subset], stamp)
         if self.cfg.learn:
-            self._learning = self._learner.submit(
-                self.encoder.learn_frame, pending, new_fixation=new_fixation
-            )
+            self.encoder.learn_frame(pending, new_fixation=new_fixation)
         self.checkpoints.frame_done(frame)
 
     def _on_repeat(self, frame: int) -> None:
