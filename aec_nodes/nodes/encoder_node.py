@@ -5,8 +5,8 @@ exact stamp and runs :meth:`aec_nodes.agent.AecEncoder.encode_frame` on each pai
 then learns from it (:meth:`~aec_nodes.agent.AecEncoder.learn_frame`), so the rest of the graph
 works on the frame during the basis update, and a lock-step run learns exactly as the sequential
 ``observe`` would. (A worker thread for the update was no faster with one process per node and
-cost ~4 ms more CPU per frame when all nodes share one process: the two threads fought over the
-GIL.) Publishes, stamped with the pair's stamp (README topic table):
+cost 1.5-2 ms more CPU per frame when all nodes share one process: the two threads contend for
+the GIL.) Publishes, stamped with the pair's stamp (README topic table):
 
 - ``/aec/vergence_features``: ``32FC1`` 1 x 972, scaled pooled responses [coarse, medium, fine].
 - ``/aec/reward``: ``32FC1`` 1 x 4, [reward = -E_avg, E_coarse, E_medium, E_fine].
