@@ -25,7 +25,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import Image  # noqa: E402
 
 from aec_nodes.bagio import BagReader  # noqa: E402
-from aec_nodes.ros_io import stamp_to_ns  # noqa: E402
+from aec_nodes.ros_io import FRAME_PERIOD_NS, stamp_to_ns  # noqa: E402
 from test_graph import FPF, FRAMES, GraphRun  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -49,7 +49,11 @@ def _recorded(bag: Path) -> dict[str, dict[int, bytes]]:
     with BagReader(bag) as reader:
         topics = {t.name: t.count for t in reader.topics}
         assert set(EYES + OUTPUTS) <= set(topics), topics
-        assert topics[EYES[0]] == topics["/head/joint_states"], "eye images were decimated"
+        # every frame's eyes from frame 0 on (decimation would leave 9 in 10 out); counting
+        # against another topic is racy at start and stop
+        eye_frames = sorted({stamp_to_ns(m.header.stamp) // FRAME_PERIOD_NS
+                             for _, m in reader.decoded([EYES[0]])})
+        assert eye_frames == list(range(len(eye_frames))), "eye images were decimated"
         by_topic = defaultdict(list)
         for message, msg in reader.decoded(OUTPUTS):
             stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
