@@ -21,6 +21,7 @@
   <!-- aec_nodes provides aec_nodes.ros_io, the message conversions the head node uses. -->
   <exec_depend>aec_nodes</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <!-- pybullet, gymnasium and scikit-image have no apt packages; rosdep installs them with pip. -->
