@@ -11,8 +11,8 @@ and once composed on one executor, and times the same schedule with the in-proce
     graph_processes_fps: X      graph_composed_fps: Y      in_process_fps: Z
     composed_over_in_process: Y / Z
 
-plus each mode's per-round values and each process's CPU milliseconds per frame (``processes_cpu_ms_per_frame_<node>``,
-``composed_cpu_ms_per_frame_composed``): on a shared machine wall-clock frames/s swing with the
+plus each mode's per-round values and each process's CPU milliseconds per frame
+(``processes_cpu_ms_per_frame_<node>``, ``composed_cpu_ms_per_frame_composed``): on a shared machine wall-clock frames/s swing with the
 load, CPU per frame much less, and it shows which process the critical path runs through.
 
 ``--profile`` also runs the composed graph inside this process under cProfile and prints where

@@ -76,6 +76,7 @@ def stereo_scene(
 SCENES = ("pairs", "synthetic")
 PAPER_SCENES = 20  # Fig. 4 scenes of the paper-text maps: CC to +-0.01
 RELEASED_SCENES = 6  # its full-resolution maps take ~5 s per scene; its CC varies by < 0.01
+SCENES_PER_VARIANT = {"paper": PAPER_SCENES, "released": RELEASED_SCENES}
 
 
 def fig4_scenes(kind: str, n: int, rng: np.random.Generator):  # noqa: ANN201
@@ -222,9 +223,10 @@ def figures(
     rng = np.random.default_rng(seed)
     b = seeded_bases(DEFAULT_TRAIN_FRAMES, seed) if bases is None else bases
     out = {"saliency_ms_median": saliency_ms(b, rng)}
-    for name, variant, n in (("fig4_cc_25_features", "paper", PAPER_SCENES),
-                             ("fig4_cc_25_features_released", "released", RELEASED_SCENES)):
-        curve = fig4_curve([25], bases=b, variant=variant, scenes=scenes, n_scenes=n, seed=seed + 1)
+    for name, variant in (("fig4_cc_25_features", "paper"),
+                          ("fig4_cc_25_features_released", "released")):
+        curve = fig4_curve([25], bases=b, variant=variant, scenes=scenes,
+                           n_scenes=SCENES_PER_VARIANT[variant], seed=seed + 1)
         out[name] = float(curve["cc_mean"][0])
     return out
 
@@ -255,8 +257,7 @@ def main(argv: list[str] | None = None) -> None:
         ks = np.unique(np.round(np.logspace(0, np.log10(N_SUBSPACES), 12)).astype(int))
         for variant in ("paper", "released"):
             curve = fig4_curve(ks, bases=bases, variant=variant, scenes=a.scenes,
-                               n_scenes=PAPER_SCENES if variant == "paper" else RELEASED_SCENES,
-                               seed=a.seed + 1)
+                               n_scenes=SCENES_PER_VARIANT[variant], seed=a.seed + 1)
             for k, m, ci in zip(curve["k"], curve["cc_mean"], curve["cc_ci95"]):
                 print(f"fig4_{variant}_cc_k{k}: {m:.4f} +- {ci:.4f}")
 

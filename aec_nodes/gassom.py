@@ -22,7 +22,8 @@ from dataclasses import dataclass, fields
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+
+from aec_nodes._compiled import jit as _jit
 
 __all__ = ["GassomConfig", "Encoding", "Gassom"]
 
@@ -102,11 +103,7 @@ def _gauss(sq: np.ndarray, sigma: float) -> np.ndarray:
     return np.where(g > 1e-20, g, 0.0)
 
 
-# Compiled loops: float32 arrays in, results written into given arrays. fastmath without the
-# finite-math flags, so a NaN or inf input stays visible instead of being assumed away; numpy's
-# error model (x / 0 = inf) spares the zero-division checks that keep loops from vectorising.
-_FASTMATH_KEEPING_NAN_INF = {"nsz", "arcp", "contract", "afn", "reassoc"}
-_jit = njit(cache=True, nogil=True, error_model="numpy", fastmath=_FASTMATH_KEEPING_NAN_INF)
+# Compiled loops (aec_nodes._compiled): float32 arrays in, results written into given arrays.
 
 
 @_jit

@@ -24,7 +24,8 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from numba import njit
+
+from aec_nodes._compiled import jit
 
 __all__ = [
     "PATCH_SIZE",
@@ -186,8 +187,7 @@ def _normalise_halves(halves: np.ndarray) -> np.ndarray:
     return halves.reshape(*halves.shape[:-2], 2 * d)
 
 
-@njit(cache=True, nogil=True, error_model="numpy",
-      fastmath={"nsz", "arcp", "contract", "afn", "reassoc"})  # as aec_nodes.gassom: NaN stays
+@jit
 def _normalise_pairs(pairs):  # noqa: ANN001, ANN202
     """Normalise (n, 2, d) float32 pairs in place, one pass per half (sums in float64)."""
     n, _, d = pairs.shape
@@ -229,7 +229,7 @@ def _binocular_halves(eyes: np.ndarray, stride: int) -> np.ndarray:
     return halves.reshape(*lead, rows * cols, 2, PATCH_SIZE * PATCH_SIZE)
 
 
-@njit(cache=True, nogil=True)
+@jit
 def _copy_windows(eyes, stride, cols, out):  # noqa: ANN001, ANN202
     """``out[s, p, e]`` = the row-major window of eye ``e`` of stack ``s`` at position ``p``."""
     for s in range(out.shape[0]):

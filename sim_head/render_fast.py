@@ -155,9 +155,9 @@ def render_view(
         ``image`` uint8 (H, W), ``depth`` float32 (H, W) (z along the optical axis, ``inf``
         where empty; ``None`` unless ``with_depth``) and ``inv_depth`` float32 (H, W).
     """
-    scene = planes if isinstance(planes, Scene) else Scene(tuple(planes))
+    scene = planes if isinstance(planes, Scene) else Scene(tuple(planes))  # Scene's default: 128
     if fill_value is None:
-        fill_value = scene.fill_value if isinstance(planes, Scene) else 128
+        fill_value = scene.fill_value
     h, w = camera.height, camera.width
     fx, fy, cx, cy = camera.fx, camera.fy, camera.cx, camera.cy
     f_min = min(fx, fy)
