@@ -192,7 +192,9 @@ def test_saccades_every_fixation_and_scenes_on_schedule(runs) -> None:
     maps = list(dict.fromkeys(_frames(topics["/aec/saliency_map"])))
     assert maps and all(f % FPF == FPF - 1 for f in maps)
     responses = list(dict.fromkeys(_frames(topics["/aec/saliency_responses"])))
-    assert responses == maps
+    # every fixation's maps answered, up to the checkpoint the run was stopped after (at the
+    # stop, a last frame's responses may be recorded without its map)
+    assert [f for f in responses if f < FRAMES] == [f for f in maps if f < FRAMES]
     # saccades end every fixation but those after which a new scene starts
     fixations = [(f, int(m.point.z)) for f, (_, m) in zip(_frames(topics["/aec/fixation"]), topics["/aec/fixation"])]
     for frame, index in fixations:

@@ -9,6 +9,10 @@ sim_head:
     stall_timeout: 2.0
     scene_split: train
     start_after_node: recorder  # frame 0 once the recorder subscribes: the bag starts at frame 0
+    # ... to a topic of every node: in a graph of processes the recorder can discover one node
+    # seconds after the others, and a short run's bag then lacked that node's topics entirely
+    start_after_topics: [/head/left/image_raw, /head/command, /aec/vergence_features,
+                         /aec/saliency_map, /aec/vergence_policy, /aec/fixation]
 encoder:
   ros__parameters:
     seed: 0
