@@ -7,14 +7,21 @@ subclasses with "expected ..., got ..." messages, so a callback can log the reas
 message instead of crashing. Received images are returned as zero-copy views of the message
 buffer; outgoing images can reuse a previous message's buffer, so a node publishing every frame
 allocates nothing per frame.
+
+The graph's own nodes move ``sensor_msgs/Image`` as serialized CDR (``image_cdr`` to publish,
+a ``raw=True`` subscription + ``parse_image`` to receive): the same messages on the wire, but
+rclpy's conversion between a Python ``Image`` and its C struct, ~60-100 us per 320x240 frame
+per subscriber, is skipped (measured: a take went from 82 to 19 us).
 """
 
 from __future__ import annotations
 
 import array
 import math
+import struct
 import sys
 from collections.abc import Iterable, Mapping, Sequence
+from typing import NamedTuple
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -29,11 +36,14 @@ __all__ = [
     "LATCHED_QOS",
     "JointCommandError",
     "MessageFormatError",
+    "RawImage",
     "array_to_image",
     "camera_info_msg",
     "frame_stamp",
+    "image_cdr",
     "image_to_array",
     "joint_state_msg",
+    "parse_image",
     "parse_joint_command",
     "stamp_to_frame",
     "stamp_to_ns",
@@ -109,7 +119,7 @@ def stamp_to_frame(stamp: Time, *, period_ns: int = FRAME_PERIOD_NS) -> int:
 
 
 def image_to_array(
-    msg: Image,
+    msg: Image | RawImage,
     *,
     encoding: str | None = None,
     shape: tuple[int, int] | None = None,
@@ -170,16 +180,7 @@ def array_to_image(
     (one copy, no allocation); rclpy converts the message synchronously on ``publish``, so
     reusing it for the next frame is safe.
     """
-    if pixels.ndim != 2:
-        msg = f"expected a 2-D (height, width) array, got shape {pixels.shape}"
-        raise ValueError(msg)
-    if pixels.dtype == np.uint8:
-        encoding = "mono8"
-    elif pixels.dtype == np.float32:
-        encoding = "32FC1"
-    else:
-        msg = f"expected dtype uint8 (mono8) or float32 (32FC1), got {pixels.dtype}"
-        raise ValueError(msg)
+    encoding = _encoding_of(pixels)
     height, width = pixels.shape
     step = width * pixels.dtype.itemsize
     image = out if out is not None else Image()
@@ -197,6 +198,90 @@ def array_to_image(
     image.header.stamp = stamp
     image.header.frame_id = frame_id
     return image
+
+
+def _encoding_of(pixels: np.ndarray) -> str:
+    """The Image encoding of a 2-D uint8 / float32 array (ValueError for anything else)."""
+    if pixels.ndim != 2:
+        msg = f"expected a 2-D (height, width) array, got shape {pixels.shape}"
+        raise ValueError(msg)
+    for encoding, dtype in _ENCODINGS.items():
+        if pixels.dtype == dtype:
+            return encoding
+    msg = f"expected dtype uint8 (mono8) or float32 (32FC1), got {pixels.dtype}"
+    raise ValueError(msg)
+
+
+# XCDR1 as rmw_fastrtps writes it: a 4-byte encapsulation header (0x0001 = little endian), then
+# the fields, each aligned to its size counted from the end of that header.
+_CDR_LE = b"\x00\x01\x00\x00"
+
+
+class ImageHeader(NamedTuple):
+    stamp: Time
+    frame_id: str
+
+
+class RawImage(NamedTuple):
+    """A serialized ``sensor_msgs/Image`` read in place (``parse_image``): the Image fields the
+    nodes use, ``data`` a view of the received buffer; :func:`image_to_array` takes it as it
+    takes an ``Image``."""
+
+    header: ImageHeader
+    height: int
+    width: int
+    encoding: str
+    is_bigendian: int
+    step: int
+    data: memoryview
+
+
+def image_cdr(pixels: np.ndarray, *, stamp: Time, frame_id: str = "") -> bytes:
+    """The serialized ``sensor_msgs/Image`` of :func:`array_to_image`'s message, for
+    ``Publisher.publish(bytes)``; one copy of the pixels."""
+    encoding = _encoding_of(pixels)
+    height, width = pixels.shape
+    step = width * pixels.dtype.itemsize
+    fid, enc = frame_id.encode() + b"\0", encoding.encode() + b"\0"
+    # stamp, frame_id (uint32 length counting the NUL, then the bytes); aligned to 4: height,
+    # width, encoding; is_bigendian (one byte); aligned to 4: step, data (uint32 length, bytes).
+    return b"".join((
+        _CDR_LE, struct.pack("<iII", stamp.sec, stamp.nanosec, len(fid)), fid, bytes(-len(fid) % 4),
+        struct.pack("<III", height, width, len(enc)), enc, bytes((_HOST_BIG_ENDIAN,)),
+        bytes(-(len(enc) + 1) % 4), struct.pack("<II", step, step * height),
+        np.ascontiguousarray(pixels).data,
+    ))  # fmt: skip
+
+
+def parse_image(data: bytes) -> RawImage:
+    """Read a serialized ``sensor_msgs/Image`` (a ``raw=True`` subscription's message).
+
+    Raises
+    ------
+    MessageFormatError
+        If the bytes are not a complete CDR-encoded Image.
+    """
+    view = memoryview(data)
+    try:
+        order = "<" if view[1] & 1 else ">"  # encapsulation 0x0001: little endian
+        sec, nanosec, n = struct.unpack_from(order + "iII", view, 4)
+        frame_id = bytes(view[16 : 16 + n - 1]).decode()
+        at = 16 + n + (-n % 4)
+        height, width, n = struct.unpack_from(order + "III", view, at)
+        encoding = bytes(view[at + 12 : at + 11 + n]).decode()
+        at += 12 + n
+        is_bigendian = view[at]
+        at += 1 + (-(n + 1) % 4)
+        step, size = struct.unpack_from(order + "II", view, at)
+        at += 8
+    except (IndexError, struct.error, UnicodeDecodeError) as exc:
+        msg = f"expected a serialized sensor_msgs/Image, got {len(view)} bytes that do not parse: {exc}"
+        raise MessageFormatError(msg) from None
+    if at + size != len(view):
+        msg = f"expected a serialized sensor_msgs/Image of {at + size} bytes, got {len(view)}"
+        raise MessageFormatError(msg)
+    header = ImageHeader(Time(sec=sec, nanosec=nanosec), frame_id)
+    return RawImage(header, height, width, encoding, is_bigendian, step, view[at:])
 
 
 def parse_joint_command(msg: JointState, known: Iterable[str]) -> dict[str, float]:

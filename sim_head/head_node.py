@@ -52,9 +52,9 @@ from aec_nodes.ros_io import (
     LATCHED_QOS,
     JointCommandError,
     MessageFormatError,
-    array_to_image,
     camera_info_msg,
     frame_stamp,
+    image_cdr,
     joint_state_msg,
     parse_joint_command,
     stamp_to_frame,
@@ -226,10 +226,10 @@ class HeadNode(Node):
         )
         self.create_service(Trigger, "/head/randomize_scene", self._on_randomize_scene)
 
-        # Messages are allocated once and refilled each frame (image buffers included).
+        # Messages are allocated once and refilled each frame; images go out serialized.
         cam = self.sim.camera
-        self._images = {eye: Image() for eye in EYE_FRAMES}
-        self._depths = {eye: Image() for eye in EYE_FRAMES}
+        self._images: dict[str, bytes] = {}
+        self._depths: dict[str, bytes] = {}
         self._infos = {
             eye: camera_info_msg(cam.K, width=cam.width, height=cam.height, frame_id=frame)
             for eye, frame in EYE_FRAMES.items()
@@ -278,7 +278,7 @@ class HeadNode(Node):
         self._frame = frame
         self._clock_msg.clock = stamp
         for eye, pixels in (("left", left), ("right", right)):
-            array_to_image(pixels, stamp=stamp, frame_id=EYE_FRAMES[eye], out=self._images[eye])
+            self._images[eye] = image_cdr(pixels, stamp=stamp, frame_id=EYE_FRAMES[eye])
         pose = self.sim.pose
         joint_state_msg(
             {n: getattr(pose, f) for n, f in _POSE_FIELDS.items()},
@@ -297,7 +297,7 @@ class HeadNode(Node):
         self._fixation_msg.header.stamp = stamp
         if self._depth_pubs:
             for eye, depth in zip(EYE_FRAMES, self.sim.depth_images()):
-                array_to_image(depth, stamp=stamp, frame_id=EYE_FRAMES[eye], out=self._depths[eye])
+                self._depths[eye] = image_cdr(depth, stamp=stamp, frame_id=EYE_FRAMES[eye])
         if self._scene_pending:
             self._scene_pending = False
             self._scene_pub.publish(Header(stamp=stamp, frame_id=self.sim.scene.label))

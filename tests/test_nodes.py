@@ -19,6 +19,7 @@ from aec_nodes.ros_io import (  # noqa: E402
     array_to_image,
     camera_info_msg,
     frame_stamp,
+    image_cdr,
     joint_state_msg,
     stamp_to_frame,
 )
@@ -242,6 +243,7 @@ def test_encoder_publishes_stamped_features_rewards_maps_and_checkpoints(ros, ca
     pubs[1].publish(array_to_image(right[:100, :100].copy(), stamp=frame_stamp(0)))  # wrong size
     bad = array_to_image(right.astype(np.float32), stamp=frame_stamp(0))  # wrong encoding
     pubs[1].publish(bad)
+    pubs[0].publish(image_cdr(left, stamp=frame_stamp(0))[:-9])  # truncated on the wire
     for frame in range(1, 4):
         left, right = _eyes(rng)
         for pub, eye in zip(pubs, (left, right)):
@@ -249,6 +251,7 @@ def test_encoder_publishes_stamped_features_rewards_maps_and_checkpoints(ros, ca
     spin_until(ros, lambda: len(got["reward"]) >= 3 and len(got["responses"]) >= 2, timeout=30)
     err = capfd.readouterr().err
     assert "expected equal eye sizes" in err and "expected encoding 'mono8'" in err
+    assert "expected a serialized sensor_msgs/Image of" in err
     assert [stamp_to_frame(m.header.stamp) for m in got["reward"]] == [1, 2, 3]
     assert [stamp_to_frame(m.header.stamp) for m in got["responses"]] == [1, 3]
     reward = np.frombuffer(got["reward"][0].data, np.float32)

@@ -58,6 +58,35 @@ def test_padded_rows_and_foreign_byte_order_are_read_correctly():
     np.testing.assert_array_equal(back, pixels)
 
 
+@pytest.mark.parametrize("frame_id", ["", "a", "ab", "abc", "left_camera_optical_frame", "h\u00e9ad"])
+@pytest.mark.parametrize(
+    "pixels",
+    [np.arange(35, dtype=np.uint8).reshape(5, 7), np.linspace(-1, 1, 12, dtype=np.float32).reshape(3, 4),
+     np.asfortranarray(np.arange(6, dtype=np.float32).reshape(2, 3))],
+    ids=["mono8", "32FC1", "fortran-order"],
+)
+def test_hand_serialized_images_match_rclpy(pixels, frame_id):
+    """``image_cdr`` / ``parse_image`` (the nodes' fast path) against rclpy's own serializer:
+    every string length changes the padding the fields after it need."""
+    stamp = ros_io.frame_stamp(123)
+    expected = ros_io.array_to_image(pixels, stamp=stamp, frame_id=frame_id)
+    assert deserialize_message(ros_io.image_cdr(pixels, stamp=stamp, frame_id=frame_id), Image) == expected
+    raw = ros_io.parse_image(serialize_message(expected))
+    assert raw.header == (stamp, frame_id)
+    assert (raw.height, raw.width, raw.encoding, raw.step) == (
+        expected.height, expected.width, expected.encoding, expected.step)
+    np.testing.assert_array_equal(ros_io.image_to_array(raw), pixels)
+
+
+def test_truncated_or_padded_serialized_images_are_rejected():
+    data = ros_io.image_cdr(np.zeros((4, 6), np.uint8), stamp=ros_io.frame_stamp(1), frame_id="eye")
+    n = len(data)
+    for bad, reason in [(data[:30], "do not parse"), (data[:-1], f"of {n} bytes, got {n - 1}"),
+                        (data + b"\0", f"of {n} bytes, got {n + 1}"), (b"", "got 0 bytes")]:
+        with pytest.raises(ros_io.MessageFormatError, match=reason):
+            ros_io.parse_image(bad)
+
+
 def _image(**fields):
     base = dict(height=2, width=3, encoding="mono8", step=3)
     base.update(fields)

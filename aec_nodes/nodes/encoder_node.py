@@ -38,8 +38,9 @@ from aec_nodes.nodes.common import (
 from aec_nodes.ros_io import (
     FRAME_QOS,
     MessageFormatError,
-    array_to_image,
+    image_cdr,
     image_to_array,
+    parse_image,
     stamp_to_frame,
 )
 from aec_nodes.saliency import VARIANTS, feature_subset, response_maps
@@ -90,20 +91,21 @@ class EncoderNode(Node):
         self._features_pub = self.create_publisher(Image, "/aec/vergence_features", FRAME_QOS)
         self._reward_pub = self.create_publisher(Image, "/aec/reward", FRAME_QOS)
         self._responses_pub = self.create_publisher(Image, "/aec/saliency_responses", FRAME_QOS)
-        self._msgs = {"features": Image(), "reward": Image(), "responses": Image()}
+        self._sent: dict[str, bytes] = {}  # the last serialized message of each output
         self._joiner = StampJoiner(("left", "right"), self._on_pair, self._on_repeat)
         for side in ("left", "right"):
             self.create_subscription(
                 Image, f"/head/{side}/image_raw",
-                lambda msg, side=side: self._on_image(side, msg), FRAME_QOS,
+                lambda data, side=side: self._on_image(side, data), FRAME_QOS, raw=True,
             )  # fmt: skip
 
     def _state_parts(self) -> dict:
         node = {"subset_rng": rng_state(self._subset_rng), "frames": self.checkpoints.frames}
         return {"encoder": self.encoder.state_dict(), "node": node}
 
-    def _on_image(self, side: str, msg: Image) -> None:
+    def _on_image(self, side: str, data: bytes) -> None:
         try:
+            msg = parse_image(data)
             pixels = image_to_array(msg, encoding="mono8")
             frame = stamp_to_frame(msg.header.stamp)
         except MessageFormatError as exc:
@@ -144,10 +146,12 @@ class EncoderNode(Node):
 
     def _on_repeat(self, frame: int) -> None:
         """The head re-sent frame ``frame``: answer again, without learning from it twice."""
-        self._features_pub.publish(self._msgs["features"])
-        self._reward_pub.publish(self._msgs["reward"])
+        outputs = [("features", self._features_pub), ("reward", self._reward_pub)]
         if self._last_of_fixation(frame):
-            self._responses_pub.publish(self._msgs["responses"])
+            outputs.append(("responses", self._responses_pub))
+        for key, pub in outputs:
+            if key in self._sent:  # nothing was sent for a frame dropped as malformed
+                pub.publish(self._sent[key])
 
     def _last_of_fixation(self, frame: int) -> bool:
         return frame % self.cfg.frames_per_fixation == self.cfg.frames_per_fixation - 1
@@ -161,10 +165,8 @@ class EncoderNode(Node):
         self._publish("responses", self._responses_pub, maps.reshape(k * rows, cols), stamp)
 
     def _publish(self, key: str, pub, pixels: np.ndarray, stamp) -> None:
-        self._msgs[key] = array_to_image(
-            np.ascontiguousarray(pixels, dtype=np.float32), stamp=stamp, out=self._msgs[key]
-        )
-        pub.publish(self._msgs[key])
+        self._sent[key] = image_cdr(pixels.astype(np.float32, copy=False), stamp=stamp)
+        pub.publish(self._sent[key])
 
 
 def main(args: list[str] | None = None) -> None:

@@ -33,6 +33,7 @@ from aec_nodes.ros_io import (
     MessageFormatError,
     image_to_array,
     joint_state_msg,
+    parse_image,
     stamp_to_frame,
 )
 from aec_nodes.saccades import InhibitionOfReturn, pixel_to_gaze_offset, sample_target
@@ -76,7 +77,7 @@ class SaccadeSchedulerNode(Node):
         self._joiner = StampJoiner(("joints", "saliency"), self._on_saccade_frame, self._resend)
         self.create_subscription(JointState, "/head/joint_states", self._on_joints, FRAME_QOS)
         self.create_subscription(CameraInfo, "/head/left/camera_info", self._on_info, FRAME_QOS)
-        self.create_subscription(Image, "/aec/saliency_map", self._on_saliency, FRAME_QOS)
+        self.create_subscription(Image, "/aec/saliency_map", self._on_saliency, FRAME_QOS, raw=True)
 
     def _last_of_fixation(self, frame: int) -> bool:
         return frame % self.cfg.frames_per_fixation == self.cfg.frames_per_fixation - 1
@@ -113,8 +114,9 @@ class SaccadeSchedulerNode(Node):
         else:
             self._publish_command(self._hold, msg.header.stamp)
 
-    def _on_saliency(self, msg: Image) -> None:
+    def _on_saliency(self, data: bytes) -> None:
         try:
+            msg = parse_image(data)
             saliency = image_to_array(msg, encoding="32FC1")
             frame = stamp_to_frame(msg.header.stamp)
         except MessageFormatError as exc:

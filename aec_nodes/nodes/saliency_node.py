@@ -25,8 +25,10 @@ from aec_nodes.nodes.common import declare_config, param, spin_node
 from aec_nodes.ros_io import (
     FRAME_QOS,
     MessageFormatError,
-    array_to_image,
+    RawImage,
+    image_cdr,
     image_to_array,
+    parse_image,
     stamp_to_frame,
 )
 from aec_nodes.saliency import KINDS, VARIANTS, SaliencyConfig, make_saliency
@@ -64,18 +66,21 @@ class SaliencyNode(Node):
         self._shape = (self.cfg.image_height, self.cfg.image_width)
         self._centre = (self.cfg.image_height // 2, self.cfg.image_width // 2)
         self._pub = self.create_publisher(Image, "/aec/saliency_map", FRAME_QOS)
-        self._out = Image()
+        self._out: bytes | None = None  # the last map sent, serialized
         self._last_frame = -1
         if self.cfg.kind in BINOCULAR:
             self.create_subscription(
-                Image, "/aec/saliency_responses", self._on_responses, FRAME_QOS
+                Image, "/aec/saliency_responses", self._on_responses, FRAME_QOS, raw=True
             )
         else:
-            self.create_subscription(Image, "/head/left/image_raw", self._on_left, FRAME_QOS)
+            self.create_subscription(
+                Image, "/head/left/image_raw", self._on_left, FRAME_QOS, raw=True
+            )
 
-    def _on_responses(self, msg: Image) -> None:
+    def _on_responses(self, data: bytes) -> None:
         k = self.cfg.n_features
         try:
+            msg = parse_image(data)
             stacked = image_to_array(msg, encoding="32FC1")
             frame = stamp_to_frame(msg.header.stamp)
             if stacked.shape[0] % k:
@@ -89,8 +94,9 @@ class SaliencyNode(Node):
         maps = stacked.reshape(k, stacked.shape[0] // k, stacked.shape[1])
         self._publish(self._model(maps=maps, fixation=self._centre), msg)
 
-    def _on_left(self, msg: Image) -> None:
+    def _on_left(self, data: bytes) -> None:
         try:
+            msg = parse_image(data)
             left = image_to_array(msg, encoding="mono8", shape=self._shape)
             frame = stamp_to_frame(msg.header.stamp)
         except MessageFormatError as exc:
@@ -105,20 +111,18 @@ class SaliencyNode(Node):
         if frame > self._last_frame:
             self._last_frame = frame
             return False
-        if frame == self._last_frame:
+        if frame == self._last_frame and self._out is not None:
             self._pub.publish(self._out)
         return True
 
-    def _publish(self, saliency: np.ndarray, source: Image) -> None:
+    def _publish(self, saliency: np.ndarray, source: RawImage) -> None:
         if saliency.shape != self._shape:
             self.get_logger().error(
                 f"{self.cfg.kind} saliency: expected shape {self._shape}, got {saliency.shape};"
                 " check image_width/image_height"
             )
             return
-        self._out = array_to_image(
-            saliency.astype(np.float32, copy=False), stamp=source.header.stamp, out=self._out
-        )
+        self._out = image_cdr(saliency.astype(np.float32, copy=False), stamp=source.header.stamp)
         self._pub.publish(self._out)
 
 

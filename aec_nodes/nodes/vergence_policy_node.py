@@ -34,9 +34,10 @@ from aec_nodes.ros_io import (
     COMMAND_QOS,
     FRAME_QOS,
     MessageFormatError,
-    array_to_image,
+    image_cdr,
     image_to_array,
     joint_state_msg,
+    parse_image,
     stamp_to_frame,
 )
 
@@ -96,19 +97,22 @@ class VergencePolicyNode(Node):
 
         self._command_pub = self.create_publisher(JointState, "/head/command", COMMAND_QOS)
         self._policy_pub = self.create_publisher(Image, "/aec/vergence_policy", FRAME_QOS)
-        self._command, self._policy_msg = JointState(), Image()
+        self._command, self._policy_msg = JointState(), b""
         self._joiner = StampJoiner(
             ("features", "reward", "joints"), self._on_frame, self._on_repeat
         )
-        self.create_subscription(Image, "/aec/vergence_features", self._on_features, FRAME_QOS)
-        self.create_subscription(Image, "/aec/reward", self._on_reward, FRAME_QOS)
+        self.create_subscription(
+            Image, "/aec/vergence_features", self._on_features, FRAME_QOS, raw=True
+        )
+        self.create_subscription(Image, "/aec/reward", self._on_reward, FRAME_QOS, raw=True)
         self.create_subscription(JointState, "/head/joint_states", self._on_joints, FRAME_QOS)
 
     def _state_parts(self) -> dict:
         return {"policy": self.policy.state_dict(), "node": {"frames": self.checkpoints.frames}}
 
-    def _row(self, topic: str, msg: Image, width: int) -> tuple[int, np.ndarray] | None:
+    def _row(self, topic: str, data: bytes, width: int) -> tuple[int, np.ndarray] | None:
         try:
+            msg = parse_image(data)
             row = image_to_array(msg, encoding="32FC1", shape=(1, width))
             frame = stamp_to_frame(msg.header.stamp)
         except MessageFormatError as exc:
@@ -119,13 +123,13 @@ class VergencePolicyNode(Node):
             return None
         return frame, row[0]
 
-    def _on_features(self, msg: Image) -> None:
-        got = self._row("/aec/vergence_features", msg, N_FEATURES)
+    def _on_features(self, data: bytes) -> None:
+        got = self._row("/aec/vergence_features", data, N_FEATURES)
         if got is not None:
             self._joiner.put(got[0], "features", got[1])
 
-    def _on_reward(self, msg: Image) -> None:
-        got = self._row("/aec/reward", msg, 4)
+    def _on_reward(self, data: bytes) -> None:
+        got = self._row("/aec/reward", data, 4)
         if got is not None:
             self._joiner.put(got[0], "reward", float(got[1][0]))
 
@@ -151,14 +155,15 @@ class VergencePolicyNode(Node):
         self._command = joint_state_msg({VERGENCE: target}, stamp=stamp, out=self._command)
         self._command_pub.publish(self._command)
         row = np.concatenate([[float(action)], probs]).astype(np.float32)[None, :]
-        self._policy_msg = array_to_image(row, stamp=stamp, out=self._policy_msg)
+        self._policy_msg = image_cdr(row, stamp=stamp)
         self._policy_pub.publish(self._policy_msg)
         self.checkpoints.frame_done(frame)
 
     def _on_repeat(self, _frame: int) -> None:
         """The head re-sent the last frame: answer again, without learning from it twice."""
-        self._command_pub.publish(self._command)
-        self._policy_pub.publish(self._policy_msg)
+        if self._policy_msg:  # something was answered before
+            self._command_pub.publish(self._command)
+            self._policy_pub.publish(self._policy_msg)
 
 
 def main(args: list[str] | None = None) -> None:
