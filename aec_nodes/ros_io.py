@@ -9,9 +9,10 @@ buffer; outgoing images can reuse a previous message's buffer, so a node publish
 allocates nothing per frame.
 
 The graph's own nodes move ``sensor_msgs/Image`` as serialized CDR (``image_cdr`` to publish,
-a ``raw=True`` subscription + ``parse_image`` to receive): the same messages on the wire, but
-rclpy's conversion between a Python ``Image`` and its C struct, ~60-100 us per 320x240 frame
-per subscriber, is skipped (measured: a take went from 82 to 19 us).
+a ``raw=True`` subscription + ``parse_image`` to receive) and read ``JointState`` the same way
+(``parse_joint_state``): the same messages on the wire, without rclpy's conversion between
+Python messages and C structs (measured per take: a 320x240 image 82 -> 19 us, a JointState
+19 -> 6 us; lock-step pays it on the critical path for every message of every frame).
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ __all__ = [
     "JointCommandError",
     "MessageFormatError",
     "RawImage",
+    "RawJointState",
     "array_to_image",
     "camera_info_msg",
     "frame_stamp",
@@ -44,6 +46,7 @@ __all__ = [
     "image_to_array",
     "joint_state_msg",
     "parse_image",
+    "parse_joint_state",
     "parse_joint_command",
     "stamp_to_frame",
     "stamp_to_ns",
@@ -277,11 +280,59 @@ def parse_image(data: bytes) -> RawImage:
     except (IndexError, struct.error, UnicodeDecodeError) as exc:
         msg = f"expected a serialized sensor_msgs/Image, got {len(view)} bytes that do not parse: {exc}"
         raise MessageFormatError(msg) from None
-    if at + size != len(view):
+    if at + size > len(view):  # serializers may pad the end, never cut it
         msg = f"expected a serialized sensor_msgs/Image of {at + size} bytes, got {len(view)}"
         raise MessageFormatError(msg)
     header = ImageHeader(Time(sec=sec, nanosec=nanosec), frame_id)
-    return RawImage(header, height, width, encoding, is_bigendian, step, view[at:])
+    return RawImage(header, height, width, encoding, is_bigendian, step, view[at : at + size])
+
+
+class RawJointState(NamedTuple):
+    """A serialized ``sensor_msgs/JointState`` read by :func:`parse_joint_state`."""
+
+    header: ImageHeader
+    name: list[str]
+    position: tuple[float, ...]
+    velocity: tuple[float, ...]
+    effort: tuple[float, ...]
+
+
+def parse_joint_state(data: bytes) -> RawJointState:
+    """Read a serialized ``sensor_msgs/JointState`` (a ``raw=True`` subscription's message);
+    :func:`parse_joint_command` takes the result as it takes a ``JointState``.
+
+    Raises
+    ------
+    MessageFormatError
+        If the bytes are not a complete CDR-encoded JointState.
+    """
+    view = memoryview(data)
+    try:
+        order = "<" if view[1] & 1 else ">"
+        sec, nanosec, n = struct.unpack_from(order + "iII", view, 4)
+        frame_id = bytes(view[16 : 16 + n - 1]).decode()
+        at = 16 + n + (-n % 4)
+        (count,) = struct.unpack_from(order + "I", view, at)
+        at += 4
+        names = []
+        for _ in range(count):  # each a uint32 length (aligned to 4) and the bytes with a NUL
+            at += -at % 4
+            (n,) = struct.unpack_from(order + "I", view, at)
+            names.append(bytes(view[at + 4 : at + 3 + n]).decode())
+            at += 4 + n
+        arrays = []
+        for _ in range(3):  # position, velocity, effort: uint32 count, doubles aligned to 8
+            at += -at % 4
+            (n,) = struct.unpack_from(order + "I", view, at)
+            at += 4
+            at += -(at - 4) % 8 if n else 0
+            arrays.append(struct.unpack_from(f"{order}{n}d", view, at))
+            at += 8 * n
+    except (IndexError, struct.error, UnicodeDecodeError) as exc:
+        msg = f"expected a serialized sensor_msgs/JointState, got {len(view)} bytes that do not parse: {exc}"
+        raise MessageFormatError(msg) from None
+    header = ImageHeader(Time(sec=sec, nanosec=nanosec), frame_id)
+    return RawJointState(header, names, *arrays)
 
 
 def parse_joint_command(msg: JointState, known: Iterable[str]) -> dict[str, float]:

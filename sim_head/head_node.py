@@ -57,6 +57,7 @@ from aec_nodes.ros_io import (
     image_cdr,
     joint_state_msg,
     parse_joint_command,
+    parse_joint_state,
     stamp_to_frame,
 )
 from sim_head.head import RENDERERS, HeadConfig, HeadSimulator
@@ -222,7 +223,7 @@ class HeadNode(Node):
         )
         self._scene_pub = self.create_publisher(Header, "/head/scene", LATCHED_QOS)
         self._command_sub = self.create_subscription(
-            JointState, "/head/command", self._on_command, COMMAND_QOS
+            JointState, "/head/command", self._on_command, COMMAND_QOS, raw=True
         )
         self.create_service(Trigger, "/head/randomize_scene", self._on_randomize_scene)
 
@@ -400,9 +401,10 @@ class HeadNode(Node):
 
     # -- inputs -----------------------------------------------------------------------------------
 
-    def _on_command(self, msg: JointState) -> None:
+    def _on_command(self, data: bytes) -> None:
         lockstep = self.config.mode == "lockstep"
         try:
+            msg = parse_joint_state(data)
             targets = parse_joint_command(msg, JOINT_NAMES)
             # Only lock-step reads the stamp; in real time the latest command wins.
             frame = stamp_to_frame(msg.header.stamp) if lockstep else self._frame

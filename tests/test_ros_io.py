@@ -78,13 +78,39 @@ def test_hand_serialized_images_match_rclpy(pixels, frame_id):
     np.testing.assert_array_equal(ros_io.image_to_array(raw), pixels)
 
 
-def test_truncated_or_padded_serialized_images_are_rejected():
-    data = ros_io.image_cdr(np.zeros((4, 6), np.uint8), stamp=ros_io.frame_stamp(1), frame_id="eye")
+def test_truncated_serialized_images_are_rejected_and_end_padding_ignored():
+    pixels = np.arange(24, dtype=np.uint8).reshape(4, 6)
+    data = ros_io.image_cdr(pixels, stamp=ros_io.frame_stamp(1), frame_id="eye")
     n = len(data)
     for bad, reason in [(data[:30], "do not parse"), (data[:-1], f"of {n} bytes, got {n - 1}"),
-                        (data + b"\0", f"of {n} bytes, got {n + 1}"), (b"", "got 0 bytes")]:
+                        (b"", "got 0 bytes")]:
         with pytest.raises(ros_io.MessageFormatError, match=reason):
             ros_io.parse_image(bad)
+    np.testing.assert_array_equal(ros_io.image_to_array(ros_io.parse_image(data + bytes(3))), pixels)
+
+
+@pytest.mark.parametrize("frame_id", ["", "head", "abcde"])
+@pytest.mark.parametrize("names", [[], ["eyes_vergence"], ["eyes_tilt", "eyes_version"], ["a", "bb", "ccc", "dddd"]])
+@pytest.mark.parametrize("with_velocity", [False, True])
+def test_serialized_joint_states_parse_like_rclpy(frame_id, names, with_velocity):
+    msg = ros_io.joint_state_msg({n: 0.25 + i for i, n in enumerate(names)},
+                                 stamp=ros_io.frame_stamp(77), frame_id=frame_id)  # fmt: skip
+    msg.velocity = [1.5] * len(names) if with_velocity else []
+    msg.effort = [-2.0] * len(names)
+    raw = ros_io.parse_joint_state(serialize_message(msg))
+    assert raw.header == (msg.header.stamp, frame_id) and raw.name == names
+    assert (list(raw.position), list(raw.velocity), list(raw.effort)) == (
+        list(msg.position), list(msg.velocity), list(msg.effort))
+    if names:
+        assert ros_io.parse_joint_command(raw, names) == ros_io.parse_joint_command(msg, names)
+
+
+def test_truncated_serialized_joint_states_are_rejected():
+    msg = ros_io.joint_state_msg({"eyes_tilt": 0.1}, stamp=ros_io.frame_stamp(3))
+    data = serialize_message(msg)
+    for cut in (0, 10, 30, 40):
+        with pytest.raises(ros_io.MessageFormatError, match="JointState"):
+            ros_io.parse_joint_state(data[:cut])
 
 
 def _image(**fields):

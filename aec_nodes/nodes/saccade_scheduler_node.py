@@ -23,6 +23,7 @@ import rclpy
 from geometry_msgs.msg import PointStamped
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_srvs.srv import Trigger
 
@@ -34,6 +35,7 @@ from aec_nodes.ros_io import (
     image_to_array,
     joint_state_msg,
     parse_image,
+    parse_joint_state,
     stamp_to_frame,
 )
 from aec_nodes.saccades import InhibitionOfReturn, pixel_to_gaze_offset, sample_target
@@ -68,6 +70,7 @@ class SaccadeSchedulerNode(Node):
         self._ior = InhibitionOfReturn(sigma1=self.cfg.ior_sigma1, sigma2=self.cfg.ior_sigma2)
         self._hold: tuple[float, float] | None = None  # (tilt, version) commanded
         self._K: np.ndarray | None = None
+        self._info: bytes | None = None  # the latest left camera_info, not yet parsed
         self._command = JointState()
         self._command_pub = self.create_publisher(JointState, "/head/command", COMMAND_QOS)
         self._fixation_pub = self.create_publisher(PointStamped, "/aec/fixation", FRAME_QOS)
@@ -75,22 +78,40 @@ class SaccadeSchedulerNode(Node):
         self._last_frame = -1  # last frame answered (or being answered)
         self._scene_pending = False
         self._joiner = StampJoiner(("joints", "saliency"), self._on_saccade_frame, self._resend)
-        self.create_subscription(JointState, "/head/joint_states", self._on_joints, FRAME_QOS)
-        self.create_subscription(CameraInfo, "/head/left/camera_info", self._on_info, FRAME_QOS)
+        self.create_subscription(
+            JointState, "/head/joint_states", self._on_joints, FRAME_QOS, raw=True
+        )
+        self.create_subscription(
+            CameraInfo, "/head/left/camera_info", self._on_info, FRAME_QOS, raw=True
+        )
         self.create_subscription(Image, "/aec/saliency_map", self._on_saliency, FRAME_QOS, raw=True)
 
     def _last_of_fixation(self, frame: int) -> bool:
         return frame % self.cfg.frames_per_fixation == self.cfg.frames_per_fixation - 1
 
-    def _on_info(self, msg: CameraInfo) -> None:
-        K = np.asarray(msg.k, dtype=np.float64).reshape(3, 3)
-        if not (np.all(np.isfinite(K)) and K[0, 0] > 0 and K[1, 1] > 0):
-            self.get_logger().warning(f"dropping /head/left/camera_info: expected a pinhole K, got {msg.k}")
-            return
-        self._K = K
+    def _on_info(self, data: bytes) -> None:
+        self._info = data  # parsed by _intrinsics, on saccade frames only (it comes every frame)
 
-    def _on_joints(self, msg: JointState) -> None:
+    def _intrinsics(self) -> np.ndarray | None:
+        """K of the latest valid left camera_info (None before the first)."""
+        data, self._info = self._info, None
+        if data is None:
+            return self._K
         try:
+            k = deserialize_message(data, CameraInfo).k
+        except RuntimeError as exc:  # rclpy's RMWError: not a CameraInfo
+            self.get_logger().warning(f"dropping /head/left/camera_info: {exc}")
+            return self._K
+        K = np.asarray(k, dtype=np.float64).reshape(3, 3)
+        if not (np.all(np.isfinite(K)) and K[0, 0] > 0 and K[1, 1] > 0):
+            self.get_logger().warning(f"dropping /head/left/camera_info: expected a pinhole K, got {k}")
+            return self._K
+        self._K = K
+        return K
+
+    def _on_joints(self, data: bytes) -> None:
+        try:
+            msg = parse_joint_state(data)
             frame = stamp_to_frame(msg.header.stamp)
             names = list(msg.name)
             pose = (msg.position[names.index(TILT)], msg.position[names.index(VERSION)])
@@ -137,17 +158,18 @@ class SaccadeSchedulerNode(Node):
             self._ior.reset()
             self._change_scene(fixation, stamp)
             return
-        if self._K is None:
+        K = self._intrinsics()
+        if K is None:
             self.get_logger().warning(f"frame {frame}: no camera_info yet; holding gaze")
             self._publish_command(self._hold, stamp)
             return
         saliency = got["saliency"]
-        centre = (float(self._K[1, 2]), float(self._K[0, 2]))  # (row, col) of the optical axis
+        centre = (float(K[1, 2]), float(K[0, 2]))  # (row, col) of the optical axis
         self._ior.push(centre)  # the fixation that ends now
         ior = self._ior.mask(saliency.shape)
         row, col = sample_target(saliency * ior, self._rng, fallback=ior)
         self._ior.shift(centre[1] - col, centre[0] - row)  # the target moves to the centre
-        d_version, d_tilt = pixel_to_gaze_offset(col, row, self._K)
+        d_version, d_tilt = pixel_to_gaze_offset(col, row, K)
         self._hold = (float(tilt + d_tilt), float(version + d_version))
         point = PointStamped()
         point.header.stamp = stamp

@@ -38,6 +38,7 @@ from aec_nodes.ros_io import (
     image_to_array,
     joint_state_msg,
     parse_image,
+    parse_joint_state,
     stamp_to_frame,
 )
 
@@ -105,7 +106,9 @@ class VergencePolicyNode(Node):
             Image, "/aec/vergence_features", self._on_features, FRAME_QOS, raw=True
         )
         self.create_subscription(Image, "/aec/reward", self._on_reward, FRAME_QOS, raw=True)
-        self.create_subscription(JointState, "/head/joint_states", self._on_joints, FRAME_QOS)
+        self.create_subscription(
+            JointState, "/head/joint_states", self._on_joints, FRAME_QOS, raw=True
+        )
 
     def _state_parts(self) -> dict:
         return {"policy": self.policy.state_dict(), "node": {"frames": self.checkpoints.frames}}
@@ -133,8 +136,9 @@ class VergencePolicyNode(Node):
         if got is not None:
             self._joiner.put(got[0], "reward", float(got[1][0]))
 
-    def _on_joints(self, msg: JointState) -> None:
+    def _on_joints(self, data: bytes) -> None:
         try:
+            msg = parse_joint_state(data)
             frame = stamp_to_frame(msg.header.stamp)
             vergence = msg.position[list(msg.name).index(VERGENCE)]
         except (MessageFormatError, ValueError, IndexError) as exc:
