@@ -5,7 +5,8 @@ Parameters (all read-only: they are frozen into :class:`HeadNodeConfig` at start
 
 * ``lockstep`` (training, deterministic for a seed): publish frame k, then render frame k+1 only
   once, for every joint in ``lockstep_joints``, a ``/head/command`` stamped with frame k's stamp
-  arrived. Commands for older frames are dropped with a warning. Frame 0 waits until a commander
+  arrived; with ``frames_per_fixation`` N > 1 the gaze joints (tilt, version) are awaited only
+  on the last frame of each fixation (k % N == N - 1), where the saccade scheduler answers. Commands for older frames are dropped with a warning. Frame 0 waits until a commander
   is connected (and ``start_after_node``, e.g. the recorder, subscribes to the
   ``start_after_topics``: the left eye and the commands by default); a missing
   answer is reported every ``stall_timeout`` seconds and frame k is published again unchanged
@@ -71,6 +72,7 @@ HEAD_FRAME = "head"
 # The URDF's optical frames (sim_head/urdf/icub_head.urdf).
 EYE_FRAMES = {"left": "left_camera_optical_frame", "right": "right_camera_optical_frame"}
 _POSE_FIELDS = dict(zip(JOINT_NAMES, ("tilt", "version", "vergence")))
+GAZE_JOINTS = ("eyes_tilt", "eyes_version")  # moved by saccades only
 _START_POLL_S = 0.02
 _CLAMP_WARNING_PERIOD_S = 1.0
 MODES = ("lockstep", "realtime")
@@ -95,6 +97,14 @@ class HeadNodeConfig:
     )
     lockstep_joints: tuple[str, ...] = param(
         JOINT_NAMES, "joints that must be commanded for frame k before frame k+1 is rendered"
+    )
+    frames_per_fixation: int = param(
+        1,
+        "lock-step: eyes_tilt and eyes_version are awaited only on the last frame of each "
+        "fixation of this many frames (the saccade scheduler's frames_per_fixation, with its "
+        "hold_every_frame false); 1 = on every frame",
+        low=1,
+        high=10000,
     )
     stall_timeout: float = param(
         5.0,
@@ -145,6 +155,13 @@ class HeadNodeConfig:
             msg = (
                 "The 'lockstep_joints' parameter must name at least one joint in lockstep mode."
                 " Got []."
+            )
+            raise ValueError(msg)
+        if self.mode == "lockstep" and self.frames_per_fixation > 1 and set(joints) <= set(GAZE_JOINTS):
+            msg = (
+                "The 'lockstep_joints' parameter must name a joint besides the gaze joints "
+                f"{list(GAZE_JOINTS)} when frames_per_fixation > 1 (frames within a fixation "
+                f"await only the others). Got {list(joints)}."
             )
             raise ValueError(msg)
         object.__setattr__(self, "lockstep_joints", joints)
@@ -374,7 +391,7 @@ class HeadNode(Node):
         waited = time.monotonic() - self._last_progress
         if waited < self.config.stall_timeout:
             return
-        missing = [j for j in self.config.lockstep_joints if j not in self._answered]
+        missing = [j for j in self._awaited_joints() if j not in self._answered]
         commanders = self._command_sub.get_publisher_count()
         if self._frame < 0:
             awaited = self.config.start_after_node
@@ -429,10 +446,17 @@ class HeadNode(Node):
         if not lockstep:
             return
         self._answered.update(targets)
-        if all(j in self._answered for j in self.config.lockstep_joints):
+        if all(j in self._answered for j in self._awaited_joints()):
             self._answered.clear()
             self._apply_targets()
             self._publish_frame(self._frame + 1)
+
+    def _awaited_joints(self) -> tuple[str, ...]:
+        """The joints lock-step waits for before rendering the frame after the current one."""
+        n = self.config.frames_per_fixation
+        if n == 1 or self._frame % n == n - 1:
+            return self.config.lockstep_joints
+        return tuple(j for j in self.config.lockstep_joints if j not in GAZE_JOINTS)
 
     def _on_randomize_scene(
         self, request: Trigger.Request, response: Trigger.Response

@@ -77,7 +77,7 @@ class GraphRun:
             f"recorder.output={self.bag}", "sim_head.stall_timeout=1.0",
             f"saccade_scheduler.fixations_per_scene={PER_SCENE}",
             *(f"{n}.seed={seed}" for n in ("sim_head", "encoder", "vergence_policy", "saccade_scheduler")),
-            *(f"{n}.frames_per_fixation={FPF}" for n in ("encoder", "saliency", "vergence_policy", "saccade_scheduler")),
+            *(f"{n}.frames_per_fixation={FPF}" for n in ("sim_head", "encoder", "saliency", "vergence_policy", "saccade_scheduler")),
             *(f"{n}.checkpoint_dir={self.ckpt}" for n in ("encoder", "vergence_policy")),
             *(f"{n}.checkpoint_every_frames={FRAMES}" for n in ("encoder", "vergence_policy")),
             *extra,
@@ -175,15 +175,18 @@ def test_graph_runs_cleanly_and_records_every_topic_with_consistent_stamps(runs)
         assert set(range(lo, hi + 1)) <= set(frames), f"{topic} misses frames in {lo}..{hi}"
     rewards = np.array([np.frombuffer(bytes(m.data), np.float32) for _, m in topics["/aec/reward"]])
     assert rewards.shape[1] == 4 and np.all(np.isfinite(rewards))
-    # a command per joint per frame, stamped with the frame it answers (the head went past
-    # every frame before its last, so they were all answered; the last two may be unrecorded)
+    # commands stamped with the frame they answer: vergence on every frame, the gaze on the
+    # last frame of each fixation only (the head went past every frame before its last, so
+    # they were all answered; the last two may be unrecorded)
     answered = Counter()
     for stamp, msg in topics["/head/command"]:
         for name in msg.name:
             answered[(stamp // 40_000_000, name)] += 1
     for frame in range(lo, head[-1] - 1):
-        for joint in ("eyes_tilt", "eyes_version", "eyes_vergence"):
-            assert answered[(frame, joint)] >= 1, (frame, joint)
+        saccade_frame = frame % FPF == FPF - 1
+        assert answered[(frame, "eyes_vergence")] >= 1, frame
+        for joint in ("eyes_tilt", "eyes_version"):
+            assert (answered[(frame, joint)] >= 1) == saccade_frame, (frame, joint)
 
 
 def test_saccades_every_fixation_and_scenes_on_schedule(runs) -> None:
@@ -234,9 +237,10 @@ def test_same_seed_gives_identical_weights_and_command_streams(runs, other) -> N
         return {f: sorted(set(v)) for f, v in by_frame.items()}
 
     ca, cb = commands(a), commands(b)
-    # frames whose commands from both commanders were recorded in both runs (a recorder may
-    # join a moment after frame 0)
-    common = sorted(f for f in set(ca) & set(cb) if len(ca[f]) == len(cb[f]) == 3)
+    # frames whose commands (vergence; the gaze too on saccade frames) were recorded in both
+    # runs (a recorder may join a moment after frame 0)
+    joints = {f: 3 if f % FPF == FPF - 1 else 1 for f in range(FRAMES)}
+    common = sorted(f for f in set(ca) & set(cb) if len(ca[f]) == len(cb[f]) == joints[f])
     assert len(common) >= FRAMES - 20, "the recorder missed too much of a run"
     assert [ca[f] for f in common] == [cb[f] for f in common]
 

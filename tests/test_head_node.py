@@ -175,6 +175,23 @@ def test_lockstep_renders_the_next_frame_only_after_every_awaited_joint(ros_grap
         assert client.next_frame()[0] == k + 1
 
 
+def test_gaze_is_awaited_only_on_the_last_frame_of_each_fixation(ros_graph):
+    """frames_per_fixation 3: frames 0, 1 need the vergence only, frame 2 the gaze too."""
+    _, client = ros_graph({"stall_timeout": 5.0, "frames_per_fixation": 3})
+    assert client.next_frame()[0] == 0
+    for k in (0, 1):
+        client.command(k, eyes_vergence=0.05)
+        assert client.next_frame()[0] == k + 1
+    client.command(2, eyes_vergence=0.05)
+    assert client.nothing_new(0.3, after=2), "frame 3 came before the saccade frame's gaze"
+    client.command(2, eyes_tilt=0.01, eyes_version=0.02)
+    frame, _, _, joints = client.next_frame()
+    assert frame == 3
+    np.testing.assert_allclose(joints.position, [0.01, 0.02, 0.05])
+    client.command(3, eyes_vergence=0.04)
+    assert client.next_frame()[0] == 4
+
+
 def test_frame_0_waits_until_the_awaited_node_subscribes_to_every_start_topic(ros_graph):
     """A recorder subscribes to /head/command only once a commander publishes it; frame 0 waits
     for that too, so the bag holds the first frames' commands (not only their images)."""
@@ -335,6 +352,8 @@ def test_config_built_without_ros_applies_the_same_rules():
         ({"stall_timeout": 1e4}, "'stall_timeout' parameter must be in [0.05, 3600.0]"),
         ({"lockstep_joints": ()}, "at least one joint in lockstep mode"),
         ({"start_after_topics": ("head/command",)}, "absolute topic names"),
+        ({"lockstep_joints": ("eyes_tilt", "eyes_version"), "frames_per_fixation": 10},
+         "a joint besides the gaze joints"),
     ]:
         with pytest.raises(ValueError) as err:
             HeadNodeConfig(**bad)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
@@ -215,6 +217,32 @@ def test_scheduler_holds_gaze_saccades_to_the_salient_pixel_and_changes_scenes(r
     assert scene_calls == [3], "the scene must change before the answer to frame 3 is sent"
     gaze = [dict(zip(c.name, c.position)) for c in commands]
     assert gaze[1] == gaze[2] == gaze[3], "the gaze chosen at frame 1 is held"
+
+
+def test_scheduler_without_hold_answers_only_the_saccade_frames(ros, spin_until) -> None:
+    from aec_nodes.nodes.saccade_scheduler_node import SaccadeSchedulerNode
+
+    _add(ros, SaccadeSchedulerNode, frames_per_fixation=2, fixations_per_scene=0,
+         hold_every_frame=False)  # fmt: skip
+    probe = _probe(ros)
+    commands: list[JointState] = []
+    joints = probe.create_publisher(JointState, "/head/joint_states", FRAME_QOS)
+    info = probe.create_publisher(CameraInfo, "/head/left/camera_info", FRAME_QOS)
+    saliency = probe.create_publisher(Image, "/aec/saliency_map", FRAME_QOS)
+    subs = [probe.create_subscription(JointState, "/head/command", commands.append, COMMAND_QOS)]
+    _wait_matched(spin_until, ros, [joints, info, saliency], subs)
+    pose = {"eyes_tilt": 0.01, "eyes_version": -0.02, "eyes_vergence": 0.05}
+    for frame in range(6):
+        stamp = frame_stamp(frame)
+        info.publish(camera_info_msg(K, width=320, height=240, frame_id="left", stamp=stamp))
+        joints.publish(joint_state_msg(pose, stamp=stamp))
+        if frame % 2 == 1:
+            saliency.publish(array_to_image(np.ones((240, 320), np.float32), stamp=stamp))
+            spin_until(ros, lambda: len(commands) > frame // 2)
+    settle = time.monotonic() + 0.3  # anything else would arrive by then
+    while time.monotonic() < settle:
+        ros.spin_once(timeout_sec=0.02)
+    assert [stamp_to_frame(c.header.stamp) for c in commands] == [1, 3, 5]
 
 
 def _eyes(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

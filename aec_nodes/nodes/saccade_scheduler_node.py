@@ -1,8 +1,10 @@
 """The ``saccade_scheduler`` node: fixation clock, inhibition of return, saccades, scene changes.
 
 Frame k (from the stamp of ``/head/joint_states``) belongs to fixation ``k // frames_per_fixation``.
-On every frame the node answers with a ``/head/command`` holding ``eyes_tilt`` and
-``eyes_version`` (so the head's lock-step can wait for it). On the last frame of a fixation it
+With ``hold_every_frame`` the node answers every frame with a ``/head/command`` holding
+``eyes_tilt`` and ``eyes_version`` (for a head whose lock-step awaits the gaze on every frame);
+without, only the last frame of each fixation (the head's ``frames_per_fixation`` set to the
+same N: the training graph, one message and one wake-up less per frame). On the last frame it
 waits for ``/aec/saliency_map`` of that frame, samples the next target from saliency x IOR
 (:func:`aec_nodes.saccades.sample_target`), converts the target pixel to a gaze change with the
 left ``camera_info`` K and commands it; the head renders the next frame there. It publishes the
@@ -58,6 +60,11 @@ class SaccadeSchedulerConfig:
     ior_sigma1: float = param(20.0, "IOR width around the last fixation, px (Eq. 20)", low=0.1)
     ior_sigma2: float = param(10.0, "IOR width around the one before, px (Eq. 21)", low=0.1)
     randomize_service: str = param("/head/randomize_scene", "std_srvs/Trigger scene change")
+    hold_every_frame: bool = param(
+        True,
+        "answer every frame with the held gaze (true), or only the last frame of each fixation "
+        "(false: for a head whose lock-step awaits the gaze there only, its frames_per_fixation)",
+    )
 
 
 class SaccadeSchedulerNode(Node):
@@ -125,15 +132,15 @@ class SaccadeSchedulerNode(Node):
             return
         if self._hold is None:
             self._hold = (float(pose[0]), float(pose[1]))
-        if frame <= self._last_frame and not self._last_of_fixation(frame):
+        if self._last_of_fixation(frame):
+            self._last_frame = max(self._last_frame, frame)
+            self._joiner.put(frame, "joints", (pose, msg.header.stamp))
+        elif self.cfg.hold_every_frame:
             if frame == self._last_frame:
                 self._resend(frame)
-            return
-        self._last_frame = max(self._last_frame, frame)
-        if self._last_of_fixation(frame):
-            self._joiner.put(frame, "joints", (pose, msg.header.stamp))
-        else:
-            self._publish_command(self._hold, msg.header.stamp)
+            elif frame > self._last_frame:
+                self._last_frame = frame
+                self._publish_command(self._hold, msg.header.stamp)
 
     def _on_saliency(self, data: bytes) -> None:
         try:

@@ -6,6 +6,7 @@ sim_head:
     renderer: fast
     seed: 0
     mode: lockstep
+    frames_per_fixation: 10  # the gaze is awaited on each fixation's last frame only
     stall_timeout: 2.0
     scene_split: train
     start_after_node: recorder  # frame 0 once the recorder subscribes: the bag starts at frame 0
@@ -38,6 +39,7 @@ saccade_scheduler:
     seed: 0
     frames_per_fixation: 10
     fixations_per_scene: 30
+    hold_every_frame: false  # answer the saccade frames only (sim_head.frames_per_fixation)
 recorder:
   ros__parameters:
     output: bags/train_head
