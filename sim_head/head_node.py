@@ -413,6 +413,10 @@ class HeadNode(Node):
             f"(t={stamp.sec}.{stamp.nanosec:09d}): no /head/command stamped with it for "
             f"{missing} yet ({commanders} command publisher(s) connected); "
             f"re-publishing frame {self._frame} unchanged"
+            + (" (a saccade scheduler with hold_every_frame false answers the gaze only on each "
+               "fixation's last frame: set this node's frames_per_fixation to its value)"
+               if missing and set(missing) <= set(GAZE_JOINTS) and self.config.frames_per_fixation == 1
+               else "")
         )
         self._send_current()
 
