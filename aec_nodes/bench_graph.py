@@ -1,6 +1,6 @@
 """Throughput of the whole training graph in lock-step, against the in-process driver.
 
-``python -m aec_nodes.bench_graph [--frames 600] [--rounds 3] [--warmup 40] [--saccades lbaim] [--profile]``
+``python -m aec_nodes.bench_graph [--frames 600] [--rounds 5] [--warmup 40] [--saccades lbaim] [--profile]``
 
 Runs ``ros_ws/graphs/train_head.yaml`` without the recorder (the head renders with the fast
 renderer, the four aec nodes learn) for ``warmup + frames`` frames, once as one process per node
@@ -217,7 +217,7 @@ def _in_process_child(args: argparse.Namespace) -> float:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m aec_nodes.bench_graph", description=__doc__.split("\n\n")[0])
     parser.add_argument("--frames", type=int, default=600, help="timed frames per run")
-    parser.add_argument("--rounds", type=int, default=3,
+    parser.add_argument("--rounds", type=int, default=5,
                         help="rounds of the three runs, interleaved (this machine's speed drifts "
                              "by a third within minutes; medians and per-round ratios absorb it)")
     parser.add_argument("--warmup", type=int, default=40, help="untimed frames first")

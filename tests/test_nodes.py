@@ -356,3 +356,29 @@ def test_vergence_policy_commands_current_plus_the_chosen_action(ros, spin_until
         assert commands[-1].position[0] == pytest.approx(np.clip(vergence + deltas[action], lo, hi))
         assert stamp_to_frame(commands[-1].header.stamp) == frame
         vergence = commands[-1].position[0]
+
+
+def test_a_callback_publishing_into_the_shutdown_ends_the_spin_cleanly(ros_domain_id) -> None:
+    """Ctrl-C shuts the context down; a timer callback already running then publishes into it
+    (seen in a clean-clone run of the real-time head): the node must stop, not crash."""
+    from std_msgs.msg import Empty
+
+    from aec_nodes.nodes.common import spin_events
+
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    node = rclpy.node.Node("shutdown_race", context=context)
+    pub = node.create_publisher(Empty, "/shutdown_race", 1)
+    calls = []
+
+    def tick() -> None:
+        calls.append(1)
+        context.try_shutdown()  # what rclpy's SIGINT handler does, at the worst moment
+        pub.publish(Empty())  # raises: the publisher's context is invalid
+
+    node.create_timer(0.01, tick)
+    try:
+        spin_events(node)  # returns once the context is shut down
+    finally:
+        node.destroy_node()
+    assert calls == [1]

@@ -231,7 +231,12 @@ def spin_events(node: Node) -> None:
     executor.add_node(node)
     try:
         while node.context.ok():
-            executor.spin_once(timeout_sec=0.1)
+            try:
+                executor.spin_once(timeout_sec=0.1)
+            except RuntimeError:  # rclpy's RCLError, e.g. "publisher's context is invalid"
+                if node.context.ok():
+                    raise
+                # Ctrl-C shut the context down while a callback was publishing: a clean stop
     finally:
         executor.remove_node(node)
 
