@@ -41,7 +41,9 @@ def generate_launch_description() -> LaunchDescription:
             node("aec_nodes", "vergence_policy", "vergence_policy", seed=seed),
             node("aec_nodes", "saccade_scheduler", "saccade_scheduler", seed=seed),
             # frame 0 waits for the recorder only when there is one (params: start_after_node)
-            node("sim_head", "sim_head_node", "sim_head", seed=seed, start_after_node=IfElseSubstitution(
-                LaunchConfiguration("record"), if_value="recorder", else_value="")),
+            # the head is the source of /clock, never a consumer (its timers run on steady time)
+            node("sim_head", "sim_head_node", "sim_head", seed=seed, use_sim_time=False,
+                 start_after_node=IfElseSubstitution(
+                     LaunchConfiguration("record"), if_value="recorder", else_value="")),
         ]
     )

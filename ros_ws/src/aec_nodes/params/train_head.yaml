@@ -3,6 +3,7 @@
 # and by launch/train_head.launch.py (ros2 launch): one source for both.
 sim_head:
   ros__parameters:
+    use_sim_time: false  # the head publishes /clock; subscribing to its own clock is a wasted take per frame
     renderer: fast
     seed: 0
     mode: lockstep
