@@ -13,8 +13,9 @@ Parameters (all read-only: they are frozen into :class:`HeadNodeConfig` at start
   (same stamp, same pixels), so a subscriber that connected late still gets it. Consumers must treat a repeated stamp as a duplicate.
 * ``realtime``: a 25 Hz steady timer renders with the latest commands, like a real camera.
 
-Per frame, in this order: ``/clock``, both eyes' ``image_raw`` + ``camera_info``,
-``/head/joint_states`` (the pose the frame was rendered at), ground truth, optional depth.
+Per frame, in this order: ``/clock``, both eyes' ``image_raw``, ``/head/joint_states`` (the
+pose the frame was rendered at), then ``camera_info``, ground truth and optional depth, each
+only while it has a subscriber (ground truth and depth are computed only then).
 Invalid parameters make the node refuse to start, naming the parameter and the reason; bad
 commands (non-finite, unknown joints, mismatched lengths, off-grid or stale stamps) are dropped
 with a warning and targets beyond the limits are clamped with a warning. Nothing crashes the node.
@@ -259,6 +260,7 @@ class HeadNode(Node):
         self._fixation_msg.header.frame_id = HEAD_FRAME
 
         self._frame = -1  # index of the last published frame; -1 before frame 0
+        self._extras_frame = -1  # the frame the ground truth / depth messages hold
         self._targets: dict[str, float] = {}
         self._answered: set[str] = set()
         self._last_progress = time.monotonic()
@@ -288,8 +290,8 @@ class HeadNode(Node):
     def _publish_frame(self, frame: int) -> None:
         """Render the current pose as frame ``frame`` and publish it (clock first).
 
-        What the lock-step answer waits for (the eyes, the pose) goes out before the ground
-        truth is computed, so the learners start on the frame while the head finishes it.
+        What the lock-step answer waits for (the eyes, the pose) goes out before the rest, so
+        the learners start on the frame while the head finishes it.
         """
         left, right = self.sim.render()
         stamp = frame_stamp(frame)
@@ -303,19 +305,8 @@ class HeadNode(Node):
             stamp=stamp, frame_id=HEAD_FRAME, out=self._joint_msg,
         )
         self._send_lockstep_inputs()
-        truth = self.sim.ground_truth()
         for eye in EYE_FRAMES:
             self._infos[eye].header.stamp = stamp
-        joint_state_msg(
-            {"eyes_vergence": truth["ideal_vergence"]},
-            stamp=stamp, frame_id=HEAD_FRAME, out=self._truth_msg,
-        )
-        point = self._fixation_msg.point
-        point.x, point.y, point.z = (float(c) for c in truth["fixation_point"])
-        self._fixation_msg.header.stamp = stamp
-        if self._depth_pubs:
-            for eye, depth in zip(EYE_FRAMES, self.sim.depth_images()):
-                self._depths[eye] = image_cdr(depth, stamp=stamp, frame_id=EYE_FRAMES[eye])
         if self._scene_pending:
             self._scene_pending = False
             self._scene_pub.publish(Header(stamp=stamp, frame_id=self.sim.scene.label))
@@ -334,12 +325,35 @@ class HeadNode(Node):
         self._last_progress = time.monotonic()
 
     def _send_rest(self) -> None:
+        """camera_info, ground truth and depth, each only to a topic with subscribers (the
+        ground truth and depth are computed only then, once per frame)."""
         for eye in EYE_FRAMES:
-            self._info_pubs[eye].publish(self._infos[eye])
-        self._truth_pub.publish(self._truth_msg)
-        self._fixation_pub.publish(self._fixation_msg)
-        for eye, pub in self._depth_pubs.items():
+            if self._info_pubs[eye].get_subscription_count():
+                self._info_pubs[eye].publish(self._infos[eye])
+        truth_pubs = [p for p in (self._truth_pub, self._fixation_pub) if p.get_subscription_count()]
+        depth_pubs = [(eye, p) for eye, p in self._depth_pubs.items() if p.get_subscription_count()]
+        if self._extras_frame != self._frame and (truth_pubs or depth_pubs):
+            self._extras_frame = self._frame
+            self._fill_extras()
+        for pub in truth_pubs:
+            pub.publish(self._truth_msg if pub is self._truth_pub else self._fixation_msg)
+        for eye, pub in depth_pubs:
             pub.publish(self._depths[eye])
+
+    def _fill_extras(self) -> None:
+        """Ground truth (and depth, if enabled) of the current frame into their messages."""
+        stamp = self._clock_msg.clock
+        truth = self.sim.ground_truth()
+        joint_state_msg(
+            {"eyes_vergence": truth["ideal_vergence"]},
+            stamp=stamp, frame_id=HEAD_FRAME, out=self._truth_msg,
+        )
+        point = self._fixation_msg.point
+        point.x, point.y, point.z = (float(c) for c in truth["fixation_point"])
+        self._fixation_msg.header.stamp = stamp
+        if self._depth_pubs:
+            for eye, depth in zip(EYE_FRAMES, self.sim.depth_images()):
+                self._depths[eye] = image_cdr(depth, stamp=stamp, frame_id=EYE_FRAMES[eye])
 
     def _apply_targets(self) -> None:
         """Move to the pending targets (clamped to the limits, with a warning)."""

@@ -107,6 +107,15 @@ class Client(Node):
         self.commands.publish(msg)
 
 
+def iter_queue(client: Client, topic: str, wait: float = 0.3) -> list:
+    """Everything received on ``topic`` so far (after ``wait`` seconds for stragglers)."""
+    time.sleep(wait)
+    q, out = client.frames[topic], []
+    while not q.empty():
+        out.append(q.get())
+    return out
+
+
 @pytest.fixture
 def ros_graph(ros_domain_id):
     """Factory ``(params, command=True) -> (head, client)`` on one executor thread; cleans up."""
@@ -173,6 +182,38 @@ def test_lockstep_renders_the_next_frame_only_after_every_awaited_joint(ros_grap
         assert client.nothing_new(0.05, after=k)
         client.command(k, eyes_tilt=0.0, eyes_version=0.02, eyes_vergence=0.05)
         assert client.next_frame()[0] == k + 1
+
+
+def test_ground_truth_is_computed_once_per_frame_even_when_the_frame_is_resent(ros_graph):
+    head, client = ros_graph({**VERGENCE_ONLY, "stall_timeout": 0.1})
+    computed: list[int] = []
+    real = head.sim.ground_truth
+    head.sim.ground_truth = lambda: computed.append(head.frame) or real()
+    assert client.next_frame()[0] == 0
+    time.sleep(0.5)  # stalled: frame 0 is re-published a few times
+    client.command(0, eyes_vergence=0.05)
+    assert client.next_frame()[0] == 1
+    truth = [ros_io.stamp_to_frame(m.header.stamp) for m in iter_queue(client, "/head/ground_truth/joint_states")]
+    assert 1 in truth and truth.count(0) >= 2, truth  # re-sent with the frame
+    assert computed and computed == sorted(set(computed)) and computed[-1] == 1
+
+
+def test_ground_truth_is_not_computed_without_subscribers(ros_graph):
+    head, client = ros_graph(VERGENCE_ONLY)
+    for sub in list(client.subscriptions):
+        if sub.topic_name == "/head/ground_truth/joint_states":
+            client.destroy_subscription(sub)
+    deadline = time.monotonic() + TIMEOUT
+    while head.count_subscribers("/head/ground_truth/joint_states") and time.monotonic() < deadline:
+        time.sleep(0.05)
+    computed: list[int] = []
+    real = head.sim.ground_truth
+    head.sim.ground_truth = lambda: computed.append(head.frame) or real()
+    frame = client.next_frame()[0]
+    for k in range(frame, frame + 3):
+        client.command(k, eyes_vergence=0.05)
+        assert client.next_frame()[0] == k + 1
+    assert computed == []
 
 
 def test_gaze_is_awaited_only_on_the_last_frame_of_each_fixation(ros_graph):
