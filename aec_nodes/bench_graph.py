@@ -11,7 +11,10 @@ and once composed on one executor, and times the same schedule with the in-proce
     graph_processes_fps: X      graph_composed_fps: Y      in_process_fps: Z
     composed_over_in_process: Y / Z
 
-plus each mode's per-round values and each process's CPU milliseconds per frame
+The graph is timed between two saccades by a monitor of ``/aec/fixation`` (one small message
+per fixation, arrival times), so the observer adds next to nothing to what it measures; a
+per-frame subscriber in another process did (every frame's reward also crossed processes).
+Also printed: each mode's per-round values and each process's CPU milliseconds per frame
 (``processes_cpu_ms_per_frame_<node>``, ``composed_cpu_ms_per_frame_composed``): on a shared machine wall-clock frames/s swing with the
 load, CPU per frame much less, and it shows which process the critical path runs through.
 
@@ -35,8 +38,9 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from geometry_msgs.msg import PointStamped
 
-from aec_nodes.experiment import GRAPH, ROOT, RewardMonitor, default_ros_env
+from aec_nodes.experiment import GRAPH, ROOT, FrameMonitor, default_ros_env
 from aec_nodes.tools.launch import (
     GraphSpec,
     apply_overrides,
@@ -102,24 +106,26 @@ def _process_name(pid: int, graph: GraphSpec) -> str:
     return "composed" if "aec_nodes.nodes.composed" in argv else Path(argv[0]).name
 
 
-def _timed(monitor: RewardMonitor, warmup: int, frames: int, launcher: subprocess.Popen,
+def _timed(monitor: FrameMonitor, warmup: int, frames: int, launcher: subprocess.Popen,
            timeout: float) -> tuple[float, dict[int, float]]:
-    """Frames/s between the first reward of frame ``warmup`` and of frame ``warmup + frames``,
-    and each launcher child's CPU milliseconds per frame over the same window."""
+    """Frames/s between the first saccade at or after frame ``warmup`` and the first at or
+    after ``warmup + frames`` (the monitor's arrival times), and each launcher child's CPU
+    milliseconds per frame over about the same window."""
     deadline = time.monotonic() + timeout
-    t0 = None
+    cpu0 = None
     while monitor.frame < warmup + frames:
         monitor.spin_for(0.05)
-        if t0 is None and monitor.frame >= warmup:
+        if cpu0 is None and monitor.frame >= warmup:
             pids = _descendants(launcher.pid)
-            cpu0 = _cpu_seconds(pids)
-            t0, f0 = time.perf_counter(), monitor.frame
+            cpu0, c0 = _cpu_seconds(pids), monitor.frame
         if launcher.poll() is not None or time.monotonic() > deadline:
             msg = f"the graph stopped or stalled at frame {monitor.frame}"
             raise RuntimeError(msg)
-    n = monitor.frame - f0
-    cpu1 = _cpu_seconds(pids)
-    return n / (time.perf_counter() - t0), {p: 1e3 * (cpu1[p] - cpu0[p]) / n for p in pids}
+    cpu1, c1 = _cpu_seconds(pids), monitor.frame
+    f0 = min(f for f in monitor.arrivals if f >= warmup)
+    f1 = max(monitor.arrivals)
+    fps = (f1 - f0) / (monitor.arrivals[f1] - monitor.arrivals[f0])
+    return fps, {p: 1e3 * (cpu1[p] - cpu0[p]) / (c1 - c0) for p in pids}
 
 
 def bench_graph(graph: GraphSpec, *, composed: bool, warmup: int, frames: int
@@ -134,7 +140,7 @@ def bench_graph(graph: GraphSpec, *, composed: bool, warmup: int, frames: int
         launcher = subprocess.Popen(argv + (["--composed"] if composed else []), stdout=log,
                                     stderr=subprocess.STDOUT, cwd=ROOT,
                                     preexec_fn=die_with_parent)  # fmt: skip
-        monitor = RewardMonitor()
+        monitor = FrameMonitor("/aec/fixation", PointStamped)  # tiny, every 10 frames
         try:
             fps, cpu = _timed(monitor, warmup, frames, launcher, 300.0)
             named = {_process_name(pid, graph): ms for pid, ms in cpu.items()}

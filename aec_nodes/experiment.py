@@ -38,7 +38,9 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ExperimentConfig", "RewardMonitor", "default_ros_env", "evaluate_checkpoint", "run_experiment", "main"]
+from aec_nodes.ros_io import header_stamp, image_to_array, parse_image, stamp_to_frame
+
+__all__ = ["ExperimentConfig", "FrameMonitor", "RewardMonitor", "default_ros_env", "evaluate_checkpoint", "run_experiment", "main"]
 
 ROOT = Path(__file__).resolve().parents[1]
 GRAPH = ROOT / "ros_ws" / "graphs" / "train_head.yaml"
@@ -217,48 +219,60 @@ def default_ros_env() -> None:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 
-class RewardMonitor:
-    """In-process rclpy subscriber of /aec/reward: frame index (from the stamp) and reward."""
+class FrameMonitor:
+    """In-process rclpy subscriber of a stamped topic (raw): the latest frame index (from the
+    header stamp) and when each frame's first message arrived (``time.perf_counter``)."""
 
-    def __init__(self) -> None:
+    def __init__(self, topic: str, msg_type: type) -> None:
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
         from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from sensor_msgs.msg import Image
-
-        from aec_nodes.ros_io import stamp_to_frame
 
         self._rclpy = rclpy
         self.context = Context()
         rclpy.init(context=self.context, args=[])
         self.node = Node("experiment_monitor", context=self.context)
         self.frame = -1
-        self._rewards: list[float] = []
+        self.arrivals: dict[int, float] = {}
         qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
-
-        def on_reward(msg: Image) -> None:
-            self.frame = max(self.frame, stamp_to_frame(msg.header.stamp))
-            self._rewards.append(float(np.frombuffer(msg.data, np.float32)[0]))
-
-        self.node.create_subscription(Image, "/aec/reward", on_reward, qos)
+        self.node.create_subscription(msg_type, topic, self._on_message, qos, raw=True)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+
+    def _on_message(self, data: bytes) -> None:
+        frame = stamp_to_frame(header_stamp(data))
+        self.arrivals.setdefault(frame, time.perf_counter())
+        self.frame = max(self.frame, frame)
 
     def spin_for(self, seconds: float) -> None:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             self.executor.spin_once(timeout_sec=max(0.0, min(0.1, end - time.monotonic())))
 
-    def take_rewards(self) -> list[float]:
-        out, self._rewards = self._rewards, []
-        return out
-
     def close(self) -> None:
         self.executor.shutdown()
         self.node.destroy_node()
         self._rclpy.shutdown(context=self.context)
+
+
+class RewardMonitor(FrameMonitor):
+    """:class:`FrameMonitor` of /aec/reward that also keeps the rewards, for the progress line."""
+
+    def __init__(self) -> None:
+        from sensor_msgs.msg import Image
+
+        self._rewards: list[float] = []
+        super().__init__("/aec/reward", Image)
+
+    def _on_message(self, data: bytes) -> None:
+        super()._on_message(data)
+        self._rewards.append(float(image_to_array(parse_image(data), encoding="32FC1")[0, 0]))
+
+    def take_rewards(self) -> list[float]:
+        out, self._rewards = self._rewards, []
+        return out
 
 
 def _stop(launcher: subprocess.Popen, timeout: float = 60.0) -> int:

@@ -42,6 +42,7 @@ __all__ = [
     "array_to_image",
     "camera_info_msg",
     "frame_stamp",
+    "header_stamp",
     "image_cdr",
     "image_to_array",
     "joint_state_msg",
@@ -239,6 +240,29 @@ class RawImage(NamedTuple):
     data: memoryview
 
 
+def _cdr_order(data: bytes | memoryview) -> str:
+    """The struct byte order of a serialized message (encapsulation 0x0001: little endian)."""
+    return "<" if data[1] & 1 else ">"
+
+
+def header_stamp(data: bytes) -> Time:
+    """The stamp of a serialized message whose first field is a ``std_msgs/Header`` (Image,
+    JointState, PointStamped, ...), without parsing the rest.
+
+    Raises
+    ------
+    MessageFormatError
+        If the bytes are too short to hold a header.
+    """
+    try:
+        order = _cdr_order(data)
+        sec, nanosec = struct.unpack_from(order + "iI", data, 4)
+    except (IndexError, struct.error) as exc:
+        msg = f"expected a serialized message with a header, got {len(data)} bytes: {exc}"
+        raise MessageFormatError(msg) from None
+    return Time(sec=sec, nanosec=nanosec)
+
+
 def image_cdr(pixels: np.ndarray, *, stamp: Time, frame_id: str = "") -> bytes:
     """The serialized ``sensor_msgs/Image`` of :func:`array_to_image`'s message, for
     ``Publisher.publish(bytes)``; one copy of the pixels."""
@@ -266,7 +290,7 @@ def parse_image(data: bytes) -> RawImage:
     """
     view = memoryview(data)
     try:
-        order = "<" if view[1] & 1 else ">"  # encapsulation 0x0001: little endian
+        order = _cdr_order(view)
         sec, nanosec, n = struct.unpack_from(order + "iII", view, 4)
         frame_id = bytes(view[16 : 16 + n - 1]).decode()
         at = 16 + n + (-n % 4)
@@ -308,7 +332,7 @@ def parse_joint_state(data: bytes) -> RawJointState:
     """
     view = memoryview(data)
     try:
-        order = "<" if view[1] & 1 else ">"
+        order = _cdr_order(view)
         sec, nanosec, n = struct.unpack_from(order + "iII", view, 4)
         frame_id = bytes(view[16 : 16 + n - 1]).decode()
         at = 16 + n + (-n % 4)

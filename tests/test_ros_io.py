@@ -216,3 +216,17 @@ def test_camera_info_projects_like_k():
     assert (info.width, info.height, info.header.frame_id) == (320, 240, "left_eye")
     with pytest.raises(ValueError, match="3x3"):
         ros_io.camera_info_msg(np.eye(4), width=1, height=1, frame_id="")
+
+
+def test_header_stamp_reads_any_stamped_message():
+    from geometry_msgs.msg import PointStamped
+
+    stamp = ros_io.frame_stamp(4321)
+    point = PointStamped()
+    point.header.stamp, point.header.frame_id = stamp, "left_eye"
+    joints = ros_io.joint_state_msg({"eyes_tilt": 0.5}, stamp=stamp)
+    image = ros_io.image_cdr(np.zeros((2, 2), np.uint8), stamp=stamp)
+    for data in (serialize_message(point), serialize_message(joints), image):
+        assert ros_io.header_stamp(data) == stamp
+    with pytest.raises(ros_io.MessageFormatError, match="with a header"):
+        ros_io.header_stamp(image[:9])
