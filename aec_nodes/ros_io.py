@@ -221,7 +221,7 @@ def _encoding_of(pixels: np.ndarray) -> str:
 _CDR_LE = b"\x00\x01\x00\x00"
 
 
-class ImageHeader(NamedTuple):
+class RawHeader(NamedTuple):
     stamp: Time
     frame_id: str
 
@@ -231,7 +231,7 @@ class RawImage(NamedTuple):
     nodes use, ``data`` a view of the received buffer; :func:`image_to_array` takes it as it
     takes an ``Image``."""
 
-    header: ImageHeader
+    header: RawHeader
     height: int
     width: int
     encoding: str
@@ -263,6 +263,14 @@ def header_stamp(data: bytes) -> Time:
     return Time(sec=sec, nanosec=nanosec)
 
 
+def _read_header(view: memoryview, order: str) -> tuple[RawHeader, int]:
+    """The ``std_msgs/Header`` a serialized message starts with, and the offset after it
+    (aligned to 4, where the next field of these messages starts)."""
+    sec, nanosec, n = struct.unpack_from(order + "iII", view, 4)
+    frame_id = bytes(view[16 : 16 + n - 1]).decode()
+    return RawHeader(Time(sec=sec, nanosec=nanosec), frame_id), 16 + n + (-n % 4)
+
+
 def image_cdr(pixels: np.ndarray, *, stamp: Time, frame_id: str = "") -> bytes:
     """The serialized ``sensor_msgs/Image`` of :func:`array_to_image`'s message, for
     ``Publisher.publish(bytes)``; one copy of the pixels."""
@@ -291,9 +299,7 @@ def parse_image(data: bytes) -> RawImage:
     view = memoryview(data)
     try:
         order = _cdr_order(view)
-        sec, nanosec, n = struct.unpack_from(order + "iII", view, 4)
-        frame_id = bytes(view[16 : 16 + n - 1]).decode()
-        at = 16 + n + (-n % 4)
+        header, at = _read_header(view, order)
         height, width, n = struct.unpack_from(order + "III", view, at)
         encoding = bytes(view[at + 12 : at + 11 + n]).decode()
         at += 12 + n
@@ -307,14 +313,13 @@ def parse_image(data: bytes) -> RawImage:
     if at + size > len(view):  # serializers may pad the end, never cut it
         msg = f"expected a serialized sensor_msgs/Image of {at + size} bytes, got {len(view)}"
         raise MessageFormatError(msg)
-    header = ImageHeader(Time(sec=sec, nanosec=nanosec), frame_id)
     return RawImage(header, height, width, encoding, is_bigendian, step, view[at : at + size])
 
 
 class RawJointState(NamedTuple):
     """A serialized ``sensor_msgs/JointState`` read by :func:`parse_joint_state`."""
 
-    header: ImageHeader
+    header: RawHeader
     name: list[str]
     position: tuple[float, ...]
     velocity: tuple[float, ...]
@@ -333,9 +338,7 @@ def parse_joint_state(data: bytes) -> RawJointState:
     view = memoryview(data)
     try:
         order = _cdr_order(view)
-        sec, nanosec, n = struct.unpack_from(order + "iII", view, 4)
-        frame_id = bytes(view[16 : 16 + n - 1]).decode()
-        at = 16 + n + (-n % 4)
+        header, at = _read_header(view, order)
         (count,) = struct.unpack_from(order + "I", view, at)
         at += 4
         names = []
@@ -355,7 +358,6 @@ def parse_joint_state(data: bytes) -> RawJointState:
     except (IndexError, struct.error, UnicodeDecodeError) as exc:
         msg = f"expected a serialized sensor_msgs/JointState, got {len(view)} bytes that do not parse: {exc}"
         raise MessageFormatError(msg) from None
-    header = ImageHeader(Time(sec=sec, nanosec=nanosec), frame_id)
     return RawJointState(header, names, *arrays)
 
 
