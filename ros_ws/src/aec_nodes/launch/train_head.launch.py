@@ -2,8 +2,9 @@
 
 The equivalent of ``aec-launch ros_ws/graphs/train_head.yaml`` for a real ROS 2 Jazzy install
 (colcon-built ``ros_ws``): the simulated head, the four aec nodes and the recorder, with the
-parameters of ``share/aec_nodes/params/train_head.yaml`` and sim time. Launch arguments override
-the saccade policy, the seed of every node and whether to record.
+parameters of ``share/aec_nodes/params/train_head.yaml``, use_sim_time included (true for the
+recorder, the one node that reads a clock). Launch arguments override the saccade policy, the
+seed of every node and whether to record.
 """
 
 from pathlib import Path
@@ -20,12 +21,12 @@ from launch_ros.parameter_descriptions import ParameterValue
 def generate_launch_description() -> LaunchDescription:
     params = str(Path(get_package_share_directory("aec_nodes")) / "params" / "train_head.yaml")
     seed = ParameterValue(LaunchConfiguration("seed"), value_type=int)
-    common = {"use_sim_time": True}
 
     def node(package: str, executable: str, name: str, **extra) -> Node:
+        # use_sim_time per node from the params file (only the recorder reads a clock)
         return Node(
             package=package, executable=executable, name=name, output="screen",
-            parameters=[params, common, extra], **({} if name != "recorder" else {
+            parameters=[params, extra], **({} if name != "recorder" else {
                 "condition": IfCondition(LaunchConfiguration("record"))}),
         )  # fmt: skip
 
@@ -41,9 +42,7 @@ def generate_launch_description() -> LaunchDescription:
             node("aec_nodes", "vergence_policy", "vergence_policy", seed=seed),
             node("aec_nodes", "saccade_scheduler", "saccade_scheduler", seed=seed),
             # frame 0 waits for the recorder only when there is one (params: start_after_node)
-            # the head is the source of /clock, never a consumer (its timers run on steady time)
-            node("sim_head", "sim_head_node", "sim_head", seed=seed, use_sim_time=False,
-                 start_after_node=IfElseSubstitution(
-                     LaunchConfiguration("record"), if_value="recorder", else_value="")),
+            node("sim_head", "sim_head_node", "sim_head", seed=seed, start_after_node=IfElseSubstitution(
+                LaunchConfiguration("record"), if_value="recorder", else_value="")),
         ]
     )

@@ -1,9 +1,14 @@
 # Parameters of the default experiment (LBAIM saccades, simulated head, lock-step), one section
 # per node in ROS 2 --params-file format. Loaded by ros_ws/graphs/train_head.yaml (aec-launch)
 # and by launch/train_head.launch.py (ros2 launch): one source for both.
+# Sim time: only the recorder reads a clock (it stamps the bag with /clock's time). The four aec
+# nodes never read theirs (every output carries the stamp of the frame it derives from) and the
+# head is /clock's source, so they run with use_sim_time false and take no /clock message per
+# frame (measured: process graph +15 %, median of 4 alternating pairs). A node that starts
+# reading its clock must set use_sim_time: true here.
 sim_head:
   ros__parameters:
-    use_sim_time: false  # the head publishes /clock; subscribing to its own clock is a wasted take per frame
+    use_sim_time: false  # the head is the source of /clock
     renderer: fast
     seed: 0
     mode: lockstep
@@ -17,6 +22,7 @@ sim_head:
                          /aec/saliency_map, /aec/vergence_policy, /aec/fixation]
 encoder:
   ros__parameters:
+    use_sim_time: false
     seed: 0
     frames_per_fixation: 10
     n_saliency_features: 25
@@ -25,24 +31,28 @@ encoder:
     checkpoint_every_frames: 0
 saliency:
   ros__parameters:
+    use_sim_time: false
     kind: lbaim
     variant: paper
     n_features: 25
     frames_per_fixation: 10
 vergence_policy:
   ros__parameters:
+    use_sim_time: false
     seed: 0
     frames_per_fixation: 10
     checkpoint_dir: ""
     checkpoint_every_frames: 0
 saccade_scheduler:
   ros__parameters:
+    use_sim_time: false
     seed: 0
     frames_per_fixation: 10
     fixations_per_scene: 30
     hold_every_frame: false  # answer the saccade frames only (sim_head.frames_per_fixation)
 recorder:
   ros__parameters:
+    use_sim_time: true  # bag receive times in sim time
     output: bags/train_head
     all: true
     exclude: "^/rosout$|^/parameter_events$|/depth$"
