@@ -21,7 +21,8 @@ import array
 import math
 import struct
 import sys
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from typing import NamedTuple
 
 import numpy as np
@@ -245,6 +246,16 @@ def _cdr_order(data: bytes | memoryview) -> str:
     return "<" if data[1] & 1 else ">"
 
 
+@contextmanager
+def _parsing(what: str, data: bytes | memoryview) -> Iterator[None]:
+    """Turn what running off or misreading ``data`` raises into a MessageFormatError."""
+    try:
+        yield
+    except (IndexError, struct.error, UnicodeDecodeError) as exc:
+        msg = f"expected a serialized {what}, got {len(data)} bytes that do not parse: {exc}"
+        raise MessageFormatError(msg) from None
+
+
 def header_stamp(data: bytes) -> Time:
     """The stamp of a serialized message whose first field is a ``std_msgs/Header`` (Image,
     JointState, PointStamped, ...), without parsing the rest.
@@ -254,13 +265,9 @@ def header_stamp(data: bytes) -> Time:
     MessageFormatError
         If the bytes are too short to hold a header.
     """
-    try:
-        order = _cdr_order(data)
-        sec, nanosec = struct.unpack_from(order + "iI", data, 4)
-    except (IndexError, struct.error) as exc:
-        msg = f"expected a serialized message with a header, got {len(data)} bytes: {exc}"
-        raise MessageFormatError(msg) from None
-    return Time(sec=sec, nanosec=nanosec)
+    view = memoryview(data)
+    with _parsing("message with a header", view):
+        return _read_header(view, _cdr_order(view))[0].stamp
 
 
 def _read_header(view: memoryview, order: str) -> tuple[RawHeader, int]:
@@ -297,7 +304,7 @@ def parse_image(data: bytes) -> RawImage:
         If the bytes are not a complete CDR-encoded Image.
     """
     view = memoryview(data)
-    try:
+    with _parsing("sensor_msgs/Image", view):
         order = _cdr_order(view)
         header, at = _read_header(view, order)
         height, width, n = struct.unpack_from(order + "III", view, at)
@@ -307,9 +314,6 @@ def parse_image(data: bytes) -> RawImage:
         at += 1 + (-(n + 1) % 4)
         step, size = struct.unpack_from(order + "II", view, at)
         at += 8
-    except (IndexError, struct.error, UnicodeDecodeError) as exc:
-        msg = f"expected a serialized sensor_msgs/Image, got {len(view)} bytes that do not parse: {exc}"
-        raise MessageFormatError(msg) from None
     if at + size > len(view):  # serializers may pad the end, never cut it
         msg = f"expected a serialized sensor_msgs/Image of {at + size} bytes, got {len(view)}"
         raise MessageFormatError(msg)
@@ -336,7 +340,7 @@ def parse_joint_state(data: bytes) -> RawJointState:
         If the bytes are not a complete CDR-encoded JointState.
     """
     view = memoryview(data)
-    try:
+    with _parsing("sensor_msgs/JointState", view):
         order = _cdr_order(view)
         header, at = _read_header(view, order)
         (count,) = struct.unpack_from(order + "I", view, at)
@@ -355,9 +359,6 @@ def parse_joint_state(data: bytes) -> RawJointState:
             at += -(at - 4) % 8 if n else 0
             arrays.append(struct.unpack_from(f"{order}{n}d", view, at))
             at += 8 * n
-    except (IndexError, struct.error, UnicodeDecodeError) as exc:
-        msg = f"expected a serialized sensor_msgs/JointState, got {len(view)} bytes that do not parse: {exc}"
-        raise MessageFormatError(msg) from None
     return RawJointState(header, names, *arrays)
 
 

@@ -6,7 +6,8 @@ Parameters (all read-only: they are frozen into :class:`HeadNodeConfig` at start
 * ``lockstep`` (training, deterministic for a seed): publish frame k, then render frame k+1 only
   once, for every joint in ``lockstep_joints``, a ``/head/command`` stamped with frame k's stamp
   arrived; with ``frames_per_fixation`` N > 1 the gaze joints (tilt, version) are awaited only
-  on the last frame of each fixation (k % N == N - 1), where the saccade scheduler answers. Commands for older frames are dropped with a warning. Frame 0 waits until a commander
+  on the last frame of each fixation (k % N == N - 1), where the saccade scheduler answers.
+  Commands for older frames are dropped with a warning. Frame 0 waits until a commander
   is connected (and ``start_after_node``, e.g. the recorder, subscribes to the
   ``start_after_topics``: the left eye and the commands by default); a missing
   answer is reported every ``stall_timeout`` seconds and frame k is published again unchanged
@@ -74,6 +75,8 @@ HEAD_FRAME = "head"
 EYE_FRAMES = {"left": "left_camera_optical_frame", "right": "right_camera_optical_frame"}
 _POSE_FIELDS = dict(zip(JOINT_NAMES, ("tilt", "version", "vergence")))
 GAZE_JOINTS = ("eyes_tilt", "eyes_version")  # moved by saccades only
+TRUTH_TOPIC = "/head/ground_truth/joint_states"
+FIXATION_TOPIC = "/head/ground_truth/fixation_point"
 _START_POLL_S = 0.02
 _CLAMP_WARNING_PERIOD_S = 1.0
 MODES = ("lockstep", "realtime")
@@ -224,21 +227,13 @@ class HeadNode(Node):
             eye: self.create_publisher(CameraInfo, f"/head/{eye}/camera_info", FRAME_QOS)
             for eye in EYE_FRAMES
         }
-        self._depth_pubs = (
-            {
-                eye: self.create_publisher(Image, f"/head/{eye}/depth", FRAME_QOS)
-                for eye in EYE_FRAMES
-            }
-            if cfg.publish_depth
-            else {}
-        )
         self._joint_pub = self.create_publisher(JointState, "/head/joint_states", FRAME_QOS)
-        self._truth_pub = self.create_publisher(
-            JointState, "/head/ground_truth/joint_states", FRAME_QOS
-        )
-        self._fixation_pub = self.create_publisher(
-            PointStamped, "/head/ground_truth/fixation_point", FRAME_QOS
-        )
+        # Ground truth and depth: sent (and computed) only while subscribed, see _send_rest.
+        extras = [(JointState, TRUTH_TOPIC), (PointStamped, FIXATION_TOPIC)]
+        if cfg.publish_depth:
+            extras += [(Image, f"/head/{eye}/depth") for eye in EYE_FRAMES]
+        self._extra_pubs = [(self.create_publisher(kind, t, FRAME_QOS), t) for kind, t in extras]
+        self._extras: dict[str, Any] = {}  # topic -> the message of frame _extras_frame
         self._scene_pub = self.create_publisher(Header, "/head/scene", LATCHED_QOS)
         self._command_sub = self.create_subscription(
             JointState, "/head/command", self._on_command, COMMAND_QOS, raw=True
@@ -248,16 +243,12 @@ class HeadNode(Node):
         # Messages are allocated once and refilled each frame; images go out serialized.
         cam = self.sim.camera
         self._images: dict[str, bytes] = {}
-        self._depths: dict[str, bytes] = {}
         self._infos = {
             eye: camera_info_msg(cam.K, width=cam.width, height=cam.height, frame_id=frame)
             for eye, frame in EYE_FRAMES.items()
         }
         self._clock_msg = ClockMsg()
         self._joint_msg = JointState()
-        self._truth_msg = JointState()
-        self._fixation_msg = PointStamped()
-        self._fixation_msg.header.frame_id = HEAD_FRAME
 
         self._frame = -1  # index of the last published frame; -1 before frame 0
         self._extras_frame = -1  # the frame the ground truth / depth messages hold
@@ -330,30 +321,31 @@ class HeadNode(Node):
         for eye in EYE_FRAMES:
             if self._info_pubs[eye].get_subscription_count():
                 self._info_pubs[eye].publish(self._infos[eye])
-        truth_pubs = [p for p in (self._truth_pub, self._fixation_pub) if p.get_subscription_count()]
-        depth_pubs = [(eye, p) for eye, p in self._depth_pubs.items() if p.get_subscription_count()]
-        if self._extras_frame != self._frame and (truth_pubs or depth_pubs):
+        wanted = [(pub, topic) for pub, topic in self._extra_pubs if pub.get_subscription_count()]
+        if wanted and self._extras_frame != self._frame:
             self._extras_frame = self._frame
             self._fill_extras()
-        for pub in truth_pubs:
-            pub.publish(self._truth_msg if pub is self._truth_pub else self._fixation_msg)
-        for eye, pub in depth_pubs:
-            pub.publish(self._depths[eye])
+        for pub, topic in wanted:
+            pub.publish(self._extras[topic])
 
     def _fill_extras(self) -> None:
-        """Ground truth (and depth, if enabled) of the current frame into their messages."""
+        """The ground truth (and depth, if enabled) messages of the current frame."""
         stamp = self._clock_msg.clock
         truth = self.sim.ground_truth()
-        joint_state_msg(
-            {"eyes_vergence": truth["ideal_vergence"]},
-            stamp=stamp, frame_id=HEAD_FRAME, out=self._truth_msg,
-        )
-        point = self._fixation_msg.point
-        point.x, point.y, point.z = (float(c) for c in truth["fixation_point"])
-        self._fixation_msg.header.stamp = stamp
-        if self._depth_pubs:
+        fixation = PointStamped()
+        fixation.header.stamp, fixation.header.frame_id = stamp, HEAD_FRAME
+        fixation.point.x, fixation.point.y, fixation.point.z = (float(c) for c in truth["fixation_point"])
+        self._extras = {
+            TRUTH_TOPIC: joint_state_msg(
+                {"eyes_vergence": truth["ideal_vergence"]}, stamp=stamp, frame_id=HEAD_FRAME
+            ),
+            FIXATION_TOPIC: fixation,
+        }
+        if self.config.publish_depth:
             for eye, depth in zip(EYE_FRAMES, self.sim.depth_images()):
-                self._depths[eye] = image_cdr(depth, stamp=stamp, frame_id=EYE_FRAMES[eye])
+                self._extras[f"/head/{eye}/depth"] = image_cdr(
+                    depth, stamp=stamp, frame_id=EYE_FRAMES[eye]
+                )
 
     def _apply_targets(self) -> None:
         """Move to the pending targets (clamped to the limits, with a warning)."""
