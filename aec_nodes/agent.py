@@ -22,7 +22,9 @@ from aec_nodes.nac import NacConfig, NaturalActorCritic
 from aec_nodes.patches import SCALE_NAMES, vergence_patches
 from aec_nodes.state import StateFormatError
 
-__all__ = ["AgentConfig", "FrameResult", "PendingFrame", "AecEncoder", "VergencePolicy", "AecAgent"]
+REWARDS = ("error", "error_decrease")  # AgentConfig.reward
+
+__all__ = ["REWARDS", "AgentConfig", "FrameResult", "PendingFrame", "AecEncoder", "VergencePolicy", "AecAgent"]
 
 
 @dataclass(frozen=True)
@@ -35,6 +37,12 @@ class AgentConfig:
     nac : vergence policy; ``nac.n_features`` must be 3 x ``gassom.n_subspaces``.
     scaling : feature scaling of the pooled responses, "zscore" | "l2" | "none" (SPEC 6).
     scaler_rate, scaler_clip, scaler_cap : the running z-score's time constant, clip, norm cap.
+    reward : what the policy learns from. "error" (the paper, Eq. 10): r_t = -E_avg(t).
+        "error_decrease": r_t = E_avg(t-1) - E_avg(t) within a fixation. Its discounted return
+        is E_avg(t-1) + (1 - gamma) / gamma times the paper's, a positive multiple plus a term
+        the action cannot change, so the best policy is the same; but the critic no longer has
+        to predict how large E_avg is on a texture, which varies across fixations far more than
+        vergence changes it.
     """
 
     gassom: GassomConfig = field(default_factory=GassomConfig)
@@ -43,10 +51,13 @@ class AgentConfig:
     scaler_rate: float = 1e-3
     scaler_clip: float = 5.0
     scaler_cap: float = 1.0
+    reward: str = "error"
 
     def __post_init__(self) -> None:
         if self.scaling not in SCALINGS:
             raise ValueError(f"expected scaling in {SCALINGS}, got {self.scaling!r}")
+        if self.reward not in REWARDS:
+            raise ValueError(f"expected reward in {REWARDS}, got {self.reward!r}")
         n = len(SCALE_NAMES) * self.gassom.n_subspaces
         if self.nac.n_features != n:
             msg = f"expected nac.n_features == {n} (3 scales x n_subspaces), got {self.nac.n_features}"
@@ -96,7 +107,11 @@ def _check_config_json(state: dict[str, Any], cfg: AgentConfig, what: str) -> No
     stored = state.get("config")
     if stored is None:
         raise StateFormatError(f"expected a {what} state with its config, got keys {sorted(state)}")
-    if json.loads(str(np.asarray(stored))) != json.loads(cfg.to_json()):
+    try:  # through from_json: fields added since the file was written take their defaults
+        saved = AgentConfig.from_json(str(np.asarray(stored)))
+    except (TypeError, ValueError, KeyError) as exc:
+        raise StateFormatError(f"the {what} state's config is not an AgentConfig: {exc}") from exc
+    if json.loads(saved.to_json()) != json.loads(cfg.to_json()):
         msg = (f"the {what} state was saved with another configuration: saved {stored}, "
                f"this {what} has {cfg.to_json()}")
         raise StateFormatError(msg)
@@ -240,6 +255,7 @@ class VergencePolicy:
         self.nac = NaturalActorCritic(config.nac, rng)
         self.prev_features_: np.ndarray | None = None
         self.prev_action_: int | None = None
+        self.prev_reward_: float | None = None
         self.last_td_error_: float | None = None
 
     def step(
@@ -271,12 +287,14 @@ class VergencePolicy:
         if not learn:
             return self.nac.act(features, greedy=greedy)
         if not new_fixation and self.prev_features_ is not None:
+            learned = reward - self.prev_reward_ if self.config.reward == "error_decrease" else reward
             self.last_td_error_ = self.nac.update(
-                self.prev_features_, self.prev_action_, reward, features
+                self.prev_features_, self.prev_action_, learned, features
             )
         action, p = self.nac.act(features, greedy=greedy)
         self.prev_features_ = np.array(features, dtype=np.float32)
         self.prev_action_ = action
+        self.prev_reward_ = float(reward)
         return action, p
 
     def state_dict(self) -> dict[str, Any]:
@@ -286,6 +304,7 @@ class VergencePolicy:
         if self.prev_features_ is not None:
             state["prev_features"] = self.prev_features_.copy()
             state["prev_action"] = np.int64(self.prev_action_)
+            state["prev_reward"] = np.float64(self.prev_reward_)
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> VergencePolicy:
@@ -295,9 +314,12 @@ class VergencePolicy:
         if "prev_features" in state:
             self.prev_features_ = np.asarray(state["prev_features"], dtype=np.float32).copy()
             self.prev_action_ = int(state["prev_action"])
+            # files from before the reward option: the pending reward's frame was not kept
+            self.prev_reward_ = float(state.get("prev_reward", np.nan))
         else:
             self.prev_features_ = None
             self.prev_action_ = None
+            self.prev_reward_ = None
         return self
 
 

@@ -241,7 +241,7 @@ def compare(paths: list[Path], out: Path) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point ``python -m aec_nodes.bench_learning``."""
-    from aec_nodes.agent import AecAgent, AgentConfig
+    from aec_nodes.agent import REWARDS, AecAgent, AgentConfig
     from aec_nodes.nac import NacConfig
     from aec_nodes.state import save_state
     from aec_nodes.training import SACCADE_KINDS, SaccadeChooser, Trainer, TrainingConfig, make_rig
@@ -263,6 +263,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="NAC actor rate (default: NacConfig's 0.5)")
     p.add_argument("--discount", type=float, default=None,
                    help="NAC discount gamma (default: NacConfig's 0.3)")
+    p.add_argument("--reward", choices=REWARDS, default="error",
+                   help="what the policy learns from (AgentConfig.reward; default: the paper's)")
     p.add_argument("--reset-on-scene", action="store_true",
                    help="fresh initial vergence at every scene change (rig.reset())")
     p.add_argument("--fresh-disparity", type=float, nargs=2, metavar=("LOW", "HIGH"),
@@ -281,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
     overrides = {k: v for k, v in (("actor_rate", args.actor_rate), ("discount", args.discount))
                  if v is not None}
     nac = NacConfig(**overrides)
-    agent = AecAgent(AgentConfig(nac=nac, scaling=args.scaling), seed=args.seed)
+    agent = AecAgent(AgentConfig(nac=nac, scaling=args.scaling, reward=args.reward), seed=args.seed)
     cfg = TrainingConfig(
         frames=args.frames, n_checkpoints=args.checkpoints,
         eval_conditions=args.eval_conditions or None,
@@ -325,6 +327,7 @@ def main(argv: list[str] | None = None) -> int:
                        if args.fresh_disparity else [])
                     + ([f"actor{args.actor_rate:g}"] if args.actor_rate is not None else [])
                     + ([f"gamma{args.discount:g}"] if args.discount is not None else [])
+                    + (["decrease"] if args.reward == "error_decrease" else [])
                     + [f"seed{args.seed}"])
     with open(args.out / f"learning_curve_{stem}.csv", "w", newline="") as fh:
         w = csv.writer(fh)

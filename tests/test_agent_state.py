@@ -1,9 +1,12 @@
 """Agent parts and state files: exact resume, partial files, rejected files, flat images."""
 
+import dataclasses
+import json
+
 import numpy as np
 import pytest
 
-from aec_nodes.agent import AecAgent, AgentConfig
+from aec_nodes.agent import REWARDS, AecAgent, AgentConfig, VergencePolicy
 from aec_nodes.bench_learning import SyntheticPlaneRig
 from aec_nodes.gassom import GassomConfig
 from aec_nodes.nac import NacConfig
@@ -42,20 +45,69 @@ def _assert_same(a, b):
         assert np.array_equal(fa[k], fb[k]), k
 
 
-def test_save_load_continue_equals_uninterrupted(tmp_path):
+@pytest.mark.parametrize("reward", REWARDS)
+def test_save_load_continue_equals_uninterrupted(tmp_path, reward):
+    config = dataclasses.replace(SMALL, reward=reward)
     rig_a = SyntheticPlaneRig(seed=3, n_train=2, n_test=1)
-    whole = AecAgent(SMALL, seed=1)
+    whole = AecAgent(config, seed=1)
     acts_whole = _run(whole, rig_a, 25, 0)
 
     rig_b = SyntheticPlaneRig(seed=3, n_train=2, n_test=1)
-    first = AecAgent(SMALL, seed=1)
-    acts = _run(first, rig_b, 15, 0)
+    first = AecAgent(config, seed=1)
+    acts = _run(first, rig_b, 15, 0)  # saved mid-fixation: the pending transition is resumed
     path = save_state(tmp_path / "agent", first.state_dict())
-    resumed = AecAgent(SMALL, seed=99).load_state_dict(load_state(path))
+    resumed = AecAgent(config, seed=99).load_state_dict(load_state(path))
     acts += _run(resumed, rig_b, 10, 15)
 
     assert acts == acts_whole
     _assert_same(resumed.state_dict(), whole.state_dict())
+
+
+def _policy_after(config, rewards, fixation_offsets):
+    """Weights of a policy fed fixed random features and ``rewards`` (+ one offset per fixation)."""
+    policy = VergencePolicy(config, np.random.default_rng(5))
+    features = np.random.default_rng(6).standard_normal((len(rewards), config.nac.n_features))
+    for k, (s, r) in enumerate(zip(features, rewards)):
+        policy.step(s, r + fixation_offsets[k // 10], new_fixation=k % 10 == 0)
+    state = policy.nac.state_dict()
+    return {k: state[k] for k in ("theta", "w", "v", "avg_reward")}
+
+
+def _assert_close(a, b):
+    assert a.keys() == b.keys()
+    for k in a:  # the rewards' differences round differently with an offset added
+        np.testing.assert_allclose(a[k], b[k], rtol=1e-9, atol=1e-12, err_msg=k)
+
+
+def test_error_decrease_reward_ignores_each_fixations_error_level():
+    """With reward "error_decrease" the policy learns the same whatever E_avg's level on a
+    fixation (a texture's), and it learns from the frame-to-frame decrease of E_avg."""
+    rewards = np.random.default_rng(7).uniform(-1.0, -0.5, 40)
+    offsets = [0.0, 0.3, -0.2, 1.5]
+    decrease = dataclasses.replace(SMALL, reward="error_decrease")
+    base = _policy_after(decrease, rewards, [0.0] * 4)
+    _assert_close(_policy_after(decrease, rewards, offsets), base)
+    # the paper's reward fed the decreases directly learns the same (first frames: no update)
+    steps = np.diff(rewards, prepend=np.nan)
+    steps[::10] = 0.0
+    _assert_close(_policy_after(SMALL, steps, [0.0] * 4), base)
+    # and the paper's reward does see the level
+    paper = _policy_after(SMALL, rewards, [0.0] * 4)["theta"]
+    assert not np.allclose(_policy_after(SMALL, rewards, offsets)["theta"], paper)
+
+
+def test_files_from_before_a_config_field_load_with_its_default(tmp_path):
+    agent = AecAgent(SMALL, seed=0)
+    state = agent.state_dict()
+    old = json.loads(str(state["policy"]["config"]))
+    del old["reward"]  # as written before AgentConfig.reward existed
+    state["policy"]["config"] = np.array(json.dumps(old))
+    path = save_state(tmp_path / "old.npz", state)
+    AecAgent(SMALL, seed=1).load_state_dict(load_state(path))
+    with pytest.raises(StateFormatError, match="another configuration"):
+        AecAgent(dataclasses.replace(SMALL, reward="error_decrease"), seed=1).load_state_dict(
+            load_state(path)
+        )
 
 
 def test_partial_files_restore_one_part(tmp_path):
