@@ -5,8 +5,11 @@
 Loads a saved agent (``bench_learning --out`` writes one), runs the Fig. 5 pairs protocol on an
 evenly spaced subset of its test conditions and prints ``name: value`` lines: the RMSE split by
 whether a coarse window ever left the image (zero padding), by the fixated surface (the 2.5 m
-background or a nearer plane), and by the initial disparity; then the same greedy policy on the
-synthetic rig's single 1/f planes (a policy that verges there has learned vergence as such).
+background or a nearer plane), and by the initial disparity; how the failures (final error over
+10 px) end (a two-cycle of +-16 px steps) and how much of the coarse and medium windows the
+fixated surface fills there and where the policy succeeds (final error under 1 px); then the same
+greedy policy on the synthetic rig's single 1/f planes (a policy that verges there has learned
+vergence as such).
 """
 
 from __future__ import annotations
@@ -18,13 +21,15 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from aec_nodes.agent import AecAgent  # noqa: E402
+from aec_nodes.agent import AecAgent, AgentConfig  # noqa: E402
 from aec_nodes.state import load_state  # noqa: E402
 from aec_nodes.training import make_rig  # noqa: E402
 from aec_nodes.vergence_eval import evaluate_vergence  # noqa: E402
 
 COARSE_HALF = 110  # half the 220 px coarse vergence window
+MEDIUM_HALF = 55  # half the 110 px medium window
 BACKGROUND_DISPARITY = 14.5  # px; the generated pairs' 2.5 m background is at ~13.9 px
+SAME_SURFACE_PX = 2.0  # a pixel shows the fixated surface if its disparity is this close
 
 
 def _coarse_window_padded(rig) -> bool:  # noqa: ANN001
@@ -42,22 +47,38 @@ def _line(name: str, errors: np.ndarray) -> None:
         print(f"{name}_fraction_over_3: {np.mean(e > 3):.3f}")
 
 
+def _share_at(rig, half: int, disparity: float) -> float:  # noqa: ANN001
+    """Fraction of the known disparities in the left window of half-side ``half`` around the
+    fixation that are within SAME_SURFACE_PX of ``disparity``."""
+    fx, fy = rig.ground_truth()["fixation"]
+    window = rig.pair.disparity[max(fy - half, 0) : fy + half, max(fx - half, 0) : fx + half]
+    known = window[np.isfinite(window)]
+    return float(np.mean(np.abs(known - disparity) <= SAME_SURFACE_PX))
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("agent", help="saved agent state (.npz)")
     p.add_argument("--conditions", type=int, default=420, help="pairs test conditions used")
     p.add_argument("--seed", type=int, default=0, help="rig seed (the training run's)")
     args = p.parse_args(argv)
-    agent = AecAgent(seed=args.seed)
-    agent.load_state_dict(load_state(args.agent))
+    state = load_state(args.agent)
+    agent = AecAgent(AgentConfig.from_json(str(state["policy"]["config"])), seed=args.seed)
+    agent.load_state_dict(state)
 
     rig = make_rig("pairs", seed=args.seed)
     padded_at: dict[int, bool] = {}  # condition -> a coarse window left the image
     true_at: dict[int, float] = {}  # condition -> true disparity at the fixation
+    shifts_at: dict[int, list[int]] = {}  # condition -> shift after set-up and every step
+    shares_at: dict[int, tuple[float, float]] = {}  # condition -> fixated surface's window shares
 
     def watch(i: int) -> None:
         padded_at[i] = padded_at.get(i, False) or _coarse_window_padded(rig)
         true_at[i] = rig.true_disparity()
+        shifts_at.setdefault(i, []).append(rig.ground_truth()["shift"])
+        if i not in shares_at:
+            shares_at[i] = (_share_at(rig, COARSE_HALF, true_at[i]),
+                            _share_at(rig, MEDIUM_HALF, true_at[i]))
 
     ev = evaluate_vergence(agent, rig, np.random.default_rng(12345),
                            max_conditions=args.conditions, on_step=watch)
@@ -71,6 +92,16 @@ def main(argv: list[str] | None = None) -> int:
     for lo, hi in ((0, 2.5), (2.5, 6.5), (6.5, 12.5), (12.5, 21)):
         near = (np.abs(initial) >= lo) & (np.abs(initial) < hi)
         _line(f"pairs_initial_{lo:g}_{hi:g}", final[near])
+
+    failed, succeeded = np.abs(final) > 10, np.abs(final) < 1
+    last_steps = np.array([abs(s[-1] - s[-2]) for s in (shifts_at[i] for i in range(final.size))])
+    shares = np.array([shares_at[i] for i in range(final.size)])
+    print(f"pairs_failures_fraction: {np.mean(failed):.3f}")
+    print(f"pairs_failures_ending_in_16px_two_cycle: {np.mean(last_steps[failed] == 16):.3f}")
+    for name, rows in (("failures", failed), ("successes", succeeded)):
+        coarse, medium = np.median(shares[rows], axis=0) if rows.any() else (np.nan, np.nan)
+        print(f"pairs_{name}_fixated_surface_share_coarse_median: {coarse:.2f}")
+        print(f"pairs_{name}_fixated_surface_share_medium_median: {medium:.2f}")
 
     synthetic = evaluate_vergence(agent, make_rig("synthetic", seed=args.seed),
                                   np.random.default_rng(12345), max_conditions=210)
