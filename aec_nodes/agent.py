@@ -39,10 +39,10 @@ class AgentConfig:
     scaler_rate, scaler_clip, scaler_cap : the running z-score's time constant, clip, norm cap.
     reward : what the policy learns from. "error" (the paper, Eq. 10): r_t = -E_avg(t).
         "error_decrease": r_t = E_avg(t-1) - E_avg(t) within a fixation. Its discounted return
-        is E_avg(t-1) + (1 - gamma) / gamma times the paper's, a positive multiple plus a term
-        the action cannot change, so the best policy is the same; but the critic no longer has
-        to predict how large E_avg is on a texture, which varies across fixations far more than
-        vergence changes it.
+        from frame t is E_avg(t) plus (1 - gamma) times the paper's: a term no action changes
+        plus a positive multiple, so the best policy is the same (over an unending fixation);
+        but the critic no longer has to predict how large E_avg is on a texture, which varies
+        across fixations far more than vergence changes it.
     """
 
     gassom: GassomConfig = field(default_factory=GassomConfig)
