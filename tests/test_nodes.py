@@ -128,6 +128,39 @@ def _wait_matched(spin_until, executor, pubs, subs=()) -> None:
     )
 
 
+def _settle(executor, seconds: float = 0.3) -> None:
+    """Spin ``seconds`` (anything still in flight would arrive by then)."""
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.02)
+
+
+class _SchedulerRig:
+    """A saccade_scheduler node (``params``) and a probe feeding it like the head and saliency."""
+
+    def __init__(self, ros, spin_until, **params) -> None:
+        from aec_nodes.nodes.saccade_scheduler_node import SaccadeSchedulerNode
+
+        _add(ros, SaccadeSchedulerNode, **params)
+        self.probe = _probe(ros)
+        self.commands: list[JointState] = []
+        self.fixations: list[PointStamped] = []
+        self.joints = self.probe.create_publisher(JointState, "/head/joint_states", FRAME_QOS)
+        self.info = self.probe.create_publisher(CameraInfo, "/head/left/camera_info", FRAME_QOS)
+        self.saliency = self.probe.create_publisher(Image, "/aec/saliency_map", FRAME_QOS)
+        subs = [
+            self.probe.create_subscription(JointState, "/head/command", self.commands.append, COMMAND_QOS),
+            self.probe.create_subscription(PointStamped, "/aec/fixation", self.fixations.append, FRAME_QOS),
+        ]  # fmt: skip
+        _wait_matched(spin_until, ros, [self.joints, self.info, self.saliency], subs)
+
+    def send_frame(self, pose: dict, stamp, *, info: bool = True) -> None:
+        """What the head sends per frame: camera_info (unless ``info`` is false), joint states."""
+        if info:
+            self.info.publish(camera_info_msg(K, width=320, height=240, frame_id="left", stamp=stamp))
+        self.joints.publish(joint_state_msg(pose, stamp=stamp))
+
+
 def test_parameters_are_declared_with_ranges_and_choices(ros) -> None:
     from aec_nodes.nodes.saliency_node import SaliencyNode
 
@@ -220,29 +253,67 @@ def test_scheduler_holds_gaze_saccades_to_the_salient_pixel_and_changes_scenes(r
 
 
 def test_scheduler_without_hold_answers_only_the_saccade_frames(ros, spin_until) -> None:
-    from aec_nodes.nodes.saccade_scheduler_node import SaccadeSchedulerNode
-
-    _add(ros, SaccadeSchedulerNode, frames_per_fixation=2, fixations_per_scene=0,
-         hold_every_frame=False)  # fmt: skip
-    probe = _probe(ros)
-    commands: list[JointState] = []
-    joints = probe.create_publisher(JointState, "/head/joint_states", FRAME_QOS)
-    info = probe.create_publisher(CameraInfo, "/head/left/camera_info", FRAME_QOS)
-    saliency = probe.create_publisher(Image, "/aec/saliency_map", FRAME_QOS)
-    subs = [probe.create_subscription(JointState, "/head/command", commands.append, COMMAND_QOS)]
-    _wait_matched(spin_until, ros, [joints, info, saliency], subs)
+    rig = _SchedulerRig(ros, spin_until, frames_per_fixation=2, fixations_per_scene=0,
+                        hold_every_frame=False)  # fmt: skip
     pose = {"eyes_tilt": 0.01, "eyes_version": -0.02, "eyes_vergence": 0.05}
     for frame in range(6):
         stamp = frame_stamp(frame)
-        info.publish(camera_info_msg(K, width=320, height=240, frame_id="left", stamp=stamp))
-        joints.publish(joint_state_msg(pose, stamp=stamp))
+        rig.send_frame(pose, stamp)
         if frame % 2 == 1:
-            saliency.publish(array_to_image(np.ones((240, 320), np.float32), stamp=stamp))
-            spin_until(ros, lambda: len(commands) > frame // 2)
-    settle = time.monotonic() + 0.3  # anything else would arrive by then
-    while time.monotonic() < settle:
-        ros.spin_once(timeout_sec=0.02)
-    assert [stamp_to_frame(c.header.stamp) for c in commands] == [1, 3, 5]
+            rig.saliency.publish(array_to_image(np.ones((240, 320), np.float32), stamp=stamp))
+            spin_until(ros, lambda: len(rig.commands) > frame // 2)
+    _settle(ros)
+    assert [stamp_to_frame(c.header.stamp) for c in rig.commands] == [1, 3, 5]
+
+
+def test_scheduler_saccade_waits_for_camera_info_instead_of_holding(ros, spin_until) -> None:
+    """A camera_info subscription that matched late must not turn a saccade into a hold (the run
+    would depend on discovery timing): the answer waits for the first camera_info."""
+    rig = _SchedulerRig(ros, spin_until, frames_per_fixation=2, fixations_per_scene=0,
+                        hold_every_frame=False)  # fmt: skip
+    pose = {"eyes_tilt": 0.01, "eyes_version": -0.02, "eyes_vergence": 0.05}
+    stamp = frame_stamp(1)
+    for _ in range(2):  # the head re-sends the frame it waits for
+        rig.send_frame(pose, stamp, info=False)
+    s = np.zeros((240, 320), np.float32)
+    s[60, 250] = 1.0
+    rig.saliency.publish(array_to_image(s, stamp=stamp))
+    _settle(ros)
+    assert rig.commands == [] and rig.fixations == []
+    rig.info.publish(camera_info_msg(K, width=320, height=240, frame_id="left", stamp=stamp))
+    spin_until(ros, lambda: rig.commands and rig.fixations)
+    assert [stamp_to_frame(c.header.stamp) for c in rig.commands] == [1]
+    d_version, _ = pixel_to_gaze_offset(250, 60, K)
+    cmd = dict(zip(rig.commands[0].name, rig.commands[0].position))
+    assert cmd["eyes_version"] == pytest.approx(pose["eyes_version"] + d_version)
+    assert (rig.fixations[0].point.x, rig.fixations[0].point.y) == (250.0, 60.0)
+
+
+def test_scheduler_scene_change_waits_for_the_service_instead_of_keeping_the_scene(ros, spin_until) -> None:
+    rig = _SchedulerRig(ros, spin_until, frames_per_fixation=1, fixations_per_scene=1,
+                        hold_every_frame=False)  # fmt: skip
+    pose = {"eyes_tilt": 0.01, "eyes_version": -0.02, "eyes_vergence": 0.05}
+    stamp = frame_stamp(0)  # fixation 1 starts in a new scene
+    rig.send_frame(pose, stamp)
+    rig.saliency.publish(array_to_image(np.ones((240, 320), np.float32), stamp=stamp))
+    _settle(ros)
+    assert rig.commands == []
+    calls: list[int] = []
+
+    def randomize(_req, res):
+        calls.append(1)
+        res.success = True
+        return res
+
+    rig.probe.create_service(Trigger, "/head/randomize_scene", randomize)
+    deadline = time.monotonic() + 10
+    while not rig.commands and time.monotonic() < deadline:
+        rig.send_frame(pose, stamp)  # the head re-sends the frame it waits for
+        _settle(ros, 0.2)
+    assert calls == [1]
+    assert [stamp_to_frame(c.header.stamp) for c in rig.commands] == [0]
+    assert dict(zip(rig.commands[0].name, rig.commands[0].position)) == {
+        "eyes_tilt": 0.01, "eyes_version": -0.02}
 
 
 def _eyes(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

@@ -7,18 +7,23 @@ without, only the last frame of each fixation (the head's ``frames_per_fixation`
 same N: the training graph, one message and one wake-up less per frame). On the last frame it
 waits for ``/aec/saliency_map`` of that frame, samples the next target from saliency x IOR
 (:func:`aec_nodes.saccades.sample_target`), converts the target pixel to a gaze change with the
-left ``camera_info`` K and commands it; the head renders the next frame there. It publishes the
+left ``camera_info`` K and commands it; the head renders the next frame there (before the first
+camera_info the answer waits for one: the lock-step head re-sends a frame it waits for, its
+camera_info included, so a subscription that matched late still gets one). It publishes the
 target on ``/aec/fixation`` (x = column, y = row of the left image, z = index of the fixation
 that starts). Every ``fixations_per_scene`` fixations the next fixation starts in a new scene
 instead of after a saccade (as in the in-process driver): the node calls
-``/head/randomize_scene``, clears the IOR memory and commands the held gaze once the head answered.
+``/head/randomize_scene`` (waiting for the service if it is not up yet), clears the IOR memory
+and commands the held gaze once the head answered.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
 import math
+from collections.abc import Callable
+from functools import partial
+from typing import Any
 
 import numpy as np
 import rclpy
@@ -78,6 +83,9 @@ class SaccadeSchedulerNode(Node):
         self._hold: tuple[float, float] | None = None  # (tilt, version) commanded
         self._K: np.ndarray | None = None
         self._info: bytes | None = None  # the latest left camera_info, not yet parsed
+        # an answer waiting for a peer (camera_info, the scene service), retried when the head
+        # re-sends the frame it waits for (lock-step) or camera_info arrives
+        self._waiting: Callable[[], None] | None = None
         self._command = JointState()
         self._command_pub = self.create_publisher(JointState, "/head/command", COMMAND_QOS)
         self._fixation_pub = self.create_publisher(PointStamped, "/aec/fixation", FRAME_QOS)
@@ -98,6 +106,12 @@ class SaccadeSchedulerNode(Node):
 
     def _on_info(self, data: bytes) -> None:
         self._info = data  # parsed by _intrinsics, on saccade frames only (it comes every frame)
+        self._retry_waiting()
+
+    def _retry_waiting(self) -> None:
+        if self._waiting is not None:
+            waiting, self._waiting = self._waiting, None
+            waiting()
 
     def _intrinsics(self) -> np.ndarray | None:
         """K of the latest valid left camera_info (None before the first)."""
@@ -167,8 +181,11 @@ class SaccadeSchedulerNode(Node):
             return
         K = self._intrinsics()
         if K is None:
-            self.get_logger().warning(f"frame {frame}: no camera_info yet; holding gaze")
-            self._publish_command(self._hold, stamp)
+            # Holding the gaze instead would make the run depend on discovery timing.
+            self.get_logger().warning(
+                f"frame {frame}: no valid /head/left/camera_info yet; the saccade waits for one"
+            )
+            self._waiting = partial(self._on_saccade_frame, frame, got)
             return
         saliency = got["saliency"]
         centre = (float(K[1, 2]), float(K[0, 2]))  # (row, col) of the optical axis
@@ -188,11 +205,12 @@ class SaccadeSchedulerNode(Node):
     def _change_scene(self, fixation: int, stamp) -> None:
         """Ask the head for a new scene; the saccade is commanded once it answered."""
         if not self._scene_client.service_is_ready():
-            self.get_logger().error(
-                f"fixation {fixation}: {self.cfg.randomize_service} is not available; "
-                "keeping the scene"
+            # Keeping the scene instead would make the run depend on discovery timing.
+            self.get_logger().warning(
+                f"fixation {fixation}: {self.cfg.randomize_service} is not available yet; "
+                "the scene change waits for it"
             )
-            self._publish_command(self._hold, stamp)
+            self._waiting = partial(self._change_scene, fixation, stamp)
             return
         hold = self._hold
         self._scene_pending = True
@@ -210,7 +228,9 @@ class SaccadeSchedulerNode(Node):
 
     def _resend(self, _frame: int) -> None:
         """The head re-sent the last frame: answer again (unless the answer is still coming)."""
-        if not self._scene_pending and self._command.name:
+        if self._waiting is not None:
+            self._retry_waiting()
+        elif not self._scene_pending and self._command.name:
             self._command_pub.publish(self._command)
 
     def _publish_command(self, hold: tuple[float, float] | None, stamp) -> None:

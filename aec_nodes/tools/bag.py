@@ -18,6 +18,8 @@ from aec_nodes.bagio import BagError, BagReader, BagSummary, reindex
 
 __all__ = ["format_info", "main"]
 
+ACK_TIMEOUT_S = 5.0  # how long play waits for reliable subscribers to acknowledge at the end
+
 
 def _size(n: int) -> str:
     value = float(n)
@@ -165,6 +167,7 @@ class _Player:
                 played += self._play_once(node, pubs, clock_pub)
                 if not ns.loop or not rclpy.ok():
                     break
+            self._wait_for_acks(pubs.values())
             print(f"played {played} messages", flush=True)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
@@ -184,6 +187,15 @@ class _Player:
                     f"{self.ns.wait_timeout} s, got fewer"
                 )
             rclpy.spin_once(node, timeout_sec=0.05)
+
+    def _wait_for_acks(self, pubs) -> None:  # noqa: ANN001
+        """Let reliable subscribers acknowledge the last messages before the publishers go: a
+        process that exits right after publishing can take its last messages with it."""
+        from rclpy.duration import Duration
+
+        if not all(p.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S)) for p in pubs):
+            print(f"aec-bag: warning: not every message acknowledged within {ACK_TIMEOUT_S} s",
+                  file=sys.stderr)
 
     def _play_once(self, node: Any, pubs: dict[str, Any], clock_pub: Any) -> int:
         ns = self.ns
