@@ -47,7 +47,7 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
-from aec_nodes.nodes.common import declare_config, param, spin_events
+from aec_nodes.nodes.common import declare_config, init_stoppable, param, spin_events
 from aec_nodes.ros_io import (
     CLOCK_QOS,
     COMMAND_QOS,
@@ -495,15 +495,15 @@ def main(args: Sequence[str] | None = None) -> None:
     if any(a in ("-h", "--help") for a in remove_ros_args(argv)[1:]):
         print(parameters_help())
         return
-    rclpy.init(args=argv)  # Jazzy's init is no context manager yet
+    stop = init_stoppable(argv)  # Jazzy's init is no context manager yet
     try:
         try:
             node = HeadNode()
         except (ValueError, ParameterException) as err:
             print(f"{NODE_NAME}: invalid parameters, not starting: {err}", file=sys.stderr)
             raise SystemExit(2) from None
-        spin_events(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        spin_events(node, stop)
+    except ExternalShutdownException:
         pass
     finally:
         rclpy.try_shutdown()

@@ -453,3 +453,41 @@ def test_a_callback_publishing_into_the_shutdown_ends_the_spin_cleanly(ros_domai
     finally:
         node.destroy_node()
     assert calls == [1]
+
+
+STOP_INSIDE_A_CALLBACK = """
+import os, signal, sys, time
+import rclpy.node
+from std_msgs.msg import Empty
+from aec_nodes.nodes.common import init_stoppable, spin_events
+
+stop = init_stoppable(sys.argv)
+node = rclpy.node.Node("stop_inside_a_callback")
+pub = node.create_publisher(Empty, "/stop_inside_a_callback", 1)
+
+def tick():
+    os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C while a callback runs (in lock-step: always)
+    for _ in range(1000):  # bytecodes after the signal, where KeyboardInterrupt would land
+        time.sleep(0)
+    pub.publish(Empty())
+    print("callback finished", flush=True)
+
+node.create_timer(0.01, tick)
+spin_events(node, stop)
+node.destroy_node()
+rclpy.try_shutdown()
+print("stopped", flush=True)
+"""
+
+
+def test_ctrl_c_inside_a_callback_stops_the_node_between_callbacks(ros_domain_id) -> None:
+    """Ctrl-C must not raise inside the running callback (rclpy's own handler does; the executor
+    then logs a FATAL callback error with a traceback on every stop of a graph)."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-c", STOP_INSIDE_A_CALLBACK], capture_output=True,
+                          text=True, timeout=60)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["callback", "finished", "stopped"]
+    assert "Traceback" not in proc.stderr and "FATAL" not in proc.stderr, proc.stderr

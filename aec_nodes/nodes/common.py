@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import signal
+import threading
 from collections.abc import Callable, Hashable, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
@@ -19,6 +21,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
 from aec_nodes.state import load_state, save_state
@@ -28,6 +31,7 @@ __all__ = [
     "LearnerConfig",
     "StampJoiner",
     "declare_config",
+    "init_stoppable",
     "load_initial",
     "param",
     "spin_events",
@@ -219,8 +223,23 @@ class StampJoiner:
             self._on_complete(key, entry)
 
 
-def spin_events(node: Node) -> None:
-    """Spin ``node`` on rclpy's C++ ``EventsExecutor`` until its context shuts down.
+def init_stoppable(args: list[str] | None = None) -> threading.Event:
+    """``rclpy.init`` for a node process whose Ctrl-C and SIGTERM set the returned event.
+
+    rclpy's own handler raises KeyboardInterrupt inside whatever callback runs (in lock-step
+    nearly always one), which the executor logs as a FATAL callback error with a traceback on
+    every stop; :func:`spin_events` checks the event between callbacks instead.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    return stop
+
+
+def spin_events(node: Node, stop: threading.Event | None = None) -> None:
+    """Spin ``node`` on rclpy's C++ ``EventsExecutor`` until its context shuts down or ``stop``
+    is set.
 
     The Python ``SingleThreadedExecutor`` rebuilds its wait set on every spin: measured in the
     lock-step graph, the events executor halves the policy, scheduler and saliency processes'
@@ -230,7 +249,7 @@ def spin_events(node: Node) -> None:
     executor = EventsExecutor(context=node.context)
     executor.add_node(node)
     try:
-        while node.context.ok():
+        while node.context.ok() and not (stop is not None and stop.is_set()):
             try:
                 executor.spin_once(timeout_sec=0.1)
             except RuntimeError:  # rclpy's RCLError, e.g. "publisher's context is invalid"
@@ -243,12 +262,12 @@ def spin_events(node: Node) -> None:
 
 def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> None:
     """The standard node ``main``: init, spin until Ctrl-C/SIGTERM, destroy, shut down."""
-    rclpy.init(args=args)
+    stop = init_stoppable(args)
     node = None
     try:
         node = factory()
-        spin_events(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        spin_events(node, stop)
+    except ExternalShutdownException:
         pass
     finally:
         if node is not None:

@@ -17,17 +17,15 @@ itself and the file's parameter section is looked up by that name.
 from __future__ import annotations
 
 import importlib
-import signal
 import sys
-import threading
 from collections.abc import Sequence
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 
+from aec_nodes.nodes.common import init_stoppable
 from aec_nodes.tools.launch import GraphError, GraphSpec, load_graph
 
 __all__ = ["build_nodes", "main"]
@@ -61,12 +59,7 @@ def main(args: Sequence[str] | None = None) -> int:
         print(f"usage: {ros_args[0]} <graph.yaml> [--ros-args ...]", file=sys.stderr)
         return 2
     graph = load_graph(ros_args[1])
-    # Ctrl-C/SIGTERM only set a flag checked between callbacks: rclpy's own handler would raise
-    # KeyboardInterrupt inside whatever callback runs, logged as a FATAL callback error.
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = init_stoppable(argv)
     nodes: list[Node] = []
     try:
         executor = EventsExecutor()

@@ -52,7 +52,7 @@ from rosbags.interfaces import (
 )
 
 from aec_nodes.bagio import BagError, BagWriter
-from aec_nodes.nodes.common import spin_events
+from aec_nodes.nodes.common import init_stoppable, spin_events
 
 __all__ = [
     "Recorder",
@@ -362,12 +362,12 @@ class Recorder(Node):
 
 def run(parameter_overrides: list[Parameter] | None = None, args: list[str] | None = None) -> int:
     """Init rclpy, record until SIGINT/SIGTERM, close the bag; returns the exit code."""
-    rclpy.init(args=args)
+    stop = init_stoppable(args)
     node: Recorder | None = None
     try:
         node = Recorder(parameter_overrides=parameter_overrides or [])
-        spin_events(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        spin_events(node, stop)
+    except ExternalShutdownException:
         pass
     except (ValueError, BagError, InvalidParameterValueException) as err:
         print(f"recorder: error: {err}", file=sys.stderr, flush=True)
