@@ -53,7 +53,13 @@ def _share_at(rig, half: int, disparity: float) -> float:  # noqa: ANN001
     fx, fy = rig.ground_truth()["fixation"]
     window = rig.pair.disparity[max(fy - half, 0) : fy + half, max(fx - half, 0) : fx + half]
     known = window[np.isfinite(window)]
-    return float(np.mean(np.abs(known - disparity) <= SAME_SURFACE_PX))
+    return float(np.mean(np.abs(known - disparity) <= SAME_SURFACE_PX)) if known.size else np.nan
+
+
+def _ends_in_two_cycle(shifts: list[int], step: int) -> bool:
+    """The last steps alternate +step, -step (or -step, +step): the policy oscillates."""
+    a, b = shifts[-1] - shifts[-2], shifts[-2] - shifts[-3]
+    return abs(a) == step and a == -b
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -94,12 +100,12 @@ def main(argv: list[str] | None = None) -> int:
         _line(f"pairs_initial_{lo:g}_{hi:g}", final[near])
 
     failed, succeeded = np.abs(final) > 10, np.abs(final) < 1
-    last_steps = np.array([abs(s[-1] - s[-2]) for s in (shifts_at[i] for i in range(final.size))])
+    two_cycle = np.array([_ends_in_two_cycle(shifts_at[i], 16) for i in range(final.size)])
     shares = np.array([shares_at[i] for i in range(final.size)])
     print(f"pairs_failures_fraction: {np.mean(failed):.3f}")
-    print(f"pairs_failures_ending_in_16px_two_cycle: {np.mean(last_steps[failed] == 16):.3f}")
+    print(f"pairs_failures_ending_in_16px_two_cycle: {np.mean(two_cycle[failed]):.3f}")
     for name, rows in (("failures", failed), ("successes", succeeded)):
-        coarse, medium = np.median(shares[rows], axis=0) if rows.any() else (np.nan, np.nan)
+        coarse, medium = np.nanmedian(shares[rows], axis=0) if rows.any() else (np.nan, np.nan)
         print(f"pairs_{name}_fixated_surface_share_coarse_median: {coarse:.2f}")
         print(f"pairs_{name}_fixated_surface_share_medium_median: {medium:.2f}")
 

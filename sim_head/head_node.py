@@ -502,7 +502,7 @@ def main(args: Sequence[str] | None = None) -> None:
         except (ValueError, ParameterException) as err:
             print(f"{NODE_NAME}: invalid parameters, not starting: {err}", file=sys.stderr)
             raise SystemExit(2) from None
-        spin_events(node, stop)
+        spin_events(node, stop=stop)
     except ExternalShutdownException:
         pass
     finally:

@@ -97,14 +97,13 @@ def test_error_decrease_reward_ignores_each_fixations_error_level():
 
 
 def test_files_from_before_a_config_field_load_with_its_default(tmp_path):
-    agent = AecAgent(SMALL, seed=0)
-    state = agent.state_dict()
-    old = json.loads(str(state["policy"]["config"]))
+    policy = AecAgent(SMALL, seed=0).state_dict()["policy"]  # a policy-only file
+    old = json.loads(str(policy["config"]))
     del old["reward"]  # as written before AgentConfig.reward existed
-    state["policy"]["config"] = np.array(json.dumps(old))
-    path = save_state(tmp_path / "old.npz", state)
+    policy["config"] = np.array(json.dumps(old))
+    path = save_state(tmp_path / "old.npz", {"policy": policy})
     AecAgent(SMALL, seed=1).load_state_dict(load_state(path))
-    with pytest.raises(StateFormatError, match="another configuration"):
+    with pytest.raises(StateFormatError, match="policy state was saved with another configuration"):
         AecAgent(dataclasses.replace(SMALL, reward="error_decrease"), seed=1).load_state_dict(
             load_state(path)
         )

@@ -204,7 +204,7 @@ def test_saliency_node_drops_malformed_maps_with_the_reason_and_keeps_running(ro
 def test_scheduler_holds_gaze_saccades_to_the_salient_pixel_and_changes_scenes(ros, spin_until) -> None:
     from aec_nodes.nodes.saccade_scheduler_node import SaccadeSchedulerNode
 
-    _add(ros, SaccadeSchedulerNode, frames_per_fixation=2, fixations_per_scene=2)
+    scheduler = _add(ros, SaccadeSchedulerNode, frames_per_fixation=2, fixations_per_scene=2)
     probe = _probe(ros)
     commands: list[JointState] = []
     fixations: list[PointStamped] = []
@@ -216,6 +216,7 @@ def test_scheduler_holds_gaze_saccades_to_the_salient_pixel_and_changes_scenes(r
         return res
 
     probe.create_service(Trigger, "/head/randomize_scene", randomize)
+    spin_until(ros, scheduler._scene_client.service_is_ready)  # else the scene change waits
     joints = probe.create_publisher(JointState, "/head/joint_states", FRAME_QOS)
     info = probe.create_publisher(CameraInfo, "/head/left/camera_info", FRAME_QOS)
     saliency = probe.create_publisher(Image, "/aec/saliency_map", FRAME_QOS)
@@ -308,7 +309,9 @@ def test_scheduler_scene_change_waits_for_the_service_instead_of_keeping_the_sce
     rig.probe.create_service(Trigger, "/head/randomize_scene", randomize)
     deadline = time.monotonic() + 10
     while not rig.commands and time.monotonic() < deadline:
-        rig.send_frame(pose, stamp)  # the head re-sends the frame it waits for
+        # the head re-sends the frame it waits for (the repeat retries the scene change)
+        rig.send_frame(pose, stamp, info=False)
+        rig.saliency.publish(array_to_image(np.ones((240, 320), np.float32), stamp=stamp))
         _settle(ros, 0.2)
     assert calls == [1]
     assert [stamp_to_frame(c.header.stamp) for c in rig.commands] == [0]
@@ -473,7 +476,7 @@ def tick():
     print("callback finished", flush=True)
 
 node.create_timer(0.01, tick)
-spin_events(node, stop)
+spin_events(node, stop=stop)
 node.destroy_node()
 rclpy.try_shutdown()
 print("stopped", flush=True)

@@ -228,36 +228,47 @@ def init_stoppable(args: list[str] | None = None) -> threading.Event:
 
     rclpy's own handler raises KeyboardInterrupt inside whatever callback runs (in lock-step
     nearly always one), which the executor logs as a FATAL callback error with a traceback on
-    every stop; :func:`spin_events` checks the event between callbacks instead.
+    every stop; :func:`spin_events` checks the event between callbacks instead. The first signal
+    restores the default handlers, so a second Ctrl-C ends a process stuck in start-up or
+    shutdown. Call it from the main thread (Python installs signal handlers only there).
     """
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
+
+    def on_signal(*_: Any) -> None:
+        stop.set()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_DFL if sig == signal.SIGTERM else signal.default_int_handler)
+
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+        signal.signal(sig, on_signal)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     return stop
 
 
-def spin_events(node: Node, stop: threading.Event | None = None) -> None:
-    """Spin ``node`` on rclpy's C++ ``EventsExecutor`` until its context shuts down or ``stop``
-    is set.
+def spin_events(*nodes: Node, stop: threading.Event | None = None) -> None:
+    """Spin ``nodes`` on one rclpy C++ ``EventsExecutor`` until their context shuts down or
+    ``stop`` is set.
 
     The Python ``SingleThreadedExecutor`` rebuilds its wait set on every spin: measured in the
     lock-step graph, the events executor halves the policy, scheduler and saliency processes'
     CPU per frame (3.6 -> 1.7, 2.6 -> 1.2, 1.2 -> 0.7 ms). ``spin_once`` in a loop, because
     ``EventsExecutor.spin()`` of this rclpy build dispatches nothing and ignores shutdown.
     """
-    executor = EventsExecutor(context=node.context)
-    executor.add_node(node)
+    context = nodes[0].context
+    executor = EventsExecutor(context=context)
+    for node in nodes:
+        executor.add_node(node)
     try:
-        while node.context.ok() and not (stop is not None and stop.is_set()):
+        while context.ok() and not (stop is not None and stop.is_set()):
             try:
                 executor.spin_once(timeout_sec=0.1)
             except RuntimeError:  # rclpy's RCLError, e.g. "publisher's context is invalid"
-                if node.context.ok():
+                if context.ok():
                     raise
-                # Ctrl-C shut the context down while a callback was publishing: a clean stop
+                # the context was shut down while a callback was publishing: a clean stop
     finally:
-        executor.remove_node(node)
+        for node in nodes:
+            executor.remove_node(node)
 
 
 def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> None:
@@ -266,7 +277,7 @@ def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> Non
     node = None
     try:
         node = factory()
-        spin_events(node, stop)
+        spin_events(node, stop=stop)
     except ExternalShutdownException:
         pass
     finally:

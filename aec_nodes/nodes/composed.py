@@ -22,10 +22,9 @@ from collections.abc import Sequence
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
-from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
 
-from aec_nodes.nodes.common import init_stoppable
+from aec_nodes.nodes.common import init_stoppable, spin_events
 from aec_nodes.tools.launch import GraphError, GraphSpec, load_graph
 
 __all__ = ["build_nodes", "main"]
@@ -62,12 +61,8 @@ def main(args: Sequence[str] | None = None) -> int:
     stop = init_stoppable(argv)
     nodes: list[Node] = []
     try:
-        executor = EventsExecutor()
         nodes = build_nodes(graph)
-        for node in nodes:
-            executor.add_node(node)
-        while not stop.is_set():
-            executor.spin_once(timeout_sec=0.1)
+        spin_events(*nodes, stop=stop)
     except ExternalShutdownException:
         pass
     finally:

@@ -86,6 +86,7 @@ class SaccadeSchedulerNode(Node):
         # an answer waiting for a peer (camera_info, the scene service), retried when the head
         # re-sends the frame it waits for (lock-step) or camera_info arrives
         self._waiting: Callable[[], None] | None = None
+        self._waiting_for: tuple[int, str] | None = None  # (frame, peer) last warned about
         self._command = JointState()
         self._command_pub = self.create_publisher(JointState, "/head/command", COMMAND_QOS)
         self._fixation_pub = self.create_publisher(PointStamped, "/aec/fixation", FRAME_QOS)
@@ -169,7 +170,15 @@ class SaccadeSchedulerNode(Node):
             return
         self._joiner.put(frame, "saliency", saliency)
 
+    def _wait_for(self, frame: int, peer: str, answer: Callable[[], None]) -> None:
+        """Keep ``answer`` until ``peer`` is there (warned once per frame and peer)."""
+        if self._waiting_for != (frame, peer):
+            self._waiting_for = (frame, peer)
+            self.get_logger().warning(f"frame {frame}: {peer} is not there yet; the answer waits for it")
+        self._waiting = answer
+
     def _on_saccade_frame(self, frame: int, got: dict) -> None:
+        self._waiting = None  # a newer saccade frame (real-time head) supersedes a waiting one
         (tilt, version), stamp = got["joints"]
         fixation = frame // self.cfg.frames_per_fixation + 1  # the one that starts next
         per_scene = self.cfg.fixations_per_scene
@@ -182,10 +191,7 @@ class SaccadeSchedulerNode(Node):
         K = self._intrinsics()
         if K is None:
             # Holding the gaze instead would make the run depend on discovery timing.
-            self.get_logger().warning(
-                f"frame {frame}: no valid /head/left/camera_info yet; the saccade waits for one"
-            )
-            self._waiting = partial(self._on_saccade_frame, frame, got)
+            self._wait_for(frame, "a valid /head/left/camera_info", partial(self._on_saccade_frame, frame, got))
             return
         saliency = got["saliency"]
         centre = (float(K[1, 2]), float(K[0, 2]))  # (row, col) of the optical axis
@@ -206,11 +212,8 @@ class SaccadeSchedulerNode(Node):
         """Ask the head for a new scene; the saccade is commanded once it answered."""
         if not self._scene_client.service_is_ready():
             # Keeping the scene instead would make the run depend on discovery timing.
-            self.get_logger().warning(
-                f"fixation {fixation}: {self.cfg.randomize_service} is not available yet; "
-                "the scene change waits for it"
-            )
-            self._waiting = partial(self._change_scene, fixation, stamp)
+            self._wait_for(stamp_to_frame(stamp), f"the scene service {self.cfg.randomize_service}",
+                           partial(self._change_scene, fixation, stamp))  # fmt: skip
             return
         hold = self._hold
         self._scene_pending = True

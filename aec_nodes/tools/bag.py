@@ -18,7 +18,7 @@ from aec_nodes.bagio import BagError, BagReader, BagSummary, reindex
 
 __all__ = ["format_info", "main"]
 
-ACK_TIMEOUT_S = 5.0  # how long play waits for reliable subscribers to acknowledge at the end
+ACK_TIMEOUT_S = 5.0  # how long play waits in all for reliable subscribers' acknowledgements
 
 
 def _size(n: int) -> str:
@@ -167,7 +167,7 @@ class _Player:
                 played += self._play_once(node, pubs, clock_pub)
                 if not ns.loop or not rclpy.ok():
                     break
-            self._wait_for_acks(pubs.values())
+            self._wait_for_acks([*pubs.values(), *([clock_pub] if clock_pub else [])])
             print(f"played {played} messages", flush=True)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
@@ -188,14 +188,17 @@ class _Player:
                 )
             rclpy.spin_once(node, timeout_sec=0.05)
 
-    def _wait_for_acks(self, pubs) -> None:  # noqa: ANN001
+    def _wait_for_acks(self, pubs: list[Any]) -> None:
         """Let reliable subscribers acknowledge the last messages before the publishers go: a
         process that exits right after publishing can take its last messages with it."""
         from rclpy.duration import Duration
 
-        if not all(p.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S)) for p in pubs):
-            print(f"aec-bag: warning: not every message acknowledged within {ACK_TIMEOUT_S} s",
-                  file=sys.stderr)
+        deadline = time.monotonic() + ACK_TIMEOUT_S
+        unacked = [p.topic_name for p in pubs
+                   if not p.wait_for_all_acked(Duration(seconds=max(deadline - time.monotonic(), 0.0)))]
+        if unacked:
+            print(f"aec-bag: warning: not every message on {unacked} acknowledged within "
+                  f"{ACK_TIMEOUT_S} s", file=sys.stderr)
 
     def _play_once(self, node: Any, pubs: dict[str, Any], clock_pub: Any) -> int:
         ns = self.ns

@@ -366,7 +366,7 @@ def run(parameter_overrides: list[Parameter] | None = None, args: list[str] | No
     node: Recorder | None = None
     try:
         node = Recorder(parameter_overrides=parameter_overrides or [])
-        spin_events(node, stop)
+        spin_events(node, stop=stop)
     except ExternalShutdownException:
         pass
     except (ValueError, BagError, InvalidParameterValueException) as err:
