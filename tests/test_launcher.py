@@ -151,6 +151,20 @@ def test_a_dying_node_stops_the_graph_with_nonzero_exit(
     assert not _alive(pids["a"])
 
 
+def test_composed_with_no_composable_node_runs_every_node_as_a_process(dummy_graph: Path) -> None:
+    graph = _write_graph(dummy_graph.parent, {
+        "a": {"module": "dummy_node", "composable": False},
+        "b": {"module": "dummy_node", "composable": False},
+    })  # fmt: skip
+    proc = _launch(graph, "--composed")
+    pids = _wait_pids(dummy_graph.parent, ("a", "b"))
+    proc.send_signal(signal.SIGTERM)
+    out, _ = proc.communicate(timeout=20)
+    assert proc.returncode == 0, out
+    assert "started a, b" in out and "composed" not in out
+    assert not any(_alive(p) for p in pids.values())
+
+
 def test_killing_the_launcher_leaves_no_orphans(dummy_graph: Path) -> None:
     proc = _launch(dummy_graph)
     pids = _wait_pids(dummy_graph.parent, ("a", "b"))

@@ -326,8 +326,8 @@ def run_graph(graph: GraphSpec, *, composed: bool = False) -> int:
         params_file = Path(tmp) / "params.yaml"
         params_file.write_text(yaml.safe_dump(ros_params_document(graph.nodes)))
         try:
-            if composed:
-                in_one = [s for s in graph.nodes if s.composable]
+            in_one = [s for s in graph.nodes if s.composable] if composed else []
+            if in_one:
                 separate = [s for s in graph.nodes if not s.composable]
                 graph_file = Path(tmp) / "graph.yaml"
                 graph_file.write_text(yaml.safe_dump(graph_document(graph, in_one), sort_keys=False))
