@@ -184,11 +184,17 @@ def test_lockstep_renders_the_next_frame_only_after_every_awaited_joint(ros_grap
         assert client.next_frame()[0] == k + 1
 
 
-def test_ground_truth_is_computed_once_per_frame_even_when_the_frame_is_resent(ros_graph):
-    head, client = ros_graph({**VERGENCE_ONLY, "stall_timeout": 0.1})
+def _count_ground_truth(head) -> list[int]:
+    """The frames the head computes ground truth for, from now on (one entry per computation)."""
     computed: list[int] = []
     real = head.sim.ground_truth
     head.sim.ground_truth = lambda: computed.append(head.frame) or real()
+    return computed
+
+
+def test_ground_truth_is_computed_once_per_frame_even_when_the_frame_is_resent(ros_graph):
+    head, client = ros_graph({**VERGENCE_ONLY, "stall_timeout": 0.1})
+    computed = _count_ground_truth(head)
     assert client.next_frame()[0] == 0
     time.sleep(0.5)  # stalled: frame 0 is re-published a few times
     client.command(0, eyes_vergence=0.05)
@@ -206,9 +212,7 @@ def test_ground_truth_is_not_computed_without_subscribers(ros_graph):
     deadline = time.monotonic() + TIMEOUT
     while head.count_subscribers("/head/ground_truth/joint_states") and time.monotonic() < deadline:
         time.sleep(0.05)
-    computed: list[int] = []
-    real = head.sim.ground_truth
-    head.sim.ground_truth = lambda: computed.append(head.frame) or real()
+    computed = _count_ground_truth(head)
     frame = client.next_frame()[0]
     for k in range(frame, frame + 3):
         client.command(k, eyes_vergence=0.05)

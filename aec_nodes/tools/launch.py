@@ -201,8 +201,8 @@ def apply_initial_state(graph: GraphSpec, state_dir: str | os.PathLike[str]) -> 
 
 
 def ros_params_document(nodes: Sequence[NodeSpec]) -> dict[str, Any]:
-    """The ROS 2 ``--params-file`` document for ``nodes``; sim time unless a node sets
-    ``use_sim_time`` itself (the head, the source of /clock)."""
+    """The ROS 2 ``--params-file`` document for ``nodes``; sim time unless a node's params set
+    ``use_sim_time`` (the training graph's: only the recorder reads a clock)."""
     return {
         spec.name: {"ros__parameters": {"use_sim_time": True, **spec.params}} for spec in nodes
     }
