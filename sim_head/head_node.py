@@ -21,6 +21,10 @@ Invalid parameters make the node refuse to start, naming the parameter and the r
 commands (non-finite, unknown joints, mismatched lengths, off-grid or stale stamps) are dropped
 with a warning and targets beyond the limits are clamped with a warning. Nothing crashes the node.
 
+``/head/randomize_scene`` (std_srvs/Trigger) changes the scene from the next rendered frame on,
+at most once per rendered frame: a repeated call before that frame (a client whose reply was
+lost asks again) answers with the scene already chosen, so repeating a request is safe.
+
 QoS (see :mod:`aec_nodes.ros_io`): frame topics reliable keep-last 5 (a lost frame would stall
 lock-step; one frame is in flight), commands reliable keep-last 10, ``/head/scene`` transient
 local, so late joiners learn the current scene.
@@ -251,6 +255,7 @@ class HeadNode(Node):
         self._joint_msg = JointState()
 
         self._frame = -1  # index of the last published frame; -1 before frame 0
+        self._scene_changed_at: int | None = None  # self._frame at the last scene change
         self._extras_frame = -1  # the frame the ground truth / depth messages hold
         self._targets: dict[str, float] = {}
         self._answered: set[str] = set()
@@ -472,6 +477,13 @@ class HeadNode(Node):
         self, request: Trigger.Request, response: Trigger.Response
     ) -> Trigger.Response:
         """New textures, depths and offsets; visible from the next rendered frame on."""
+        if self._scene_changed_at == self._frame:
+            response.success = True
+            response.message = (
+                f"scene {self.sim.scene.label} from frame {self._frame + 1} on (already changed "
+                "for that frame: one change per rendered frame)"
+            )
+            return response
         try:
             self.sim.randomize_scene(split=self.config.scene_split)
         except Exception as err:  # a failed scene must be reported, not kill the node
@@ -480,6 +492,7 @@ class HeadNode(Node):
             self.get_logger().error(response.message)
             return response
         self._scene_pending = True
+        self._scene_changed_at = self._frame
         response.success = True
         response.message = f"scene {self.sim.scene.label} from frame {self._frame + 1} on"
         return response

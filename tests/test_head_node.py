@@ -329,12 +329,18 @@ def test_randomize_scene_changes_the_view_and_announces_the_scene(ros_graph):
     assert client.randomize.wait_for_service(timeout_sec=TIMEOUT)
     response = client.randomize.call(Trigger.Request(), timeout_sec=TIMEOUT)
     assert response.success and "train/1" in response.message
+    # Asking again before the next frame (a client whose reply was lost) changes nothing.
+    repeat = client.randomize.call(Trigger.Request(), timeout_sec=TIMEOUT)
+    assert repeat.success and "train/1" in repeat.message and "already changed" in repeat.message
     client.command(0, eyes_vergence=_vergence(joints0))  # same pose: only the scene changes
     frame, left1, _, _ = client.next_frame()
     assert frame == 1
     assert np.abs(left1.astype(int) - left0).mean() > 5.0
     scene = client.scenes.get(timeout=TIMEOUT)
     assert scene.frame_id == "train/1" and ros_io.stamp_to_frame(scene.stamp) == 1
+    # Once a frame shows it, the next call changes the scene again.
+    response = client.randomize.call(Trigger.Request(), timeout_sec=TIMEOUT)
+    assert response.success and "train/2" in response.message
 
 
 def test_realtime_mode_free_runs_at_25_hz_with_the_latest_command(ros_graph):

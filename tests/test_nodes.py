@@ -141,7 +141,7 @@ class _SchedulerRig:
     def __init__(self, ros, spin_until, **params) -> None:
         from aec_nodes.nodes.saccade_scheduler_node import SaccadeSchedulerNode
 
-        _add(ros, SaccadeSchedulerNode, **params)
+        self.node = _add(ros, SaccadeSchedulerNode, **params)
         self.probe = _probe(ros)
         self.commands: list[JointState] = []
         self.fixations: list[PointStamped] = []
@@ -317,6 +317,38 @@ def test_scheduler_scene_change_waits_for_the_service_instead_of_keeping_the_sce
     assert [stamp_to_frame(c.header.stamp) for c in rig.commands] == [0]
     assert dict(zip(rig.commands[0].name, rig.commands[0].position)) == {
         "eyes_tilt": 0.01, "eyes_version": -0.02}
+
+
+def test_scheduler_asks_again_for_a_scene_change_whose_reply_was_lost(ros, spin_until) -> None:
+    """A scene request nobody answers (say the head restarted) would stall the lock-step for
+    good: after scene_service_timeout the head's next re-send of the frame requests it again."""
+    rig = _SchedulerRig(ros, spin_until, frames_per_fixation=1, fixations_per_scene=1,
+                        hold_every_frame=False, scene_service_timeout=0.5)  # fmt: skip
+    deaf = rclpy.node.Node("deaf_head", context=ros.context)  # never spun: no request answered
+    deaf.create_service(Trigger, "/head/randomize_scene", lambda _req, res: res)
+    spin_until(ros, rig.node._scene_client.service_is_ready)
+    pose = {"eyes_tilt": 0.01, "eyes_version": -0.02, "eyes_vergence": 0.05}
+    stamp = frame_stamp(0)  # fixation 1 starts in a new scene
+    rig.send_frame(pose, stamp)
+    rig.saliency.publish(array_to_image(np.ones((240, 320), np.float32), stamp=stamp))
+    _settle(ros)
+    assert rig.commands == []
+    deaf.destroy_node()  # the request is lost with it
+    calls: list[int] = []
+
+    def randomize(_req, res):
+        calls.append(1)
+        res.success = True
+        return res
+
+    rig.probe.create_service(Trigger, "/head/randomize_scene", randomize)
+    deadline = time.monotonic() + 10
+    while not rig.commands and time.monotonic() < deadline:
+        rig.send_frame(pose, stamp, info=False)  # the head re-sends the frame it waits for
+        rig.saliency.publish(array_to_image(np.ones((240, 320), np.float32), stamp=stamp))
+        _settle(ros, 0.2)
+    assert calls == [1]
+    assert [stamp_to_frame(c.header.stamp) for c in rig.commands] == [0]
 
 
 def _eyes(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

@@ -14,13 +14,16 @@ target on ``/aec/fixation`` (x = column, y = row of the left image, z = index of
 that starts). Every ``fixations_per_scene`` fixations the next fixation starts in a new scene
 instead of after a saccade (as in the in-process driver): the node calls
 ``/head/randomize_scene`` (waiting for the service if it is not up yet), clears the IOR memory
-and commands the held gaze once the head answered.
+and commands the held gaze once the head answered. A request without an answer for
+``scene_service_timeout`` seconds is sent again when the head re-sends the frame it waits for
+(the head changes the scene at most once per rendered frame, so a repeat is safe).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from collections.abc import Callable
 from functools import partial
 from typing import Any
@@ -65,6 +68,12 @@ class SaccadeSchedulerConfig:
     ior_sigma1: float = param(20.0, "IOR width around the last fixation, px (Eq. 20)", low=0.1)
     ior_sigma2: float = param(10.0, "IOR width around the one before, px (Eq. 21)", low=0.1)
     randomize_service: str = param("/head/randomize_scene", "std_srvs/Trigger scene change")
+    scene_service_timeout: float = param(
+        5.0,
+        "seconds without an answer to a scene change before it is requested again (at the "
+        "head's next re-send of the frame; a lost reply would stall the lock-step for good)",
+        low=0.01,
+    )
     hold_every_frame: bool = param(
         True,
         "answer every frame with the held gaze (true), or only the last frame of each fixation "
@@ -92,7 +101,8 @@ class SaccadeSchedulerNode(Node):
         self._fixation_pub = self.create_publisher(PointStamped, "/aec/fixation", FRAME_QOS)
         self._scene_client = self.create_client(Trigger, self.cfg.randomize_service)
         self._last_frame = -1  # last frame answered (or being answered)
-        self._scene_pending = False
+        # the scene change in flight: (future, monotonic time sent, how to request it again)
+        self._scene_call: tuple[Any, float, Callable[[], None]] | None = None
         self._joiner = StampJoiner(("joints", "saliency"), self._on_saccade_frame, self._resend)
         self.create_subscription(
             JointState, "/head/joint_states", self._on_joints, FRAME_QOS, raw=True
@@ -216,11 +226,11 @@ class SaccadeSchedulerNode(Node):
                            partial(self._change_scene, fixation, stamp))  # fmt: skip
             return
         hold = self._hold
-        self._scene_pending = True
         future = self._scene_client.call_async(Trigger.Request())
+        self._scene_call = (future, time.monotonic(), partial(self._change_scene, fixation, stamp))
 
         def done(fut) -> None:
-            self._scene_pending = False
+            self._scene_call = None
             result = fut.result()
             if result is None or not result.success:
                 reason = "no answer" if result is None else result.message
@@ -229,11 +239,22 @@ class SaccadeSchedulerNode(Node):
 
         future.add_done_callback(done)
 
-    def _resend(self, _frame: int) -> None:
+    def _resend(self, frame: int) -> None:
         """The head re-sent the last frame: answer again (unless the answer is still coming)."""
         if self._waiting is not None:
             self._retry_waiting()
-        elif not self._scene_pending and self._command.name:
+        elif self._scene_call is not None:
+            future, sent, request_again = self._scene_call
+            waited = time.monotonic() - sent
+            if waited >= self.cfg.scene_service_timeout:
+                self.get_logger().warning(
+                    f"frame {frame}: no answer from {self.cfg.randomize_service} after "
+                    f"{waited:.1f} s; asking again"
+                )
+                self._scene_client.remove_pending_request(future)  # its late reply is dropped
+                self._scene_call = None
+                request_again()
+        elif self._command.name:
             self._command_pub.publish(self._command)
 
     def _publish_command(self, hold: tuple[float, float] | None, stamp) -> None:
