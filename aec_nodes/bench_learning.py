@@ -8,7 +8,9 @@ unit, ``none`` if never), and the final test's ``final_abs_error_median``, ``...
 ``final_fraction_within_1`` (a few diverging conditions dominate an RMSE); for ``--env pairs``
 also ``rmse_final_one_surface`` (the same test on fixations whose fine window is one surface). It writes ``learning_curve_<run>.csv``, ``learning_curve_<run>.png``
 and the trained agent ``agent_<run>.npz`` (:func:`aec_nodes.state.save_state`) to DIR.
-``--compare CSV... --out FILE.png`` trains nothing and overlays saved curves (seeds, policies).
+``--compare CSV... --out FILE.png`` trains nothing, overlays saved curves (seeds, policies) and
+prints per set-up medians over seeds (:func:`summarize`), with two set-ups also which one gets
+below 1 first, seed by seed.
 
 ``--env synthetic`` is :class:`SyntheticPlaneRig`: one frontoparallel 1/f texture per fixation
 at a random true disparity, eyes as shifted windows. It needs no simulator and renders in
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import math
 import re
 import sys
 from collections.abc import Callable, Iterator
@@ -27,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["pink_texture", "SyntheticPlaneRig", "read_curve", "group_by_seed", "compare", "main"]
+__all__ = ["pink_texture", "SyntheticPlaneRig", "read_curve", "group_by_seed", "summarize", "compare", "main"]
 
 VERGENCE_ACTIONS_PX = (-16.0, -8.0, -4.0, -2.0, -1.0, 0.0, 1.0, 2.0, 4.0, 8.0, 16.0)
 
@@ -224,8 +227,48 @@ def read_curve(path: Path) -> tuple[list[int], list[float], str]:
             header[1].removeprefix("rmse_"))
 
 
+def _by_seed(labels: list[str]) -> dict[str, str]:
+    """``{seed: label}`` of the labels ending in ``_seed<N>``."""
+    return {m.group(1): label for label in labels if (m := re.search(r"_seed(\d+)$", label))}
+
+
+def _first_below_1(frames: list[int], rmse: list[float]) -> float:
+    """Frames to the first checkpoint with RMSE < 1 (inf if none)."""
+    return next((float(f) for f, r in zip(frames, rmse) if r < 1.0), math.inf)
+
+
+def summarize(curves: dict[str, tuple[list[int], list[float]]]) -> dict[str, str]:
+    """``name: value`` figures of saved runs, seeds grouped (:func:`group_by_seed`).
+
+    Per set-up, medians over its seeds: final RMSE, mean RMSE over the trained checkpoints
+    (the area under the curve, less sensitive to one checkpoint's flip) and frames to the first
+    checkpoint below 1 ("none" if most seeds never get there). With exactly two set-ups, seed by
+    seed over the seeds they share: which reaches below 1 first (the paper's "learns faster").
+    """
+    groups = group_by_seed(list(curves))
+    out: dict[str, str] = {}
+    for group, labels in groups.items():
+        runs = [curves[label] for label in labels]
+        below = float(np.median([_first_below_1(*run) for run in runs]))
+        out[f"{group}_seeds"] = str(len(labels))
+        out[f"{group}_rmse_final_median"] = f"{np.median([r[-1] for _, r in runs]):.4f}"
+        out[f"{group}_rmse_mean_median"] = f"{np.median([np.mean(r[1:] or r) for _, r in runs]):.4f}"
+        out[f"{group}_frames_to_rmse_below_1_median"] = f"{below:.0f}" if math.isfinite(below) else "none"
+    if len(groups) == 2:
+        (a, a_labels), (b, b_labels) = groups.items()
+        a_by_seed, b_by_seed = _by_seed(a_labels), _by_seed(b_labels)
+        shared = sorted(a_by_seed.keys() & b_by_seed.keys(), key=int)
+        firsts = [(_first_below_1(*curves[a_by_seed[s]]), _first_below_1(*curves[b_by_seed[s]]))
+                  for s in shared]
+        out["paired_seeds"] = str(len(shared))
+        out[f"{a}_below_1_first"] = str(sum(x < y for x, y in firsts))
+        out[f"{b}_below_1_first"] = str(sum(y < x for x, y in firsts))
+        out["below_1_same_checkpoint"] = str(sum(x == y for x, y in firsts))
+    return out
+
+
 def compare(paths: list[Path], out: Path) -> int:
-    """Overlay saved learning curves (``--compare``); labels are the runs' names."""
+    """Overlay saved learning curves (``--compare``) and print :func:`summarize`'s figures."""
     curves, units = {}, set()
     for path in paths:
         frames, rmse, unit = read_curve(path)
@@ -235,6 +278,8 @@ def compare(paths: list[Path], out: Path) -> int:
         raise ValueError(f"expected curves in one unit, got {sorted(units)}")
     out.parent.mkdir(parents=True, exist_ok=True)
     _plot(out, curves, units.pop(), f"{len(curves)} learning curves")
+    for name, value in summarize(curves).items():
+        print(f"{name}: {value}")
     print(f"curves: {out}", file=sys.stderr)
     return 0
 

@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 
 from aec_nodes.agent import AecAgent, AgentConfig
-from aec_nodes.bench_learning import SyntheticPlaneRig, compare, group_by_seed, main, read_curve
+from aec_nodes.bench_learning import (
+    SyntheticPlaneRig,
+    compare,
+    group_by_seed,
+    main,
+    read_curve,
+    summarize,
+)
 from aec_nodes.gassom import GassomConfig
 from aec_nodes.nac import NacConfig
 from aec_nodes.state import load_state
@@ -144,6 +151,31 @@ def test_compare_groups_the_seeds_of_one_set_up():
         "pairs_lbaim_zscore_fresh-20_20": ["pairs_lbaim_zscore_fresh-20_20_seed0"],
         "my_run": ["my_run"],
     }
+
+
+def test_summarize_gives_medians_per_set_up_and_who_gets_below_1_first():
+    frames = [0, 10, 20, 30]
+    curves = {
+        "head_lbaim_seed0": (frames, [4.0, 0.8, 0.5, 0.4]),  # below 1 at 10
+        "head_lbaim_seed1": (frames, [4.0, 2.0, 0.9, 3.0]),  # at 20, ends high
+        "head_lbaim_seed2": (frames, [4.0, 2.0, 2.0, 2.0]),  # never
+        "head_random_seed0": (frames, [4.0, 2.0, 0.6, 0.5]),  # at 20: lbaim first
+        "head_random_seed1": (frames, [4.0, 0.7, 0.6, 0.5]),  # at 10: random first
+        "head_random_seed2": (frames, [4.0, 3.0, 3.0, 3.0]),  # never: a tie
+        "head_random_seed7": (frames, [4.0, 0.5, 0.5, 0.5]),  # no lbaim partner: not paired
+    }
+    out = summarize(curves)
+    assert out["head_lbaim_seeds"] == "3" and out["head_random_seeds"] == "4"
+    assert float(out["head_lbaim_rmse_final_median"]) == pytest.approx(2.0)
+    assert float(out["head_random_rmse_final_median"]) == pytest.approx(0.5)
+    assert float(out["head_lbaim_rmse_mean_median"]) == pytest.approx(np.mean([2.0, 0.9, 3.0]), abs=1e-4)
+    assert out["head_lbaim_frames_to_rmse_below_1_median"] == "20"
+    assert out["head_random_frames_to_rmse_below_1_median"] == "15"
+    assert out["paired_seeds"] == "3"
+    assert (out["head_lbaim_below_1_first"], out["head_random_below_1_first"],
+            out["below_1_same_checkpoint"]) == ("1", "1", "1")
+    never = summarize({"a_seed0": (frames, [4.0, 2.0, 2.0, 2.0])})
+    assert never["a_frames_to_rmse_below_1_median"] == "none" and "paired_seeds" not in never
 
 
 def test_scene_changes_every_fixations_per_scene():
