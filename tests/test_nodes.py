@@ -141,6 +141,7 @@ class _SchedulerRig:
     def __init__(self, ros, spin_until, **params) -> None:
         from aec_nodes.nodes.saccade_scheduler_node import SaccadeSchedulerNode
 
+        self.ros = ros
         self.node = _add(ros, SaccadeSchedulerNode, **params)
         self.probe = _probe(ros)
         self.commands: list[JointState] = []
@@ -159,6 +160,30 @@ class _SchedulerRig:
         if info:
             self.info.publish(camera_info_msg(K, width=320, height=240, frame_id="left", stamp=stamp))
         self.joints.publish(joint_state_msg(pose, stamp=stamp))
+
+    def send_saccade_frame(self, pose: dict, stamp, *, info: bool = True) -> None:
+        """A frame with a uniform saliency map of the same stamp."""
+        self.send_frame(pose, stamp, info=info)
+        self.saliency.publish(array_to_image(np.ones((240, 320), np.float32), stamp=stamp))
+
+    def serve_scene_changes(self) -> list[int]:
+        """Offer /head/randomize_scene on the probe; returns the list each call appends to."""
+        calls: list[int] = []
+
+        def randomize(_req, res):
+            calls.append(1)
+            res.success = True
+            return res
+
+        self.probe.create_service(Trigger, "/head/randomize_scene", randomize)
+        return calls
+
+    def resend_until_commanded(self, pose: dict, stamp, timeout: float = 10.0) -> None:
+        """Re-send the frame, as a lock-step head waiting for it does, until a command comes."""
+        deadline = time.monotonic() + timeout
+        while not self.commands and time.monotonic() < deadline:
+            self.send_saccade_frame(pose, stamp, info=False)
+            _settle(self.ros, 0.2)
 
 
 def test_parameters_are_declared_with_ranges_and_choices(ros) -> None:
@@ -295,24 +320,11 @@ def test_scheduler_scene_change_waits_for_the_service_instead_of_keeping_the_sce
                         hold_every_frame=False)  # fmt: skip
     pose = {"eyes_tilt": 0.01, "eyes_version": -0.02, "eyes_vergence": 0.05}
     stamp = frame_stamp(0)  # fixation 1 starts in a new scene
-    rig.send_frame(pose, stamp)
-    rig.saliency.publish(array_to_image(np.ones((240, 320), np.float32), stamp=stamp))
+    rig.send_saccade_frame(pose, stamp)
     _settle(ros)
     assert rig.commands == []
-    calls: list[int] = []
-
-    def randomize(_req, res):
-        calls.append(1)
-        res.success = True
-        return res
-
-    rig.probe.create_service(Trigger, "/head/randomize_scene", randomize)
-    deadline = time.monotonic() + 10
-    while not rig.commands and time.monotonic() < deadline:
-        # the head re-sends the frame it waits for (the repeat retries the scene change)
-        rig.send_frame(pose, stamp, info=False)
-        rig.saliency.publish(array_to_image(np.ones((240, 320), np.float32), stamp=stamp))
-        _settle(ros, 0.2)
+    calls = rig.serve_scene_changes()
+    rig.resend_until_commanded(pose, stamp)  # the repeat retries the scene change
     assert calls == [1]
     assert [stamp_to_frame(c.header.stamp) for c in rig.commands] == [0]
     assert dict(zip(rig.commands[0].name, rig.commands[0].position)) == {
@@ -329,24 +341,12 @@ def test_scheduler_asks_again_for_a_scene_change_whose_reply_was_lost(ros, spin_
     spin_until(ros, rig.node._scene_client.service_is_ready)
     pose = {"eyes_tilt": 0.01, "eyes_version": -0.02, "eyes_vergence": 0.05}
     stamp = frame_stamp(0)  # fixation 1 starts in a new scene
-    rig.send_frame(pose, stamp)
-    rig.saliency.publish(array_to_image(np.ones((240, 320), np.float32), stamp=stamp))
+    rig.send_saccade_frame(pose, stamp)
     _settle(ros)
     assert rig.commands == []
     deaf.destroy_node()  # the request is lost with it
-    calls: list[int] = []
-
-    def randomize(_req, res):
-        calls.append(1)
-        res.success = True
-        return res
-
-    rig.probe.create_service(Trigger, "/head/randomize_scene", randomize)
-    deadline = time.monotonic() + 10
-    while not rig.commands and time.monotonic() < deadline:
-        rig.send_frame(pose, stamp, info=False)  # the head re-sends the frame it waits for
-        rig.saliency.publish(array_to_image(np.ones((240, 320), np.float32), stamp=stamp))
-        _settle(ros, 0.2)
+    calls = rig.serve_scene_changes()
+    rig.resend_until_commanded(pose, stamp)
     assert calls == [1]
     assert [stamp_to_frame(c.header.stamp) for c in rig.commands] == [0]
 
