@@ -49,6 +49,7 @@ def evaluate_vergence(
     iterations: int = 10,
     max_conditions: int | None = None,
     on_step: Callable[[int], None] | None = None,
+    greedy: bool = True,
 ) -> VergenceEvaluation:
     """Run the Fig. 5 protocol; leaves ``rig`` at the last test condition.
 
@@ -63,6 +64,8 @@ def evaluate_vergence(
         checkpoints); None = all (paper protocol).
     on_step : called with the condition's index after its set-up and after every step, to
         inspect the rig there (diagnostics); None = nothing.
+    greedy : the policy's most probable action (the protocol) or, False, actions sampled from
+        it as in training (diagnostics).
     """
     if iterations < 1:
         raise ValueError(f"expected iterations >= 1, got {iterations}")
@@ -84,7 +87,7 @@ def evaluate_vergence(
             on_step(i)
         for it in range(iterations):
             left, right = rig.render()
-            a, _ = agent.step(left, right, new_fixation=it == 0, learn=False, greedy=True)
+            a, _ = agent.step(left, right, new_fixation=it == 0, learn=False, greedy=greedy)
             rig.apply_vergence_delta(float(actions[a]))
             if on_step is not None:
                 on_step(i)

@@ -7,7 +7,8 @@ evenly spaced subset of its test conditions and prints ``name: value`` lines: th
 whether a coarse window ever left the image (zero padding), by the fixated surface (the 2.5 m
 background or a nearer plane), and by the initial disparity; how the failures (final error over
 10 px) end (a two-cycle of +-16 px steps) and how much of the coarse and medium windows the
-fixated surface fills there and where the policy succeeds (final error under 1 px); then the same
+fixated surface fills there and where the policy succeeds (final error under 1 px); the same
+conditions with actions sampled from the policy instead of its most probable one; then the same
 greedy policy on the synthetic rig's single 1/f planes (a policy that verges there has learned
 vergence as such).
 """
@@ -108,6 +109,10 @@ def main(argv: list[str] | None = None) -> int:
         coarse, medium = np.nanmedian(shares[rows], axis=0) if rows.any() else (np.nan, np.nan)
         print(f"pairs_{name}_fixated_surface_share_coarse_median: {coarse:.2f}")
         print(f"pairs_{name}_fixated_surface_share_medium_median: {medium:.2f}")
+
+    sampled = evaluate_vergence(agent, rig, np.random.default_rng(12345),
+                                max_conditions=args.conditions, greedy=False)
+    _line("pairs_all_sampled_actions", sampled.final_errors)
 
     synthetic = evaluate_vergence(agent, make_rig("synthetic", seed=args.seed),
                                   np.random.default_rng(12345), max_conditions=210)

@@ -78,6 +78,24 @@ def test_evaluation_leaves_agent_state_untouched():
     assert ev.unit == "px" and ev.initial_errors.tolist() == [-4.0, 0.0, 4.0]
 
 
+def test_evaluation_acts_greedily_unless_told_to_sample():
+    """The protocol takes the policy's most probable action; sampling is a diagnostic."""
+    seen: list[bool] = []
+
+    class Recorder:
+        def step(self, left, right, *, new_fixation, learn=True, greedy=False):
+            seen.append(greedy)
+            return 5, None  # the "0" action: the errors stay the initial ones
+
+    rig = _rig()
+    ev = evaluate_vergence(Recorder(), rig, np.random.default_rng(0), iterations=2)
+    assert seen and all(seen)
+    np.testing.assert_array_equal(ev.final_errors, ev.initial_errors)
+    seen.clear()
+    evaluate_vergence(Recorder(), rig, np.random.default_rng(0), iterations=2, greedy=False)
+    assert seen and not any(seen)
+
+
 def test_same_seed_same_run():
     def run():
         agent = AecAgent(SMALL, seed=5)
