@@ -30,7 +30,10 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["pink_texture", "SyntheticPlaneRig", "read_curve", "group_by_seed", "summarize", "compare", "main"]
+__all__ = [
+    "pink_texture", "SyntheticPlaneRig", "read_curve", "group_by_seed", "summarize", "compare",
+    "main",
+]
 
 VERGENCE_ACTIONS_PX = (-16.0, -8.0, -4.0, -2.0, -1.0, 0.0, 1.0, 2.0, 4.0, 8.0, 16.0)
 
@@ -252,8 +255,10 @@ def summarize(curves: dict[str, tuple[list[int], list[float]]]) -> dict[str, str
         below = float(np.median([_first_below_1(*run) for run in runs]))
         out[f"{group}_seeds"] = str(len(labels))
         out[f"{group}_rmse_final_median"] = f"{np.median([r[-1] for _, r in runs]):.4f}"
-        out[f"{group}_rmse_mean_median"] = f"{np.median([np.mean(r[1:] or r) for _, r in runs]):.4f}"
-        out[f"{group}_frames_to_rmse_below_1_median"] = f"{below:.0f}" if math.isfinite(below) else "none"
+        trained = [np.mean(r[1:] or r) for _, r in runs]
+        out[f"{group}_rmse_mean_median"] = f"{np.median(trained):.4f}"
+        below_text = f"{below:.0f}" if math.isfinite(below) else "none"
+        out[f"{group}_frames_to_rmse_below_1_median"] = below_text
     if len(groups) == 2:
         (a, a_labels), (b, b_labels) = groups.items()
         a_by_seed, b_by_seed = _by_seed(a_labels), _by_seed(b_labels)
