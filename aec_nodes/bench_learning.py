@@ -35,6 +35,7 @@ __all__ = [
     "main",
 ]
 
+SEED_SUFFIX = re.compile(r"_seed(\d+)$")  # how a run's name ends: its seed
 VERGENCE_ACTIONS_PX = (-16.0, -8.0, -4.0, -2.0, -1.0, 0.0, 1.0, 2.0, 4.0, 8.0, 16.0)
 
 
@@ -214,7 +215,7 @@ def group_by_seed(labels: list[str]) -> dict[str, list[str]]:
     """Run names grouped by what they share once ``_seed<N>`` is dropped, in first-seen order."""
     groups: dict[str, list[str]] = {}
     for label in labels:
-        groups.setdefault(re.sub(r"_seed\d+$", "", label), []).append(label)
+        groups.setdefault(SEED_SUFFIX.sub("", label), []).append(label)
     return groups
 
 
@@ -232,7 +233,7 @@ def read_curve(path: Path) -> tuple[list[int], list[float], str]:
 
 def _by_seed(labels: list[str]) -> dict[str, str]:
     """``{seed: label}`` of the labels ending in ``_seed<N>``."""
-    return {m.group(1): label for label in labels if (m := re.search(r"_seed(\d+)$", label))}
+    return {m.group(1): label for label in labels if (m := SEED_SUFFIX.search(label))}
 
 
 def _first_below_1(frames: list[int], rmse: list[float]) -> float:
@@ -240,13 +241,18 @@ def _first_below_1(frames: list[int], rmse: list[float]) -> float:
     return next((float(f) for f, r in zip(frames, rmse) if r < 1.0), math.inf)
 
 
+def _frames_or_none(frames: float) -> str:
+    return f"{frames:.0f}" if math.isfinite(frames) else "none"
+
+
 def summarize(curves: dict[str, tuple[list[int], list[float]]]) -> dict[str, str]:
     """``name: value`` figures of saved runs, seeds grouped (:func:`group_by_seed`).
 
     Per set-up, medians over its seeds: final RMSE, mean RMSE over the trained checkpoints
-    (the area under the curve, less sensitive to one checkpoint's flip) and frames to the first
-    checkpoint below 1 ("none" if most seeds never get there). With exactly two set-ups, seed by
-    seed over the seeds they share: which reaches below 1 first (the paper's "learns faster").
+    (frame > 0; the area under the curve, less sensitive to one checkpoint's flip) and frames to
+    the first checkpoint below 1 ("none" if at least half the seeds never get there). With
+    exactly two set-ups, seed by seed over the seeds they share: which reaches below 1 first
+    (the paper's "learns faster"), at the same checkpoint, or neither ever.
     """
     groups = group_by_seed(list(curves))
     out: dict[str, str] = {}
@@ -255,10 +261,9 @@ def summarize(curves: dict[str, tuple[list[int], list[float]]]) -> dict[str, str
         below = float(np.median([_first_below_1(*run) for run in runs]))
         out[f"{group}_seeds"] = str(len(labels))
         out[f"{group}_rmse_final_median"] = f"{np.median([r[-1] for _, r in runs]):.4f}"
-        trained = [np.mean(r[1:] or r) for _, r in runs]
+        trained = [np.mean([r for f, r in zip(*run) if f > 0] or run[1]) for run in runs]
         out[f"{group}_rmse_mean_median"] = f"{np.median(trained):.4f}"
-        below_text = f"{below:.0f}" if math.isfinite(below) else "none"
-        out[f"{group}_frames_to_rmse_below_1_median"] = below_text
+        out[f"{group}_frames_to_rmse_below_1_median"] = _frames_or_none(below)
     if len(groups) == 2:
         (a, a_labels), (b, b_labels) = groups.items()
         a_by_seed, b_by_seed = _by_seed(a_labels), _by_seed(b_labels)
@@ -268,7 +273,8 @@ def summarize(curves: dict[str, tuple[list[int], list[float]]]) -> dict[str, str
         out["paired_seeds"] = str(len(shared))
         out[f"{a}_below_1_first"] = str(sum(x < y for x, y in firsts))
         out[f"{b}_below_1_first"] = str(sum(y < x for x, y in firsts))
-        out["below_1_same_checkpoint"] = str(sum(x == y for x, y in firsts))
+        out["below_1_same_checkpoint"] = str(sum(x == y < math.inf for x, y in firsts))
+        out["below_1_neither"] = str(sum(x == y == math.inf for x, y in firsts))
     return out
 
 
@@ -351,8 +357,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rmse_at_{f}: {r:.4f}")
     print(f"rmse_untrained: {rmse[0]:.4f}")
     print(f"rmse_final: {rmse[-1]:.4f}")
-    below = next((f for f, r in zip(frames, rmse) if r < 1.0), None)
-    print(f"frames_to_rmse_below_1: {below if below is not None else 'none'}")
+    print(f"frames_to_rmse_below_1: {_frames_or_none(_first_below_1(frames, rmse))}")
     # The RMSE of a few dozen conditions is dominated by its worst ones: say how many.
     final = np.abs(checkpoints[-1].evaluation.final_errors)
     print(f"final_abs_error_median: {np.median(final):.4f}")

@@ -59,7 +59,7 @@ def evaluate_vergence(
     rig : a ``StereoRig``.
     rng : generator for ``rig.test_conditions`` (pass a freshly seeded one for identical
         conditions at every checkpoint).
-    iterations : greedy vergence steps per condition (paper: 10).
+    iterations : vergence steps per condition (paper: 10).
     max_conditions : evaluate only an evenly spaced subset of this many conditions (quick
         checkpoints); None = all (paper protocol).
     on_step : called with the condition's index after its set-up and after every step, to

@@ -23,7 +23,8 @@ with a warning and targets beyond the limits are clamped with a warning. Nothing
 
 ``/head/randomize_scene`` (std_srvs/Trigger) changes the scene from the next rendered frame on,
 at most once per rendered frame: a repeated call before that frame (a client whose reply was
-lost asks again) answers with the scene already chosen, so repeating a request is safe.
+lost asks again) answers with the scene already chosen. In lock-step, where the next frame
+waits for the requester's answer, repeating a request is therefore safe.
 
 QoS (see :mod:`aec_nodes.ros_io`): frame topics reliable keep-last 5 (a lost frame would stall
 lock-step; one frame is in flight), commands reliable keep-last 10, ``/head/scene`` transient
@@ -255,7 +256,9 @@ class HeadNode(Node):
         self._joint_msg = JointState()
 
         self._frame = -1  # index of the last published frame; -1 before frame 0
-        self._scene_changed_at: int | None = None  # self._frame at the last scene change
+        # self._frame at the last randomize_scene call that changed the scene (not the same as
+        # _scene_pending, which also announces the start scene with frame 0)
+        self._scene_changed_at: int | None = None
         self._extras_frame = -1  # the frame the ground truth / depth messages hold
         self._targets: dict[str, float] = {}
         self._answered: set[str] = set()

@@ -331,24 +331,61 @@ def test_scheduler_scene_change_waits_for_the_service_instead_of_keeping_the_sce
         "eyes_tilt": 0.01, "eyes_version": -0.02}
 
 
-def test_scheduler_asks_again_for_a_scene_change_whose_reply_was_lost(ros, spin_until) -> None:
-    """A scene request nobody answers (say the head restarted) would stall the lock-step for
-    good: after scene_service_timeout the head's next re-send of the frame requests it again."""
+def _unspun_scene_service(ros, calls: list[int]):
+    """A node offering /head/randomize_scene that answers nothing until added to ``ros``."""
+    node = rclpy.node.Node("slow_head", context=ros.context)
+
+    def randomize(_req, res):
+        calls.append(1)
+        res.success = True
+        return res
+
+    node.create_service(Trigger, "/head/randomize_scene", randomize)
+    return node
+
+
+def test_scheduler_asks_again_for_a_scene_change_that_is_never_answered(ros, spin_until) -> None:
+    """A request whose server goes away unanswered would stall the lock-step for good: after
+    scene_service_timeout the head's next re-send of the frame requests it again."""
     rig = _SchedulerRig(ros, spin_until, frames_per_fixation=1, fixations_per_scene=1,
                         hold_every_frame=False, scene_service_timeout=0.5)  # fmt: skip
-    deaf = rclpy.node.Node("deaf_head", context=ros.context)  # never spun: no request answered
-    deaf.create_service(Trigger, "/head/randomize_scene", lambda _req, res: res)
-    spin_until(ros, rig.node._scene_client.service_is_ready)
-    pose = {"eyes_tilt": 0.01, "eyes_version": -0.02, "eyes_vergence": 0.05}
-    stamp = frame_stamp(0)  # fixation 1 starts in a new scene
-    rig.send_saccade_frame(pose, stamp)
-    _settle(ros)
-    assert rig.commands == []
-    deaf.destroy_node()  # the request is lost with it
+    deaf = _unspun_scene_service(ros, [])
+    try:
+        spin_until(ros, rig.node._scene_client.service_is_ready)
+        pose = {"eyes_tilt": 0.01, "eyes_version": -0.02, "eyes_vergence": 0.05}
+        stamp = frame_stamp(0)  # fixation 1 starts in a new scene
+        rig.send_saccade_frame(pose, stamp)
+        _settle(ros)
+        assert rig.commands == []
+    finally:
+        deaf.destroy_node()  # the request is lost with it
     calls = rig.serve_scene_changes()
     rig.resend_until_commanded(pose, stamp)
     assert calls == [1]
     assert [stamp_to_frame(c.header.stamp) for c in rig.commands] == [0]
+
+
+def test_scheduler_answers_once_when_a_slow_reply_comes_after_its_retry(ros, spin_until) -> None:
+    rig = _SchedulerRig(ros, spin_until, frames_per_fixation=1, fixations_per_scene=1,
+                        hold_every_frame=False, scene_service_timeout=0.5)  # fmt: skip
+    calls: list[int] = []
+    slow = _unspun_scene_service(ros, calls)
+    try:
+        spin_until(ros, rig.node._scene_client.service_is_ready)
+        pose = {"eyes_tilt": 0.01, "eyes_version": -0.02, "eyes_vergence": 0.05}
+        stamp = frame_stamp(0)  # fixation 1 starts in a new scene
+        rig.send_saccade_frame(pose, stamp)
+        _settle(ros, 0.7)  # past the timeout
+        rig.send_saccade_frame(pose, stamp, info=False)  # the head's re-send: asked again
+        _settle(ros)
+        assert rig.commands == []
+        ros.add_node(slow)  # now both requests are answered
+        spin_until(ros, lambda: len(calls) == 2 and rig.commands)
+        _settle(ros)
+        assert [stamp_to_frame(c.header.stamp) for c in rig.commands] == [0]
+    finally:
+        if slow not in ros.get_nodes():
+            slow.destroy_node()
 
 
 def _eyes(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

@@ -179,19 +179,24 @@ def test_summarize_gives_medians_per_set_up_and_who_gets_below_1_first():
         "head_lbaim_seed2": (frames, [4.0, 2.0, 2.0, 2.0]),  # never
         "head_random_seed0": (frames, [4.0, 2.0, 0.6, 0.5]),  # at 20: lbaim first
         "head_random_seed1": (frames, [4.0, 0.7, 0.6, 0.5]),  # at 10: random first
-        "head_random_seed2": (frames, [4.0, 3.0, 3.0, 3.0]),  # never: a tie
+        "head_random_seed2": (frames, [4.0, 3.0, 3.0, 3.0]),  # never, like lbaim
         "head_random_seed7": (frames, [4.0, 0.5, 0.5, 0.5]),  # no lbaim partner: not paired
     }
     out = summarize(curves)
     assert out["head_lbaim_seeds"] == "3" and out["head_random_seeds"] == "4"
     assert float(out["head_lbaim_rmse_final_median"]) == pytest.approx(2.0)
     assert float(out["head_random_rmse_final_median"]) == pytest.approx(0.5)
-    assert float(out["head_lbaim_rmse_mean_median"]) == pytest.approx(np.mean([2.0, 0.9, 3.0]), abs=1e-4)
+    trained_mean = np.mean([2.0, 0.9, 3.0])  # seed 1's checkpoints after frame 0
+    assert float(out["head_lbaim_rmse_mean_median"]) == pytest.approx(trained_mean, abs=1e-4)
     assert out["head_lbaim_frames_to_rmse_below_1_median"] == "20"
     assert out["head_random_frames_to_rmse_below_1_median"] == "15"
     assert out["paired_seeds"] == "3"
     assert (out["head_lbaim_below_1_first"], out["head_random_below_1_first"],
-            out["below_1_same_checkpoint"]) == ("1", "1", "1")
+            out["below_1_same_checkpoint"], out["below_1_neither"]) == ("1", "1", "0", "1")
+    tie = summarize({"a_seed0": (frames, [4.0, 0.5, 0.5, 0.5]),
+                     "b_seed0": (frames, [4.0, 0.9, 2.0, 2.0])})
+    assert (tie["a_below_1_first"], tie["b_below_1_first"], tie["below_1_same_checkpoint"],
+            tie["below_1_neither"]) == ("0", "0", "1", "0")
     never = summarize({"a_seed0": (frames, [4.0, 2.0, 2.0, 2.0])})
     assert never["a_frames_to_rmse_below_1_median"] == "none" and "paired_seeds" not in never
 

@@ -14,9 +14,11 @@ target on ``/aec/fixation`` (x = column, y = row of the left image, z = index of
 that starts). Every ``fixations_per_scene`` fixations the next fixation starts in a new scene
 instead of after a saccade (as in the in-process driver): the node calls
 ``/head/randomize_scene`` (waiting for the service if it is not up yet), clears the IOR memory
-and commands the held gaze once the head answered. A request without an answer for
-``scene_service_timeout`` seconds is sent again when the head re-sends the frame it waits for
-(the head changes the scene at most once per rendered frame, so a repeat is safe).
+and commands the held gaze once the head answered. A request still unanswered at the first
+re-send of the frame by the head at least ``scene_service_timeout`` seconds after it went out is
+sent again (the lock-step head changes the scene at most once per rendered frame and cannot
+render the next one before this answer, so a repeat is safe); only the newest request's reply
+counts.
 """
 
 from __future__ import annotations
@@ -26,12 +28,13 @@ import math
 import time
 from collections.abc import Callable
 from functools import partial
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import rclpy
 from geometry_msgs.msg import PointStamped
 from rclpy.executors import ExternalShutdownException
+from rclpy.task import Future
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import CameraInfo, Image, JointState
@@ -56,6 +59,14 @@ TILT, VERSION = "eyes_tilt", "eyes_version"
 SEED_STREAM = 3  # distinct from the learners' streams when every node gets the same seed
 
 
+class SceneCall(NamedTuple):
+    """A scene-change request in flight."""
+
+    future: Future
+    sent: float  # time.monotonic() when it went out
+    request_again: Callable[[], None]
+
+
 @dataclasses.dataclass(frozen=True)
 class SaccadeSchedulerConfig:
     """Parameters of the ``saccade_scheduler`` node."""
@@ -69,9 +80,10 @@ class SaccadeSchedulerConfig:
     ior_sigma2: float = param(10.0, "IOR width around the one before, px (Eq. 21)", low=0.1)
     randomize_service: str = param("/head/randomize_scene", "std_srvs/Trigger scene change")
     scene_service_timeout: float = param(
-        5.0,
-        "seconds without an answer to a scene change before it is requested again (at the "
-        "head's next re-send of the frame; a lost reply would stall the lock-step for good)",
+        4.0,
+        "seconds without an answer to a scene change before it is requested again, at the "
+        "head's next re-send of the frame (a lost reply would stall the lock-step for good; "
+        "below the head's stall_timeout, 5 s, so its first re-send retries)",
         low=0.01,
     )
     hold_every_frame: bool = param(
@@ -101,8 +113,7 @@ class SaccadeSchedulerNode(Node):
         self._fixation_pub = self.create_publisher(PointStamped, "/aec/fixation", FRAME_QOS)
         self._scene_client = self.create_client(Trigger, self.cfg.randomize_service)
         self._last_frame = -1  # last frame answered (or being answered)
-        # the scene change in flight: (future, monotonic time sent, how to request it again)
-        self._scene_call: tuple[Any, float, Callable[[], None]] | None = None
+        self._scene_call: SceneCall | None = None  # the scene change in flight
         self._joiner = StampJoiner(("joints", "saliency"), self._on_saccade_frame, self._resend)
         self.create_subscription(
             JointState, "/head/joint_states", self._on_joints, FRAME_QOS, raw=True
@@ -188,7 +199,8 @@ class SaccadeSchedulerNode(Node):
         self._waiting = answer
 
     def _on_saccade_frame(self, frame: int, got: dict) -> None:
-        self._waiting = None  # a newer saccade frame (real-time head) supersedes a waiting one
+        # a newer saccade frame (real-time head) supersedes a waiting answer or scene change
+        self._waiting = self._scene_call = None
         (tilt, version), stamp = got["joints"]
         fixation = frame // self.cfg.frames_per_fixation + 1  # the one that starts next
         per_scene = self.cfg.fixations_per_scene
@@ -220,16 +232,19 @@ class SaccadeSchedulerNode(Node):
 
     def _change_scene(self, fixation: int, stamp) -> None:
         """Ask the head for a new scene; the saccade is commanded once it answered."""
+        again = partial(self._change_scene, fixation, stamp)
         if not self._scene_client.service_is_ready():
             # Keeping the scene instead would make the run depend on discovery timing.
             self._wait_for(stamp_to_frame(stamp), f"the scene service {self.cfg.randomize_service}",
-                           partial(self._change_scene, fixation, stamp))  # fmt: skip
+                           again)  # fmt: skip
             return
         hold = self._hold
         future = self._scene_client.call_async(Trigger.Request())
-        self._scene_call = (future, time.monotonic(), partial(self._change_scene, fixation, stamp))
+        self._scene_call = SceneCall(future, time.monotonic(), again)
 
         def done(fut) -> None:
+            if self._scene_call is None or self._scene_call.future is not fut:
+                return  # superseded by a newer request or saccade frame
             self._scene_call = None
             result = fut.result()
             if result is None or not result.success:
@@ -240,20 +255,21 @@ class SaccadeSchedulerNode(Node):
         future.add_done_callback(done)
 
     def _resend(self, frame: int) -> None:
-        """The head re-sent the last frame: answer again (unless the answer is still coming)."""
+        """The head re-sent the last frame: answer again, retry what waits for a peer, or ask
+        again for a scene change unanswered for ``scene_service_timeout``."""
         if self._waiting is not None:
             self._retry_waiting()
         elif self._scene_call is not None:
-            future, sent, request_again = self._scene_call
-            waited = time.monotonic() - sent
-            if waited >= self.cfg.scene_service_timeout:
+            call = self._scene_call
+            waited = time.monotonic() - call.sent
+            if not call.future.done() and waited >= self.cfg.scene_service_timeout:
                 self.get_logger().warning(
                     f"frame {frame}: no answer from {self.cfg.randomize_service} after "
                     f"{waited:.1f} s; asking again"
                 )
-                self._scene_client.remove_pending_request(future)  # its late reply is dropped
+                self._scene_client.remove_pending_request(call.future)  # a late reply is dropped
                 self._scene_call = None
-                request_again()
+                call.request_again()
         elif self._command.name:
             self._command_pub.publish(self._command)
 
