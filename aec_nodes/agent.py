@@ -24,7 +24,10 @@ from aec_nodes.state import StateFormatError
 
 REWARDS = ("error", "error_decrease")  # AgentConfig.reward
 
-__all__ = ["REWARDS", "AgentConfig", "FrameResult", "PendingFrame", "AecEncoder", "VergencePolicy", "AecAgent"]
+__all__ = [
+    "REWARDS", "AgentConfig", "FrameResult", "PendingFrame", "AecEncoder", "VergencePolicy",
+    "AecAgent",
+]
 
 
 @dataclass(frozen=True)
@@ -287,7 +290,8 @@ class VergencePolicy:
         if not learn:
             return self.nac.act(features, greedy=greedy)
         if not new_fixation and self.prev_features_ is not None:
-            learned = reward - self.prev_reward_ if self.config.reward == "error_decrease" else reward
+            decrease = self.config.reward == "error_decrease"
+            learned = reward - self.prev_reward_ if decrease else reward
             self.last_td_error_ = self.nac.update(
                 self.prev_features_, self.prev_action_, learned, features
             )
@@ -338,6 +342,15 @@ class AecAgent:
         enc_rng, pol_rng = root.spawn(2)
         self.encoder = AecEncoder(self.config, enc_rng)
         self.policy = VergencePolicy(self.config, pol_rng)
+
+    @classmethod
+    def from_state(cls, state: dict[str, Any]) -> AecAgent:
+        """An agent with the configuration saved in ``state`` (either part; the defaults if
+        neither holds one) and that state loaded, generators included."""
+        stored = state.get("encoder", state.get("policy", {})).get("config")
+        if stored is None:
+            return cls().load_state_dict(state)
+        return cls(AgentConfig.from_json(str(np.asarray(stored)))).load_state_dict(state)
 
     def observe(self, left: np.ndarray, right: np.ndarray, *, learn: bool = True,
                 new_fixation: bool = False) -> FrameResult:

@@ -22,7 +22,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from aec_nodes.agent import AecAgent, AgentConfig  # noqa: E402
+from aec_nodes.agent import AecAgent  # noqa: E402
 from aec_nodes.state import load_state  # noqa: E402
 from aec_nodes.training import make_rig  # noqa: E402
 from aec_nodes.vergence_eval import evaluate_vergence  # noqa: E402
@@ -69,9 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--conditions", type=int, default=420, help="pairs test conditions used")
     p.add_argument("--seed", type=int, default=0, help="rig seed (the training run's)")
     args = p.parse_args(argv)
-    state = load_state(args.agent)
-    agent = AecAgent(AgentConfig.from_json(str(state["policy"]["config"])), seed=args.seed)
-    agent.load_state_dict(state)
+    agent = AecAgent.from_state(load_state(args.agent))
 
     rig = make_rig("pairs", seed=args.seed)
     padded_at: dict[int, bool] = {}  # condition -> a coarse window left the image

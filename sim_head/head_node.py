@@ -480,24 +480,20 @@ class HeadNode(Node):
         self, request: Trigger.Request, response: Trigger.Response
     ) -> Trigger.Response:
         """New textures, depths and offsets; visible from the next rendered frame on."""
-        if self._scene_changed_at == self._frame:
-            response.success = True
-            response.message = (
-                f"scene {self.sim.scene.label} from frame {self._frame + 1} on (already changed "
-                "for that frame: one change per rendered frame)"
-            )
-            return response
-        try:
-            self.sim.randomize_scene(split=self.config.scene_split)
-        except Exception as err:  # a failed scene must be reported, not kill the node
-            response.success = False
-            response.message = f"scene randomisation failed: {type(err).__name__}: {err}"
-            self.get_logger().error(response.message)
-            return response
-        self._scene_pending = True
-        self._scene_changed_at = self._frame
+        repeat = self._scene_changed_at == self._frame
+        if not repeat:
+            try:
+                self.sim.randomize_scene(split=self.config.scene_split)
+            except Exception as err:  # a failed scene must be reported, not kill the node
+                response.success = False
+                response.message = f"scene randomisation failed: {type(err).__name__}: {err}"
+                self.get_logger().error(response.message)
+                return response
+            self._scene_pending = True
+            self._scene_changed_at = self._frame
         response.success = True
-        response.message = f"scene {self.sim.scene.label} from frame {self._frame + 1} on"
+        response.message = f"scene {self.sim.scene.label} from frame {self._frame + 1} on" + (
+            " (already changed for that frame: one change per rendered frame)" if repeat else "")
         return response
 
 

@@ -839,12 +839,10 @@ def resolve_run(path: Path | str) -> RunPaths:
 
 
 def _agent(parts: dict[str, Any]) -> Any:
-    """An ``AecAgent`` with the configuration stored in ``parts`` and their state loaded."""
-    from aec_nodes.agent import AecAgent, AgentConfig
+    """``AecAgent.from_state(parts)``, imported only by the figures that need an agent."""
+    from aec_nodes.agent import AecAgent
 
-    stored = parts.get("encoder", parts.get("policy", {})).get("config")
-    config = AgentConfig.from_json(str(np.asarray(stored))) if stored is not None else AgentConfig()
-    return AecAgent(config).load_state_dict(parts)
+    return AecAgent.from_state(parts)
 
 
 def fig4_cc(paths: RunPaths, cfg: EvalConfig) -> FigureData:
