@@ -25,8 +25,10 @@ import math
 import re
 import sys
 from collections.abc import Callable, Iterator
+from dataclasses import replace
 from functools import partial
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -295,6 +297,16 @@ def compare(paths: list[Path], out: Path) -> int:
     return 0
 
 
+def _pairs_kwargs(n_planes: int | None) -> dict[str, Any]:
+    """``make_rig`` keywords for generated pairs with ``n_planes`` planes (None: the default set)."""
+    if n_planes is None:
+        return {}
+    from sim_head.pairs_dataset import TsukubaLikeConfig
+
+    default = TsukubaLikeConfig()
+    return {"config": replace(default, scene=replace(default.scene, n_planes=n_planes))}
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point ``python -m aec_nodes.bench_learning``."""
     from aec_nodes.agent import REWARDS, AecAgent, AgentConfig
@@ -326,6 +338,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--fresh-disparity", type=float, nargs=2, metavar=("LOW", "HIGH"),
                    help="diagnostic: after every saccade set the vergence error uniform in "
                         "[LOW, HIGH] rig units (ground truth; the paper keeps vergence)")
+    p.add_argument("--pairs-planes", type=int, metavar="N",
+                   help="pairs only: frontoparallel planes per generated pair in front of the "
+                        "background (default: TsukubaLikeConfig's 16); fewer = less clutter")
     p.add_argument("--compare", type=Path, nargs="+", metavar="CSV",
                    help="train nothing: overlay these learning_curve_*.csv in --out (a .png)")
     args = p.parse_args(argv)
@@ -335,7 +350,13 @@ def main(argv: list[str] | None = None) -> int:
         except (OSError, ValueError) as exc:
             p.error(str(exc))
 
-    rig = make_rig(args.env, seed=args.seed)
+    if args.pairs_planes is not None and args.env != "pairs":
+        p.error("--pairs-planes needs --env pairs")
+    try:
+        rig_kwargs = _pairs_kwargs(args.pairs_planes)
+    except ValueError as exc:
+        p.error(str(exc))
+    rig = make_rig(args.env, seed=args.seed, **rig_kwargs)
     overrides = {k: v for k, v in (("actor_rate", args.actor_rate), ("discount", args.discount))
                  if v is not None}
     nac = NacConfig(**overrides)
@@ -369,7 +390,7 @@ def main(argv: list[str] | None = None) -> int:
         # fine window is one surface separates verging from choosing a surface.
         from aec_nodes.vergence_eval import evaluate_vergence
 
-        one = make_rig("pairs", seed=args.seed, test_max_disparity_spread=1.0)
+        one = make_rig("pairs", seed=args.seed, test_max_disparity_spread=1.0, **rig_kwargs)
         ev = evaluate_vergence(agent, one, np.random.default_rng(cfg.eval_seed),
                                max_conditions=cfg.final_eval_conditions)
         print(f"rmse_final_one_surface: {ev.rmse:.4f}")
@@ -383,6 +404,7 @@ def main(argv: list[str] | None = None) -> int:
                     + ([f"actor{args.actor_rate:g}"] if args.actor_rate is not None else [])
                     + ([f"gamma{args.discount:g}"] if args.discount is not None else [])
                     + (["decrease"] if args.reward == "error_decrease" else [])
+                    + ([f"planes{args.pairs_planes}"] if args.pairs_planes is not None else [])
                     + [f"seed{args.seed}"])
     with open(args.out / f"learning_curve_{stem}.csv", "w", newline="") as fh:
         w = csv.writer(fh)

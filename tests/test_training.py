@@ -330,3 +330,18 @@ def test_make_rig_one_surface_test_only_for_pairs():
         make_rig("synthetic", test_max_disparity_spread=1.0)
     rig = make_rig("pairs", seed=0, n_train=1, n_test=1, test_max_disparity_spread=1.0)
     assert rig.config.test_max_disparity_spread == 1.0
+
+
+def test_bench_learning_pairs_planes_sets_the_clutter_of_the_generated_pairs():
+    """``--pairs-planes 0`` leaves only the background: one disparity in every pixel."""
+    from aec_nodes.bench_learning import _pairs_kwargs
+    from sim_head.pairs_dataset import TsukubaLikePairs
+
+    pairs = {n: TsukubaLikePairs(n_train=1, n_test=0, **_pairs_kwargs(n)) for n in (0, 16)}
+    spread = {n: np.ptp(pairs[n].get("train", 0).disparity) for n in pairs}
+    assert spread[0] < 0.5 < spread[16]
+    assert pairs[0].config.scene.n_planes == 0
+    assert pairs[0].config.size == pairs[16].config.size
+    assert _pairs_kwargs(None) == {}
+    with pytest.raises(SystemExit):  # argparse error: the option is for the pairs only
+        main(["--env", "head", "--pairs-planes", "2"])
