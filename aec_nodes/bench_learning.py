@@ -34,7 +34,7 @@ import numpy as np
 
 __all__ = [
     "pink_texture", "SyntheticPlaneRig", "read_curve", "group_by_seed", "summarize", "compare",
-    "main",
+    "pairs_rig_kwargs", "main",
 ]
 
 SEED_SUFFIX = re.compile(r"_seed(\d+)$")  # how a run's name ends: its seed
@@ -297,7 +297,7 @@ def compare(paths: list[Path], out: Path) -> int:
     return 0
 
 
-def _pairs_kwargs(n_planes: int | None) -> dict[str, Any]:
+def pairs_rig_kwargs(n_planes: int | None) -> dict[str, Any]:
     """``make_rig`` keywords for generated pairs with ``n_planes`` planes (None: the default set)."""
     if n_planes is None:
         return {}
@@ -353,7 +353,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.pairs_planes is not None and args.env != "pairs":
         p.error("--pairs-planes needs --env pairs")
     try:
-        rig_kwargs = _pairs_kwargs(args.pairs_planes)
+        rig_kwargs = pairs_rig_kwargs(args.pairs_planes)
     except ValueError as exc:
         p.error(str(exc))
     rig = make_rig(args.env, seed=args.seed, **rig_kwargs)

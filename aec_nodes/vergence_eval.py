@@ -6,6 +6,10 @@ disparity) is followed by ``iterations`` greedy vergence steps; the RMSE of the 
 vergence errors (rig units: deg or px) is the score. The agent runs in evaluation mode
 (``learn=False``): bases, scaler, policy weights, counters and generators stay untouched, so
 evaluating during training does not change the training run.
+
+:func:`reward_optimum` asks the converse question, with the ground truth: at each test input,
+which vergence error does the reward itself prefer? Its RMSE bounds what any policy that
+maximises the paper's reward (-E_avg, Eq. 10) can reach on that test.
 """
 
 from __future__ import annotations
@@ -16,7 +20,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-__all__ = ["VergenceEvaluation", "evaluate_vergence", "EvalAgent"]
+__all__ = ["VergenceEvaluation", "evaluate_vergence", "EvalAgent", "RewardEncoder",
+           "RewardOptimum", "reward_optimum"]
 
 
 class EvalAgent(Protocol):
@@ -24,6 +29,13 @@ class EvalAgent(Protocol):
 
     def step(self, left: np.ndarray, right: np.ndarray, *, new_fixation: bool, learn: bool = True,
              greedy: bool = False) -> tuple[int, Any]: ...
+
+
+class RewardEncoder(Protocol):
+    """What :func:`reward_optimum` needs (``AecEncoder`` has it): per-scale errors and reward."""
+
+    def encode_frame(self, left: np.ndarray, right: np.ndarray, *,
+                     learn: bool = True) -> tuple[Any, Any]: ...
 
 
 @dataclass(frozen=True)
@@ -69,14 +81,7 @@ def evaluate_vergence(
     """
     if iterations < 1:
         raise ValueError(f"expected iterations >= 1, got {iterations}")
-    setups = list(rig.test_conditions(rng))
-    if not setups:
-        raise ValueError("expected the rig to yield at least one test condition, got none")
-    if max_conditions is not None and max_conditions < len(setups):
-        if max_conditions < 1:
-            raise ValueError(f"expected max_conditions >= 1 or None, got {max_conditions}")
-        pick = np.linspace(0, len(setups) - 1, max_conditions).round().astype(int)
-        setups = [setups[i] for i in pick]
+    setups = _test_setups(rig, rng, max_conditions)
     actions = np.asarray(rig.vergence_actions, dtype=np.float64)
     initial = np.empty(len(setups))
     final = np.empty(len(setups))
@@ -94,3 +99,75 @@ def evaluate_vergence(
         final[i] = rig.vergence_error()
     rmse = float(np.sqrt(np.mean(final * final)))
     return VergenceEvaluation(rmse, initial, final, str(rig.vergence_unit))
+
+
+@dataclass(frozen=True)
+class RewardOptimum:
+    """Where the reward is best at each test input (:func:`reward_optimum`).
+
+    errors : (n_inputs,) vergence error at the largest reward (smallest E_avg), rig units.
+    scale_errors : scale name -> (n_inputs,) vergence error at that scale's smallest E_s.
+    unit : "deg" | "px".
+    """
+
+    errors: np.ndarray
+    scale_errors: dict[str, np.ndarray]
+    unit: str
+
+    @property
+    def rmse(self) -> float:
+        """RMSE of :attr:`errors`: the test score of a policy that always found the optimum."""
+        return float(np.sqrt(np.mean(self.errors * self.errors)))
+
+
+def reward_optimum(
+    encoder: RewardEncoder,
+    rig: Any,
+    rng: np.random.Generator,
+    offsets: np.ndarray,
+    *,
+    max_conditions: int | None = None,
+) -> RewardOptimum:
+    """Sweep the vergence error over ``offsets`` at each test set-up; where is the reward best?
+
+    Each set-up of the Fig. 5 test (the subset :func:`evaluate_vergence` would use with the same
+    ``rng`` and ``max_conditions``) is moved with the ground truth to each vergence error in
+    ``offsets`` in turn; the encoder scores each view without learning. Errors are read back
+    from the rig, so rounding (pairs: whole-pixel shifts) and joint limits are accounted for.
+    Diagnostic only: it reads the ground truth that learners never see.
+    """
+    offsets = np.asarray(offsets, dtype=np.float64)
+    if offsets.ndim != 1 or offsets.size < 2 or not np.all(np.isfinite(offsets)):
+        raise ValueError(f"expected at least two finite offsets, got {offsets}")
+    setups = _test_setups(rig, rng, max_conditions)
+    best: list[float] = []
+    best_scale: dict[str, list[float]] = {}
+    for setup in setups:
+        setup()
+        errors, rewards, scale_losses = [], [], []
+        for offset in offsets:
+            rig.apply_vergence_delta(offset - rig.vergence_error())
+            errors.append(rig.vergence_error())
+            result, _ = encoder.encode_frame(*rig.render(), learn=False)
+            rewards.append(result.reward)
+            scale_losses.append(result.errors)
+        best.append(errors[int(np.argmax(rewards))])
+        for name in scale_losses[0]:
+            loss = [e[name] for e in scale_losses]
+            best_scale.setdefault(name, []).append(errors[int(np.argmin(loss))])
+    return RewardOptimum(np.asarray(best), {k: np.asarray(v) for k, v in best_scale.items()},
+                         str(rig.vergence_unit))
+
+
+def _test_setups(rig: Any, rng: np.random.Generator,
+                 max_conditions: int | None) -> list[Callable[[], None]]:
+    """The rig's test set-ups, or an evenly spaced subset of ``max_conditions`` of them."""
+    setups = list(rig.test_conditions(rng))
+    if not setups:
+        raise ValueError("expected the rig to yield at least one test condition, got none")
+    if max_conditions is not None and max_conditions < len(setups):
+        if max_conditions < 1:
+            raise ValueError(f"expected max_conditions >= 1 or None, got {max_conditions}")
+        pick = np.linspace(0, len(setups) - 1, max_conditions).round().astype(int)
+        setups = [setups[i] for i in pick]
+    return setups

@@ -8,9 +8,11 @@ whether a coarse window ever left the image (zero padding), by the fixated surfa
 background or a nearer plane), and by the initial disparity; how the failures (final error over
 10 px) end (a two-cycle of +-16 px steps) and how much of the coarse and medium windows the
 fixated surface fills there and where the policy succeeds (final error under 1 px); the same
-conditions with actions sampled from the policy instead of its most probable one; then the same
+conditions with actions sampled from the policy instead of its most probable one; the same
 greedy policy on the synthetic rig's single 1/f planes (a policy that verges there has learned
-vergence as such).
+vergence as such); then, with the agent's bases, where the reward itself is best at 100 of the
+test inputs (``vergence_eval.reward_optimum`` over -20..20 px): the RMSE a policy that always
+found the reward's optimum would score, for E_avg and for each scale's E_s alone.
 """
 
 from __future__ import annotations
@@ -23,14 +25,18 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from aec_nodes.agent import AecAgent  # noqa: E402
+from aec_nodes.bench_learning import pairs_rig_kwargs  # noqa: E402
 from aec_nodes.state import load_state  # noqa: E402
 from aec_nodes.training import make_rig  # noqa: E402
-from aec_nodes.vergence_eval import evaluate_vergence  # noqa: E402
+from aec_nodes.vergence_eval import evaluate_vergence, reward_optimum  # noqa: E402
 
 COARSE_HALF = 110  # half the 220 px coarse vergence window
 MEDIUM_HALF = 55  # half the 110 px medium window
 BACKGROUND_DISPARITY = 14.5  # px; the generated pairs' 2.5 m background is at ~13.9 px
 SAME_SURFACE_PX = 2.0  # a pixel shows the fixated surface if its disparity is this close
+# 100 evenly spaced of the 21 x 100 test conditions: one per test fixation, as the initial
+# disparity does not change where the reward is best
+REWARD_OPTIMUM_INPUTS = 100
 
 
 def _coarse_window_padded(rig) -> bool:  # noqa: ANN001
@@ -68,10 +74,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("agent", help="saved agent state (.npz)")
     p.add_argument("--conditions", type=int, default=420, help="pairs test conditions used")
     p.add_argument("--seed", type=int, default=0, help="rig seed (the training run's)")
+    p.add_argument("--pairs-planes", type=int, metavar="N",
+                   help="the training run's bench_learning --pairs-planes (default: the set's)")
     args = p.parse_args(argv)
     agent = AecAgent.from_state(load_state(args.agent))
 
-    rig = make_rig("pairs", seed=args.seed)
+    rig = make_rig("pairs", seed=args.seed, **pairs_rig_kwargs(args.pairs_planes))
     padded_at: dict[int, bool] = {}  # condition -> a coarse window left the image
     true_at: dict[int, float] = {}  # condition -> true disparity at the fixation
     shifts_at: dict[int, list[int]] = {}  # condition -> shift after set-up and every step
@@ -115,6 +123,12 @@ def main(argv: list[str] | None = None) -> int:
     synthetic = evaluate_vergence(agent, make_rig("synthetic", seed=args.seed),
                                   np.random.default_rng(12345), max_conditions=210)
     _line("synthetic_planes", synthetic.final_errors)
+
+    optimum = reward_optimum(agent.encoder, rig, np.random.default_rng(12345),
+                             np.arange(-20, 21), max_conditions=REWARD_OPTIMUM_INPUTS)
+    _line("pairs_reward_optimum", optimum.errors)
+    for name, errors in optimum.scale_errors.items():
+        _line(f"pairs_{name}_error_optimum", errors)
     return 0
 
 

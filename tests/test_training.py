@@ -1,6 +1,7 @@
 """In-process driver: schedule, evaluation leaves training untouched, determinism."""
 
 import io
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -94,6 +95,37 @@ def test_evaluation_acts_greedily_unless_told_to_sample():
     seen.clear()
     evaluate_vergence(Recorder(), rig, np.random.default_rng(0), iterations=2, greedy=False)
     assert seen and not any(seen)
+
+
+def test_reward_optimum_finds_where_the_reward_is_best():
+    """The sweep scores the view it moved to: a reward peaked at +3 px is found at +3, and a
+    left/right mismatch measured from the images themselves is smallest at zero disparity."""
+    from aec_nodes.vergence_eval import reward_optimum
+
+    rig = _rig()
+    result = NamedTuple("Result", [("reward", float), ("errors", dict)])
+
+    class PeakedAt3:
+        def encode_frame(self, left, right, *, learn=True):
+            assert not learn
+            e = rig.vergence_error()
+            return result(-abs(e - 3.0), {"fine": abs(e + 2.0), "coarse": 1.0}), None
+
+    class ImageMismatch:
+        def encode_frame(self, left, right, *, learn=True):
+            mismatch = float(np.mean(np.abs(left.astype(float) - right.astype(float))))
+            return result(-mismatch, {"fine": mismatch}), None
+
+    offsets = np.arange(-6, 7)
+    peaked = reward_optimum(PeakedAt3(), rig, np.random.default_rng(0), offsets)
+    np.testing.assert_array_equal(peaked.errors, [3.0, 3.0, 3.0])
+    np.testing.assert_array_equal(peaked.scale_errors["fine"], [-2.0, -2.0, -2.0])
+    assert peaked.scale_errors["coarse"].tolist() == [-6.0] * 3  # ties: the first offset
+    assert peaked.rmse == pytest.approx(3.0) and peaked.unit == "px"
+    seen = reward_optimum(ImageMismatch(), rig, np.random.default_rng(0), offsets)
+    np.testing.assert_array_equal(seen.errors, [0.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="two finite offsets"):
+        reward_optimum(ImageMismatch(), rig, np.random.default_rng(0), [0.0])
 
 
 def test_same_seed_same_run():
@@ -334,14 +366,14 @@ def test_make_rig_one_surface_test_only_for_pairs():
 
 def test_bench_learning_pairs_planes_sets_the_clutter_of_the_generated_pairs():
     """``--pairs-planes 0`` leaves only the background: one disparity in every pixel."""
-    from aec_nodes.bench_learning import _pairs_kwargs
+    from aec_nodes.bench_learning import pairs_rig_kwargs
     from sim_head.pairs_dataset import TsukubaLikePairs
 
-    pairs = {n: TsukubaLikePairs(n_train=1, n_test=0, **_pairs_kwargs(n)) for n in (0, 16)}
+    pairs = {n: TsukubaLikePairs(n_train=1, n_test=0, **pairs_rig_kwargs(n)) for n in (0, 16)}
     spread = {n: np.ptp(pairs[n].get("train", 0).disparity) for n in pairs}
     assert spread[0] < 0.5 < spread[16]
     assert pairs[0].config.scene.n_planes == 0
     assert pairs[0].config.size == pairs[16].config.size
-    assert _pairs_kwargs(None) == {}
+    assert pairs_rig_kwargs(None) == {}
     with pytest.raises(SystemExit):  # argparse error: the option is for the pairs only
         main(["--env", "head", "--pairs-planes", "2"])
