@@ -331,6 +331,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="NAC actor rate (default: NacConfig's 0.5)")
     p.add_argument("--discount", type=float, default=None,
                    help="NAC discount gamma (default: NacConfig's 0.3)")
+    p.add_argument("--weight-decay", type=float, default=None,
+                   help="NAC actor weight decay (default: NacConfig's 0.01); the policy weights "
+                        "settle near w / decay, so it sets how sharp the policy gets")
     p.add_argument("--reward", choices=REWARDS, default="error",
                    help="what the policy learns from (AgentConfig.reward; default: the paper's)")
     p.add_argument("--reset-on-scene", action="store_true",
@@ -357,8 +360,8 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         p.error(str(exc))
     rig = make_rig(args.env, seed=args.seed, **rig_kwargs)
-    overrides = {k: v for k, v in (("actor_rate", args.actor_rate), ("discount", args.discount))
-                 if v is not None}
+    overrides = {k: v for k, v in (("actor_rate", args.actor_rate), ("discount", args.discount),
+                                   ("weight_decay", args.weight_decay)) if v is not None}
     nac = NacConfig(**overrides)
     agent = AecAgent(AgentConfig(nac=nac, scaling=args.scaling, reward=args.reward), seed=args.seed)
     cfg = TrainingConfig(
@@ -403,6 +406,7 @@ def main(argv: list[str] | None = None) -> int:
                        if args.fresh_disparity else [])
                     + ([f"actor{args.actor_rate:g}"] if args.actor_rate is not None else [])
                     + ([f"gamma{args.discount:g}"] if args.discount is not None else [])
+                    + ([f"decay{args.weight_decay:g}"] if args.weight_decay is not None else [])
                     + (["decrease"] if args.reward == "error_decrease" else [])
                     + ([f"planes{args.pairs_planes}"] if args.pairs_planes is not None else [])
                     + [f"seed{args.seed}"])

@@ -156,7 +156,7 @@ def test_saccade_chooser_inhibits_return_and_validates():
 def test_bench_learning_prints_results_and_writes_curve(tmp_path, capsys):
     main(["--frames", "20", "--checkpoints", "1", "--env", "synthetic", "--eval-conditions",
           "3", "--final-eval-conditions", "3", "--out", str(tmp_path), "--progress-every", "0",
-          "--discount", "0.5"])
+          "--discount", "0.5", "--weight-decay", "0.002"])
     out = capsys.readouterr().out
     lines = dict(line.split(": ") for line in out.strip().splitlines())
     assert {"rmse_at_0", "rmse_at_20", "rmse_untrained", "rmse_final",
@@ -167,10 +167,9 @@ def test_bench_learning_prints_results_and_writes_curve(tmp_path, capsys):
     assert float(lines["final_abs_error_max"]) >= float(lines["rmse_final"]) - 1e-3
     assert float(lines["final_abs_error_median"]) <= float(lines["final_abs_error_max"])
     assert list(tmp_path.glob("*.csv")) and list(tmp_path.glob("*.png"))
-    (state_file,) = tmp_path.glob("agent_*gamma0.5*.npz")
-    state = load_state(state_file)
-    agent = AecAgent(AgentConfig(nac=NacConfig(discount=0.5)), seed=1).load_state_dict(state)
-    assert agent.config.nac.discount == 0.5
+    (state_file,) = tmp_path.glob("agent_*gamma0.5_decay0.002*.npz")
+    agent = AecAgent.from_state(load_state(state_file))
+    assert agent.config.nac.discount == 0.5 and agent.config.nac.weight_decay == 0.002
 
 
 def test_bench_learning_compare_overlays_saved_curves(tmp_path, capsys):
