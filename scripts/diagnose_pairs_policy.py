@@ -7,12 +7,13 @@ evenly spaced subset of its test conditions and prints ``name: value`` lines: th
 whether a coarse window ever left the image (zero padding), by the fixated surface (the 2.5 m
 background or a nearer plane), and by the initial disparity; how the failures (final error over
 10 px) end (a two-cycle of +-16 px steps) and how much of the coarse and medium windows the
-fixated surface fills there and where the policy succeeds (final error under 1 px); the same
-conditions with actions sampled from the policy instead of its most probable one; the same
-greedy policy on the synthetic rig's single 1/f planes (a policy that verges there has learned
-vergence as such); then, with the agent's bases, where the reward itself is best at 100 of the
-test inputs (``vergence_eval.reward_optimum`` over -20..20 px): the RMSE a policy that always
-found the reward's optimum would score, for E_avg and for each scale's E_s alone.
+fixated surface fills there and where the policy succeeds (final error under 1 px); the test on
+fixations whose fine window is one surface; the same conditions with actions sampled from the
+policy instead of its most probable one; the same greedy policy on the synthetic rig's single
+1/f planes (a policy that verges there has learned vergence as such); then, with the agent's
+bases, where the reward itself is best at 100 of the test inputs, all and one-surface
+(``vergence_eval.reward_optimum`` over -20..20 px): the RMSE a policy that always found the
+reward's optimum would score, for E_avg and for each scale's E_s alone.
 """
 
 from __future__ import annotations
@@ -116,6 +117,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"pairs_{name}_fixated_surface_share_coarse_median: {coarse:.2f}")
         print(f"pairs_{name}_fixated_surface_share_medium_median: {medium:.2f}")
 
+    one_surface = make_rig("pairs", seed=args.seed, test_max_disparity_spread=1.0,
+                           **pairs_rig_kwargs(args.pairs_planes))
+    _line("pairs_one_surface", evaluate_vergence(agent, one_surface, np.random.default_rng(12345),
+                                                 max_conditions=args.conditions).final_errors)
+
     sampled = evaluate_vergence(agent, rig, np.random.default_rng(12345),
                                 max_conditions=args.conditions, greedy=False)
     _line("pairs_all_sampled_actions", sampled.final_errors)
@@ -124,11 +130,12 @@ def main(argv: list[str] | None = None) -> int:
                                   np.random.default_rng(12345), max_conditions=210)
     _line("synthetic_planes", synthetic.final_errors)
 
-    optimum = reward_optimum(agent.encoder, rig, np.random.default_rng(12345),
-                             np.arange(-20, 21), max_conditions=REWARD_OPTIMUM_INPUTS)
-    _line("pairs_reward_optimum", optimum.errors)
-    for name, errors in optimum.scale_errors.items():
-        _line(f"pairs_{name}_error_optimum", errors)
+    for prefix, test_rig in (("pairs", rig), ("pairs_one_surface", one_surface)):
+        optimum = reward_optimum(agent.encoder, test_rig, np.random.default_rng(12345),
+                                 np.arange(-20, 21), max_conditions=REWARD_OPTIMUM_INPUTS)
+        _line(f"{prefix}_reward_optimum", optimum.errors)
+        for name, errors in optimum.scale_errors.items():
+            _line(f"{prefix}_{name}_error_optimum", errors)
     return 0
 
 
