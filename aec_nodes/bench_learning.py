@@ -298,7 +298,7 @@ def compare(paths: list[Path], out: Path) -> int:
 
 
 def pairs_rig_kwargs(n_planes: int | None) -> dict[str, Any]:
-    """``make_rig`` keywords for generated pairs with ``n_planes`` planes (None: the default set)."""
+    """``make_rig`` keywords for generated pairs of ``n_planes`` planes (None: the default set)."""
     if n_planes is None:
         return {}
     from sim_head.pairs_dataset import TsukubaLikeConfig
@@ -333,7 +333,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="NAC discount gamma (default: NacConfig's 0.3)")
     p.add_argument("--weight-decay", type=float, default=None,
                    help="NAC actor weight decay (default: NacConfig's 0.01); the policy weights "
-                        "settle near w / decay, so it sets how sharp the policy gets")
+                        "settle near the natural-gradient estimate w / decay, so it sets how "
+                        "sharp the policy gets")
     p.add_argument("--reward", choices=REWARDS, default="error",
                    help="what the policy learns from (AgentConfig.reward; default: the paper's)")
     p.add_argument("--reset-on-scene", action="store_true",

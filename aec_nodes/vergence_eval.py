@@ -8,8 +8,8 @@ vergence errors (rig units: deg or px) is the score. The agent runs in evaluatio
 evaluating during training does not change the training run.
 
 :func:`reward_optimum` asks the converse question, with the ground truth: at each test input,
-which vergence error does the reward itself prefer? Its RMSE bounds what any policy that
-maximises the paper's reward (-E_avg, Eq. 10) can reach on that test.
+which vergence error does the reward itself (-E_avg, Eq. 10, under the given bases) prefer? Its
+RMSE is the score of a policy that always ended at the reward's best point of the sweep.
 """
 
 from __future__ import annotations

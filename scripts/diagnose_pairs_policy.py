@@ -12,8 +12,16 @@ fixations whose fine window is one surface; the same conditions with actions sam
 policy instead of its most probable one; the same greedy policy on the synthetic rig's single
 1/f planes (a policy that verges there has learned vergence as such); then, with the agent's
 bases, where the reward itself is best at 100 of the test inputs, all and one-surface
-(``vergence_eval.reward_optimum`` over -20..20 px): the RMSE a policy that always found the
-reward's optimum would score, for E_avg and for each scale's E_s alone.
+(``vergence_eval.reward_optimum`` over -40..40 px): the RMSE of a policy that always ended at
+the reward's best point of that sweep, for E_avg and for each scale's E_s alone.
+
+With ``--linear-bound-samples N`` it also asks what the paper's policy architecture (a linear
+softmax on the 972 pooled features, Eqs. 5-9, no bias) reaches when taught the answers rather
+than a reward: with the agent's bases and feature scaler frozen, it fits that softmax by
+supervised learning (multinomial logistic regression, L2) to the ground-truth best action (the
+one that leaves the smallest |retinal disparity|) at N training fixations and initial
+disparities in -20..20 px, and runs the same tests with it (``supervised_*`` lines). One fit
+shows what such a policy can reach, not a limit of what it cannot.
 """
 
 from __future__ import annotations
@@ -24,6 +32,7 @@ import os
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+from scipy.optimize import minimize  # noqa: E402
 
 from aec_nodes.agent import AecAgent  # noqa: E402
 from aec_nodes.bench_learning import pairs_rig_kwargs  # noqa: E402
@@ -38,6 +47,10 @@ SAME_SURFACE_PX = 2.0  # a pixel shows the fixated surface if its disparity is t
 # 100 evenly spaced of the 21 x 100 test conditions: one per test fixation, as the initial
 # disparity does not change where the reward is best
 REWARD_OPTIMUM_INPUTS = 100
+MAX_INITIAL_DISPARITY = 20  # px, the Fig. 5 test's range
+SWEEP_PX = np.arange(-2 * MAX_INITIAL_DISPARITY, 2 * MAX_INITIAL_DISPARITY + 1)  # reward optimum
+SAMPLES_PER_PAIR = 50  # fixations on a training pair before the next (pairs render slowly)
+FIT_MAX_ITERATIONS = 2000  # L-BFGS; the fit reports whether it converged within them
 
 
 def _coarse_window_padded(rig) -> bool:  # noqa: ANN001
@@ -70,6 +83,64 @@ def _ends_in_two_cycle(shifts: list[int], step: int) -> bool:
     return abs(a) == step and a == -b
 
 
+def _features(agent: AecAgent, left: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """The policy's input: the agent's scaled pooled features, nothing learned from them."""
+    result, _ = agent.encoder.encode_frame(left, right, learn=False)
+    return result.pooled.astype(np.float64)
+
+
+class FittedLinearPolicy:
+    """Greedy linear softmax ``argmax(weights @ features)`` on the frozen agent (``EvalAgent``);
+    like the paper's policy (Eq. 7) it has no bias input."""
+
+    def __init__(self, agent: AecAgent, weights: np.ndarray) -> None:
+        self.agent, self.weights = agent, weights
+
+    def step(self, left, right, **_):  # noqa: ANN001, ANN003, ANN201
+        """Always greedy and never learning, whatever the evaluation asks."""
+        return int(np.argmax(self.weights @ _features(self.agent, left, right))), None
+
+
+def _samples(agent: AecAgent, rig, n: int, rng: np.random.Generator):  # noqa: ANN001, ANN202
+    """Features and best-action labels at ``n`` training fixations drawn uniformly where the
+    coarse windows fit (as the test's are) at a retinal disparity uniform in the test's range."""
+    actions = np.asarray(rig.vergence_actions, dtype=np.float64)
+    x, y = [], []
+    while len(y) < n:
+        if len(y) % SAMPLES_PER_PAIR == 0:
+            rig.randomize_scene("train")
+        rows, cols = rig.pair.shape
+        fx, fy = int(rng.integers(cols)), int(rng.integers(rows))
+        rig.set_fixation(fx, fy, rig.shift)
+        shift = round(rig.true_disparity()) + int(
+            rng.integers(-MAX_INITIAL_DISPARITY, MAX_INITIAL_DISPARITY + 1))
+        rig.set_fixation(fx, fy, shift)
+        if rig.fixation != (fx, fy) or rig.shift != shift:
+            continue  # clamped: a draw outside the allowed area, not a sample of it
+        x.append(_features(agent, *rig.render()))
+        y.append(int(np.argmin(np.abs(rig.vergence_error() + actions))))
+    return np.asarray(x), np.asarray(y)
+
+
+def _fit(x: np.ndarray, y: np.ndarray, n_actions: int, l2: float) -> tuple[np.ndarray, bool]:
+    """Multinomial logistic regression: (n_actions, n_features) weights, and whether L-BFGS
+    converged."""
+    onehot = np.eye(n_actions)[y]
+
+    def loss_and_grad(flat: np.ndarray) -> tuple[float, np.ndarray]:
+        w = flat.reshape(n_actions, x.shape[1])
+        z = x @ w.T
+        log_p = z - z.max(axis=1, keepdims=True)
+        log_p -= np.log(np.exp(log_p).sum(axis=1, keepdims=True))
+        loss = -np.mean(log_p[np.arange(y.size), y]) + 0.5 * l2 * np.sum(w * w)
+        grad = (np.exp(log_p) - onehot).T @ x / y.size + l2 * w
+        return float(loss), grad.ravel()
+
+    res = minimize(loss_and_grad, np.zeros(n_actions * x.shape[1]), jac=True, method="L-BFGS-B",
+                   options={"maxiter": FIT_MAX_ITERATIONS})
+    return res.x.reshape(n_actions, x.shape[1]), bool(res.success)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("agent", help="saved agent state (.npz)")
@@ -77,6 +148,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0, help="rig seed (the training run's)")
     p.add_argument("--pairs-planes", type=int, metavar="N",
                    help="the training run's bench_learning --pairs-planes (default: the set's)")
+    p.add_argument("--linear-bound-samples", type=int, default=0, metavar="N",
+                   help="fit the linear policy to the answers at N training fixations (0: no)")
+    p.add_argument("--l2", type=float, default=1e-5, help="L2 penalty of that fit")
     args = p.parse_args(argv)
     agent = AecAgent.from_state(load_state(args.agent))
 
@@ -132,10 +206,21 @@ def main(argv: list[str] | None = None) -> int:
 
     for prefix, test_rig in (("pairs", rig), ("pairs_one_surface", one_surface)):
         optimum = reward_optimum(agent.encoder, test_rig, np.random.default_rng(12345),
-                                 np.arange(-20, 21), max_conditions=REWARD_OPTIMUM_INPUTS)
+                                 SWEEP_PX, max_conditions=REWARD_OPTIMUM_INPUTS)
         _line(f"{prefix}_reward_optimum", optimum.errors)
         for name, errors in optimum.scale_errors.items():
             _line(f"{prefix}_{name}_error_optimum", errors)
+
+    if args.linear_bound_samples > 0:
+        x, y = _samples(agent, rig, args.linear_bound_samples,
+                        np.random.default_rng([args.seed, 7]))
+        weights, converged = _fit(x, y, len(rig.vergence_actions), args.l2)
+        fitted = FittedLinearPolicy(agent, weights)
+        print(f"supervised_fit_converged: {int(converged)}")
+        print(f"supervised_train_accuracy: {np.mean(np.argmax(x @ weights.T, axis=1) == y):.3f}")
+        for prefix, test_rig in (("supervised_all", rig), ("supervised_one_surface", one_surface)):
+            _line(prefix, evaluate_vergence(fitted, test_rig, np.random.default_rng(12345),
+                                            max_conditions=args.conditions).final_errors)
     return 0
 
 

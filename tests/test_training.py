@@ -126,6 +126,10 @@ def test_reward_optimum_finds_where_the_reward_is_best():
     np.testing.assert_array_equal(seen.errors, [0.0, 0.0, 0.0])
     with pytest.raises(ValueError, match="two finite offsets"):
         reward_optimum(ImageMismatch(), rig, np.random.default_rng(0), [0.0])
+    # with the shift clamped to +-3 px the best reachable error is read back, not the offset
+    rig = _rig(shift_limit=3, disparity_range=0)
+    clamped = reward_optimum(PeakedAt3(), rig, np.random.default_rng(0), [-6.0, 0.0, 6.0])
+    np.testing.assert_array_equal(clamped.errors, [3.0, 3.0, 3.0])
 
 
 def test_same_seed_same_run():
@@ -363,16 +367,31 @@ def test_make_rig_one_surface_test_only_for_pairs():
     assert rig.config.test_max_disparity_spread == 1.0
 
 
-def test_bench_learning_pairs_planes_sets_the_clutter_of_the_generated_pairs():
-    """``--pairs-planes 0`` leaves only the background: one disparity in every pixel."""
+def test_bench_learning_pairs_planes_sets_the_clutter_of_the_generated_pairs(tmp_path, capsys,
+                                                                          monkeypatch):
+    """``--pairs-planes 0`` leaves only the background (one disparity in every pixel), for the
+    training rig and the one-surface test rig alike."""
+    import aec_nodes.training as training
     from aec_nodes.bench_learning import pairs_rig_kwargs
     from sim_head.pairs_dataset import TsukubaLikePairs
 
     pairs = {n: TsukubaLikePairs(n_train=1, n_test=0, **pairs_rig_kwargs(n)) for n in (0, 16)}
     spread = {n: np.ptp(pairs[n].get("train", 0).disparity) for n in pairs}
     assert spread[0] < 0.5 < spread[16]
-    assert pairs[0].config.scene.n_planes == 0
     assert pairs[0].config.size == pairs[16].config.size
     assert pairs_rig_kwargs(None) == {}
+    made = []
+
+    def small_pairs_rig(env, seed=0, **kwargs):
+        made.append(kwargs["config"].scene.n_planes)
+        return make_rig(env, seed, n_train=2, n_test=2, **kwargs)
+
+    make_rig = training.make_rig
+    monkeypatch.setattr(training, "make_rig", small_pairs_rig)
+    main(["--env", "pairs", "--pairs-planes", "0", "--frames", "10", "--checkpoints", "1",
+          "--eval-conditions", "2", "--final-eval-conditions", "2", "--progress-every", "0",
+          "--out", str(tmp_path)])
+    assert made == [0, 0]
+    assert list(tmp_path.glob("learning_curve_pairs_random_zscore_planes0_seed0.csv"))
     with pytest.raises(SystemExit):  # argparse error: the option is for the pairs only
         main(["--env", "head", "--pairs-planes", "2"])
