@@ -97,8 +97,7 @@ def evaluate_vergence(
             if on_step is not None:
                 on_step(i)
         final[i] = rig.vergence_error()
-    rmse = float(np.sqrt(np.mean(final * final)))
-    return VergenceEvaluation(rmse, initial, final, str(rig.vergence_unit))
+    return VergenceEvaluation(_rmse(final), initial, final, str(rig.vergence_unit))
 
 
 @dataclass(frozen=True)
@@ -117,7 +116,7 @@ class RewardOptimum:
     @property
     def rmse(self) -> float:
         """RMSE of :attr:`errors`: the test score of a policy that always found the optimum."""
-        return float(np.sqrt(np.mean(self.errors * self.errors)))
+        return _rmse(self.errors)
 
 
 def reward_optimum(
@@ -157,6 +156,11 @@ def reward_optimum(
             best_scale.setdefault(name, []).append(errors[int(np.argmin(loss))])
     return RewardOptimum(np.asarray(best), {k: np.asarray(v) for k, v in best_scale.items()},
                          str(rig.vergence_unit))
+
+
+def _rmse(errors: np.ndarray) -> float:
+    """The Fig. 5 score of final vergence errors."""
+    return float(np.sqrt(np.mean(errors * errors)))
 
 
 def _test_setups(rig: Any, rng: np.random.Generator,

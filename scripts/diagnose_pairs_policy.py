@@ -154,7 +154,8 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     agent = AecAgent.from_state(load_state(args.agent))
 
-    rig = make_rig("pairs", seed=args.seed, **pairs_rig_kwargs(args.pairs_planes))
+    rig_kwargs = pairs_rig_kwargs(args.pairs_planes)
+    rig = make_rig("pairs", seed=args.seed, **rig_kwargs)
     padded_at: dict[int, bool] = {}  # condition -> a coarse window left the image
     true_at: dict[int, float] = {}  # condition -> true disparity at the fixation
     shifts_at: dict[int, list[int]] = {}  # condition -> shift after set-up and every step
@@ -191,8 +192,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"pairs_{name}_fixated_surface_share_coarse_median: {coarse:.2f}")
         print(f"pairs_{name}_fixated_surface_share_medium_median: {medium:.2f}")
 
-    one_surface = make_rig("pairs", seed=args.seed, test_max_disparity_spread=1.0,
-                           **pairs_rig_kwargs(args.pairs_planes))
+    one_surface = make_rig("pairs", seed=args.seed, test_max_disparity_spread=1.0, **rig_kwargs)
     _line("pairs_one_surface", evaluate_vergence(agent, one_surface, np.random.default_rng(12345),
                                                  max_conditions=args.conditions).final_errors)
 

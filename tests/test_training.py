@@ -367,7 +367,7 @@ def test_make_rig_one_surface_test_only_for_pairs():
     assert rig.config.test_max_disparity_spread == 1.0
 
 
-def test_bench_learning_pairs_planes_sets_the_clutter_of_the_generated_pairs(tmp_path, capsys,
+def test_bench_learning_pairs_planes_sets_the_clutter_of_the_generated_pairs(tmp_path,
                                                                           monkeypatch):
     """``--pairs-planes 0`` leaves only the background (one disparity in every pixel), for the
     training rig and the one-surface test rig alike."""
