@@ -40,6 +40,10 @@ class AgentConfig:
     nac : vergence policy; ``nac.n_features`` must be 3 x ``gassom.n_subspaces``.
     scaling : feature scaling of the pooled responses, "zscore" | "l2" | "none" (SPEC 6).
     scaler_rate, scaler_clip, scaler_cap : the running z-score's time constant, clip, norm cap.
+    scaler_freeze_after : stop updating the running z-score once the encoder has learned from
+        this many frames (0 = never: the statistics follow the inputs throughout). Once vergence
+        works the inputs' statistics collapse around zero disparity, and a drifting scaler
+        changes what a fixed policy sees at large disparities.
     reward : what the policy learns from. "error" (the paper, Eq. 10): r_t = -E_avg(t).
         "error_decrease": r_t = E_avg(t-1) - E_avg(t) within a fixation. Its discounted return
         from frame t is E_avg(t) plus (1 - gamma) times the paper's: a term no action changes
@@ -54,11 +58,16 @@ class AgentConfig:
     scaler_rate: float = 1e-3
     scaler_clip: float = 5.0
     scaler_cap: float = 1.0
+    scaler_freeze_after: int = 0
     reward: str = "error"
 
     def __post_init__(self) -> None:
         if self.scaling not in SCALINGS:
             raise ValueError(f"expected scaling in {SCALINGS}, got {self.scaling!r}")
+        if not (isinstance(self.scaler_freeze_after, int) and self.scaler_freeze_after >= 0):
+            msg = ("The 'scaler_freeze_after' parameter of AgentConfig must be an int >= 0. "
+                   f"Got {self.scaler_freeze_after!r}.")
+            raise ValueError(msg)
         if self.reward not in REWARDS:
             raise ValueError(f"expected reward in {REWARDS}, got {self.reward!r}")
         n = len(SCALE_NAMES) * self.gassom.n_subspaces
@@ -164,7 +173,8 @@ class AecEncoder:
         left, right : (H, W) greyscale eye images, fixation at the centre.
         learn : fold the pooled responses into the running feature scaler first (the features
             are scaled with statistics that include this frame, as :meth:`observe` always did);
-            False for evaluation: no state changes.
+            False for evaluation: no state changes. After ``config.scaler_freeze_after``
+            learned frames the scaler no longer learns.
 
         Returns
         -------
@@ -174,7 +184,8 @@ class AecEncoder:
         coded = self.encode(left, right)
         errors = {name: float(enc.errors.mean()) for name, (_, enc) in coded.items()}
         raw = np.concatenate([enc.responses.mean(axis=0) for _, enc in coded.values()])
-        pooled = self.scaler(raw, learn=learn)
+        freeze = self.config.scaler_freeze_after
+        pooled = self.scaler(raw, learn=learn and not (freeze and self.n_frames_ >= freeze))
         reward = -float(np.mean(list(errors.values())))
         result = FrameResult(pooled, errors, reward, raw.astype(np.float32))
         return result, PendingFrame(coded, self.n_frames_)

@@ -32,6 +32,10 @@ class NacConfig:
     reward_rate : EMA rate of the average-reward baseline.
     temperature : softmax temperature beta (Eq. 8).
     init_std : std of the random initial policy weights.
+    greedy_average : rate of an exponential moving average of the policy weights (Polyak
+        averaging), per update; greedy actions (evaluation) use the average, sampled actions
+        (training) the current weights, so training is unchanged. 0 = greedy actions use the
+        current weights (the paper).
     """
 
     n_features: int = 972
@@ -44,6 +48,7 @@ class NacConfig:
     reward_rate: float = 0.01
     temperature: float = 1.0
     init_std: float = 0.01
+    greedy_average: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("n_features", "n_actions"):
@@ -55,6 +60,9 @@ class NacConfig:
             v = getattr(self, name)
             if not v >= 0:
                 raise ValueError(f"The {name!r} parameter of NacConfig must be >= 0. Got {v}.")
+        if not 0.0 <= self.greedy_average <= 1.0:
+            msg = f"The 'greedy_average' parameter of NacConfig must be in [0, 1]. Got {self.greedy_average}."
+            raise ValueError(msg)
         if not self.temperature > 0:
             raise ValueError(f"The 'temperature' parameter of NacConfig must be > 0. Got {self.temperature}.")
 
@@ -77,6 +85,8 @@ class NaturalActorCritic:
     Attributes
     ----------
     theta_ : (n_actions, n_features) float64 policy weights (Eq. 7: z = theta s).
+    theta_avg_ : (n_actions, n_features) float64 moving average of ``theta_``
+        (``config.greedy_average``; equal to ``theta_`` when that is 0), used by greedy actions.
     w_ : (n_actions, n_features) float64 natural-gradient (advantage) weights.
     v_ : (n_features,) float64 critic weights.
     avg_reward_ : float, average-reward baseline J.
@@ -91,6 +101,7 @@ class NaturalActorCritic:
         self.rng = rng
         c = self.config
         self.theta_ = c.init_std * rng.standard_normal((c.n_actions, c.n_features))
+        self.theta_avg_ = self.theta_.copy()
         self.w_ = np.zeros((c.n_actions, c.n_features))
         self.v_ = np.zeros(c.n_features)
         self.avg_reward_ = 0.0
@@ -102,16 +113,25 @@ class NaturalActorCritic:
             raise ValueError(f"expected features of shape ({self.config.n_features},), got {s.shape}")
         return s
 
-    def probabilities(self, features: np.ndarray) -> np.ndarray:
-        """Action probabilities pi(.|s), (n_actions,) float64 (Eqs. 7-9)."""
+    def probabilities(self, features: np.ndarray, *, averaged: bool = False) -> np.ndarray:
+        """Action probabilities pi(.|s), (n_actions,) float64 (Eqs. 7-9).
+
+        ``averaged``: under the averaged weights ``theta_avg_`` instead of ``theta_``.
+        """
         s = self._check(features)
-        return softmax((self.theta_ @ s) / self.config.temperature)
+        theta = self.theta_avg_ if averaged else self.theta_
+        return softmax((theta @ s) / self.config.temperature)
 
     def act(self, features: np.ndarray, greedy: bool = False) -> tuple[int, np.ndarray]:
-        """Choose an action: sampled from pi (training) or its argmax (evaluation)."""
-        p = self.probabilities(features)
+        """Choose an action: sampled from pi (training) or its argmax (evaluation).
+
+        Greedy actions take the argmax under the averaged weights when
+        ``config.greedy_average`` > 0.
+        """
         if greedy:
+            p = self.probabilities(features, averaged=self.config.greedy_average > 0)
             return int(np.argmax(p)), p
+        p = self.probabilities(features)
         return int(self.rng.choice(p.shape[0], p=p)), p
 
     def value(self, features: np.ndarray) -> float:
@@ -144,6 +164,10 @@ class NaturalActorCritic:
         psi_w = float(g @ (self.w_ @ s))
         self.w_ += c.natural_rate * (delta - psi_w) * np.outer(g, s)
         self.theta_ += c.actor_rate * (self.w_ - c.weight_decay * self.theta_)
+        if c.greedy_average > 0:
+            self.theta_avg_ += c.greedy_average * (self.theta_ - self.theta_avg_)
+        else:
+            self.theta_avg_ = self.theta_
         self.n_updates_ += 1
         return float(delta)
 
@@ -151,6 +175,7 @@ class NaturalActorCritic:
         """Weights, baseline, counter and RNG state."""
         return {
             "theta": self.theta_.copy(),
+            "theta_avg": self.theta_avg_.copy(),
             "w": self.w_.copy(),
             "v": self.v_.copy(),
             "avg_reward": np.float64(self.avg_reward_),
@@ -164,6 +189,11 @@ class NaturalActorCritic:
         if theta.shape != self.theta_.shape:
             raise ValueError(f"expected policy weights of shape {self.theta_.shape}, got {theta.shape}")
         self.theta_ = theta.copy()
+        # files from before the averaging option: the average starts at the weights
+        self.theta_avg_ = np.asarray(state.get("theta_avg", theta), dtype=np.float64).copy()
+        if self.theta_avg_.shape != theta.shape:
+            msg = f"expected averaged weights of shape {theta.shape}, got {self.theta_avg_.shape}"
+            raise ValueError(msg)
         self.w_ = np.asarray(state["w"], dtype=np.float64).copy()
         self.v_ = np.asarray(state["v"], dtype=np.float64).copy()
         self.avg_reward_ = float(state["avg_reward"])

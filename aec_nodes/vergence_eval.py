@@ -52,6 +52,16 @@ class VergenceEvaluation:
     final_errors: np.ndarray
     unit: str
 
+    @property
+    def median_abs_error(self) -> float:
+        """Median |final error|: the typical condition, blind to a few diverging ones."""
+        return float(np.median(np.abs(self.final_errors)))
+
+    @property
+    def fraction_within_1(self) -> float:
+        """Share of conditions ending within 1 rig unit (1 deg or 1 px)."""
+        return float(np.mean(np.abs(self.final_errors) < 1.0))
+
 
 def evaluate_vergence(
     agent: EvalAgent,
@@ -62,6 +72,7 @@ def evaluate_vergence(
     max_conditions: int | None = None,
     on_step: Callable[[int], None] | None = None,
     greedy: bool = True,
+    draws: int = 1,
 ) -> VergenceEvaluation:
     """Run the Fig. 5 protocol; leaves ``rig`` at the last test condition.
 
@@ -78,10 +89,14 @@ def evaluate_vergence(
         inspect the rig there (diagnostics); None = nothing.
     greedy : the policy's most probable action (the protocol) or, False, actions sampled from
         it as in training (diagnostics).
+    draws : the rig's test set is drawn this many times from ``rng`` in turn (head: another
+        held-out texture for every depth and initial vergence each time), so that which texture
+        a condition happens to get weighs less in the score; 1 = one draw (the first draw is
+        the same for every value).
     """
     if iterations < 1:
         raise ValueError(f"expected iterations >= 1, got {iterations}")
-    setups = _test_setups(rig, rng, max_conditions)
+    setups = _test_setups(rig, rng, max_conditions, draws)
     actions = np.asarray(rig.vergence_actions, dtype=np.float64)
     initial = np.empty(len(setups))
     final = np.empty(len(setups))
@@ -163,9 +178,20 @@ def _rmse(errors: np.ndarray) -> float:
     return float(np.sqrt(np.mean(errors * errors)))
 
 
-def _test_setups(rig: Any, rng: np.random.Generator,
-                 max_conditions: int | None) -> list[Callable[[], None]]:
-    """The rig's test set-ups, or an evenly spaced subset of ``max_conditions`` of them."""
+def _test_setups(rig: Any, rng: np.random.Generator, max_conditions: int | None,
+                 draws: int = 1) -> list[Callable[[], None]]:
+    """The rig's test set-ups (``draws`` draws in turn), or an evenly spaced subset of
+    ``max_conditions`` of each draw."""
+    if not (isinstance(draws, int) and draws >= 1):
+        raise ValueError(f"expected draws to be an int >= 1, got {draws!r}")
+    setups: list[Callable[[], None]] = []
+    for _ in range(draws):
+        setups += _one_draw(rig, rng, max_conditions)
+    return setups
+
+
+def _one_draw(rig: Any, rng: np.random.Generator,
+              max_conditions: int | None) -> list[Callable[[], None]]:
     setups = list(rig.test_conditions(rng))
     if not setups:
         raise ValueError("expected the rig to yield at least one test condition, got none")

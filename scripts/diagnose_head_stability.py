@@ -1,0 +1,129 @@
+"""Why does the greedy vergence policy flip between checkpoints? One run, several readings.
+
+``python scripts/diagnose_head_stability.py --seed S [--frames N --every K] [training options]``
+trains one agent in-process (as ``aec_nodes.bench_learning`` does) and at every ``K`` frames
+scores, on the same Fig. 5 test set, policies that the training run itself does not act with:
+
+- ``raw``: the current weights (what the benchmark reports);
+- ``ema<r>``: a moving average of the policy weights at rate ``r`` per update (Polyak
+  averaging; training is unchanged, only the greedy test uses the average);
+- ``prev_scaler``: the current weights, but features scaled with the running statistics of the
+  previous checkpoint (does scaler drift alone move the score?).
+
+Training options change the run itself: ``--depth-range`` (training planes' depths),
+``--discount``, ``--scaler-freeze-after``, ``--actor-rate``. Each reading prints
+``<reading>_rmse_at_<frame>: value`` plus its median |error| and the worst test condition; a CSV
+of every reading goes to ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import csv
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from aec_nodes.agent import AecAgent, AgentConfig
+from aec_nodes.nac import NacConfig
+from aec_nodes.training import SACCADE_KINDS, SaccadeChooser, Trainer, TrainingConfig, make_rig
+from aec_nodes.vergence_eval import evaluate_vergence
+
+
+def _score(agent: AecAgent, rig, seed: int, draws: int):
+    return evaluate_vergence(agent, rig, np.random.default_rng(seed), draws=draws)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--saccades", choices=SACCADE_KINDS, default="lbaim")
+    p.add_argument("--frames", type=int, default=60000)
+    p.add_argument("--every", type=int, default=5000)
+    p.add_argument("--averages", type=float, nargs="*", default=[1e-3, 1e-4])
+    p.add_argument("--eval-draws", type=int, default=1)
+    p.add_argument("--eval-seed", type=int, default=12345)
+    p.add_argument("--depth-range", type=float, nargs=2, default=None)
+    p.add_argument("--discount", type=float, default=None)
+    p.add_argument("--actor-rate", type=float, default=None)
+    p.add_argument("--scaler-freeze-after", type=int, default=0)
+    p.add_argument("--out", type=Path, default=Path("runs/diagnose_head"))
+    a = p.parse_args(argv)
+    if a.frames < a.every or a.every < 1:
+        p.error("expected 1 <= --every <= --frames")
+
+    rig_kwargs = {}
+    if a.depth_range is not None:
+        from sim_head.scene import SceneConfig
+
+        rig_kwargs["scene"] = SceneConfig(depth_range=tuple(a.depth_range))
+    rig = make_rig("head", seed=a.seed, **rig_kwargs)
+    nac = NacConfig(**{k: v for k, v in (("discount", a.discount), ("actor_rate", a.actor_rate))
+                       if v is not None})
+    agent = AecAgent(AgentConfig(nac=nac, scaler_freeze_after=a.scaler_freeze_after),
+                     seed=a.seed)
+    cfg = TrainingConfig(frames=a.frames, n_checkpoints=1, progress_every=0)
+    chooser = SaccadeChooser(a.saccades, np.random.default_rng([a.seed, 1]))
+    trainer = Trainer(rig, agent, cfg, saccades=chooser, log=None)
+    nacs = agent.policy.nac
+    emas = {r: nacs.theta_.copy() for r in a.averages}
+    prev_scaler = copy.deepcopy(agent.encoder.scaler)
+    tag = "_".join(
+        [a.saccades, f"seed{a.seed}"]
+        + ([f"depth{a.depth_range[0]:g}-{a.depth_range[1]:g}"] if a.depth_range else [])
+        + ([f"gamma{a.discount:g}"] if a.discount is not None else [])
+        + ([f"actor{a.actor_rate:g}"] if a.actor_rate is not None else [])
+        + ([f"freeze{a.scaler_freeze_after}"] if a.scaler_freeze_after else [])
+    )
+    a.out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    n_up = nacs.n_updates_
+    while True:
+        if trainer.frame_ % a.every == 0:
+            readings = {"raw": _score(agent, rig, a.eval_seed, a.eval_draws)}
+            theta = nacs.theta_
+            for r, ema in emas.items():
+                nacs.theta_ = ema
+                readings[f"ema{r:g}"] = _score(agent, rig, a.eval_seed, a.eval_draws)
+            nacs.theta_ = theta
+            scaler = agent.encoder.scaler
+            agent.encoder.scaler = prev_scaler
+            readings["prev_scaler"] = _score(agent, rig, a.eval_seed, a.eval_draws)
+            agent.encoder.scaler = scaler
+            prev_scaler = copy.deepcopy(scaler)
+            for name, ev in readings.items():
+                err = np.abs(ev.final_errors)
+                worst = int(np.argmax(err))
+                print(f"{name}_rmse_at_{trainer.frame_}: {ev.rmse:.4f} median "
+                      f"{np.median(err):.3f} within1 {np.mean(err < 1):.3f} worst "
+                      f"{err[worst]:.2f} from {ev.initial_errors[worst]:+.2f}", flush=True)
+                rows.append([trainer.frame_, name, ev.rmse, float(np.median(err)),
+                             float(np.mean(err < 1)), float(err[worst]),
+                             float(ev.initial_errors[worst])])
+            with open(a.out / f"diagnose_{tag}.csv", "w", newline="") as fh:
+                w = csv.writer(fh)
+                w.writerow(["frame", "reading", "rmse", "median_abs", "within_1", "worst_abs",
+                            "worst_initial"])
+                w.writerows(rows)
+            rig.randomize_scene("train")
+            chooser.reset()
+            trainer._start_fixation = True
+        if trainer.frame_ >= a.frames:
+            break
+        trainer.frame_step()
+        if nacs.n_updates_ != n_up:
+            n_up = nacs.n_updates_
+            for r, ema in emas.items():
+                ema += r * (nacs.theta_ - ema)
+        if trainer.frame_ % 5000 == 0:
+            errs = [e for _, e in trainer.fixation_errors_[-100:]]
+            print(f"# frame {trainer.frame_} train_rmse_100fix "
+                  f"{math.sqrt(np.mean(np.square(errs))):.3f}", file=sys.stderr, flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
