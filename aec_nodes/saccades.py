@@ -1,32 +1,49 @@
-"""Saccade targets: inhibition of return (Eqs. 19-21), sampling, and pixel -> gaze offset.
+"""Saccade targets: inhibition of return (Eqs. 19-21), reachability, sampling, pixel -> gaze.
 
 Coordinates: image positions are ``(row, col)`` full-resolution pixels of the left eye image;
 ``u`` is the column and ``v`` the row where a camera convention is meant (OpenCV / ROS
 ``CameraInfo``: u right, v down).
 
 Our eye images are always centred on the current fixation, so after a saccade every remembered
-fixation moves in the image: the scheduler calls :meth:`InhibitionOfReturn.shift` with the
-image displacement ``(du, dv) = (cx - u_target, cy - v_target)``. Typical use at the end of
-each fixation (what the saccade scheduler node does)::
+fixation moves in the image. :func:`saccade_step` is the whole step, the one function both the
+in-process driver (``aec_nodes.training.SaccadeChooser``) and the saccade scheduler node call::
 
-    ior.push((cy, cx))            # the fixation that ends now, at the image centre
-    mask = ior.mask(S.shape)
-    row, col = sample_target(S * mask, rng, fallback=mask)
-    ior.shift(du=cx - col, dv=cy - row)   # the target becomes the new centre
-    d_version, d_tilt = pixel_to_gaze_offset(col, row, K)
+    reach = reachable_mask(S.shape, K, (tilt, version, vergence), limits)   # or box_mask
+    target = saccade_step(S, ior, rng, centre=(cy, cx), reachable=reach)
+    tilt, version, clamped = gaze_command(target.col, target.row, K, pose, limits)
 
-Gaze signs (REP 103, iCub): version positive turns the eyes to the *left* (a counter-clockwise
-yaw about the up axis), tilt positive turns them *up*. A target right of the image centre
-(u > cx) therefore needs a negative version change, one above it (v < cy) a positive tilt change.
+It remembers the fixation that ends (the image centre), samples the target from S x IOR
+(Eq. 19) among the reachable pixels, and moves the remembered fixations with the image.
+
+Gaze signs (those of ``sim_head.kinematics``, the iCub's joints; ``docs/architecture.md``):
+version positive turns the eyes to the *right*, tilt positive turns them *up*; the left eye's
+pan is ``version + vergence / 2``. A target right of the image centre (u > cx) therefore needs
+a positive version change, one above it (v < cy) a positive tilt change. The kinematic chain is
+tilt (outer, about the baseline) then pan (inner), with each camera's optical centre on its
+rotation axes, so the pose after a saccade is a closed-form function of the current pose and
+the pixel (:func:`gaze_after_saccade`); no simulator is needed to know where a saccade lands.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["InhibitionOfReturn", "sample_target", "pixel_to_gaze_offset"]
+__all__ = [
+    "GazeLimits",
+    "InhibitionOfReturn",
+    "Saccade",
+    "box_mask",
+    "gaze_after_saccade",
+    "gaze_command",
+    "pixel_to_gaze_offset",
+    "reachable_mask",
+    "saccade_step",
+    "sample_target",
+    "sampling_entropy_ratio",
+]
 
 
 class InhibitionOfReturn:
@@ -128,13 +145,201 @@ def sample_target(
     return int(row), int(col)
 
 
-def pixel_to_gaze_offset(u: float, v: float, K: np.ndarray) -> tuple[float, float]:
-    """Version and tilt changes (radians) that bring the left eye's optical axis through (u, v).
+def _intrinsics(K: np.ndarray) -> np.ndarray:
+    k = np.asarray(K, dtype=np.float64)
+    if k.shape != (3, 3) or not np.all(np.isfinite(k)) or k[0, 0] <= 0 or k[1, 1] <= 0:
+        raise ValueError(f"expected a 3x3 intrinsics matrix with fx, fy > 0, got {k.tolist()}")
+    return k
 
-    Exact for the iCub chain (tilt is the outer joint, version the inner one) starting from the
-    straight-ahead pose: tilt = atan((cy - v) / fy), version = -atan2(x, sqrt(1 + y^2)) with
-    ``x = (u - cx) / fx``, ``y = (v - cy) / fy``; added to a non-zero current pose it is the
-    usual small-angle approximation. Signs: see the module docstring (REP 103).
+
+def gaze_after_saccade(
+    u: float | np.ndarray,
+    v: float | np.ndarray,
+    K: np.ndarray,
+    pose: Sequence[float],
+) -> tuple[np.ndarray, np.ndarray]:
+    """Tilt and version (radians) that turn the left eye's optical axis through pixel (u, v).
+
+    Exact for the head's chain (``sim_head.kinematics``: tilt outer, pan inner, left pan =
+    version + vergence / 2, vergence kept). With ``x = (u - cx) / fx``, ``y = (v - cy) / fy``
+    and the current left pan ``p`` the ray in the tilted platform is
+    ``(cos p - x sin p, -(sin p + x cos p), -y)`` (forward, left, up), hence
+    ``pan' = atan2(sin p + x cos p, hypot(cos p - x sin p, y))`` and
+    ``tilt' = tilt + atan2(-y, cos p - x sin p)``.
+
+    Parameters
+    ----------
+    u, v : column and row in pixels, scalars or arrays of one shape.
+    K : (3, 3) intrinsics [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] of the left camera.
+    pose : current (tilt, version, vergence), radians.
+
+    Returns
+    -------
+    (tilt, version) : float64 arrays of the broadcast shape of ``u`` and ``v``.
+    """
+    k = _intrinsics(K)
+    tilt, version, vergence = (float(a) for a in pose)
+    x = (np.asarray(u, dtype=np.float64) - k[0, 2]) / k[0, 0]
+    y = (np.asarray(v, dtype=np.float64) - k[1, 2]) / k[1, 1]
+    pan = version + 0.5 * vergence
+    c, s = np.cos(pan), np.sin(pan)
+    forward = c - x * s
+    new_pan = np.arctan2(s + x * c, np.hypot(forward, y))
+    new_tilt = tilt + np.arctan2(-y, forward)
+    return new_tilt, new_pan - 0.5 * vergence
+
+
+class GazeLimits(NamedTuple):
+    """Closed (low, high) ranges of the gaze joints a saccade moves, radians."""
+
+    tilt: tuple[float, float]
+    version: tuple[float, float]
+
+    def contains(self, tilt: np.ndarray, version: np.ndarray) -> np.ndarray:
+        """Elementwise whether (tilt, version) lies within the limits."""
+        return ((tilt >= self.tilt[0]) & (tilt <= self.tilt[1])
+                & (version >= self.version[0]) & (version <= self.version[1]))
+
+
+def reachable_mask(
+    shape: tuple[int, int], K: np.ndarray, pose: Sequence[float], limits: GazeLimits
+) -> np.ndarray:
+    """Pixels a saccade can reach from ``pose`` without a joint leaving ``limits``.
+
+    Parameters
+    ----------
+    shape : (H, W) of the left image (and of the saliency map).
+    K : (3, 3) left intrinsics.
+    pose : current (tilt, version, vergence), radians.
+    limits : the tilt and version limits.
+
+    Returns
+    -------
+    (H, W) bool; true where :func:`gaze_after_saccade` stays within ``limits``.
+    """
+    h, w = shape
+    tilt, version = gaze_after_saccade(np.arange(w)[None, :], np.arange(h)[:, None], K, pose)
+    return limits.contains(tilt, version)
+
+
+def box_mask(shape: tuple[int, int], rows: tuple[int, int], cols: tuple[int, int]) -> np.ndarray:
+    """(H, W) bool, true on the inclusive pixel box ``rows`` x ``cols`` (cropped to the image).
+
+    The reachable pixels of a rig that moves windows over a stereo pair: its fixation must stay
+    where the windows fit (``sim_head.stereo_pairs``).
+    """
+    h, w = shape
+    out = np.zeros((h, w), dtype=bool)
+    r0, r1 = max(int(rows[0]), 0), min(int(rows[1]), h - 1)
+    c0, c1 = max(int(cols[0]), 0), min(int(cols[1]), w - 1)
+    if r0 <= r1 and c0 <= c1:
+        out[r0 : r1 + 1, c0 : c1 + 1] = True
+    return out
+
+
+def gaze_command(
+    u: float, v: float, K: np.ndarray, pose: Sequence[float], limits: GazeLimits
+) -> tuple[float, float, bool]:
+    """The (tilt, version) to command for a saccade to pixel (u, v), clamped into ``limits``.
+
+    Returns
+    -------
+    (tilt, version, clamped) : radians, and whether a joint had to be clamped (never for a
+    target drawn from :func:`reachable_mask` of the same pose).
+    """
+    tilt, version = (float(a) for a in gaze_after_saccade(u, v, K, pose))
+    t = min(max(tilt, limits.tilt[0]), limits.tilt[1])
+    vs = min(max(version, limits.version[0]), limits.version[1])
+    return t, vs, (t, vs) != (tilt, version)
+
+
+class Saccade(NamedTuple):
+    """A sampled saccade target.
+
+    Attributes
+    ----------
+    row, col : the target pixel.
+    weights : (H, W) float64, the unnormalised distribution it was drawn from (Eq. 19's
+        S x IOR on the reachable pixels, or the fallback when that is all zero).
+    """
+
+    row: int
+    col: int
+    weights: np.ndarray
+
+
+def saccade_step(
+    saliency: np.ndarray,
+    ior: InhibitionOfReturn,
+    rng: np.random.Generator,
+    *,
+    centre: tuple[float, float],
+    reachable: np.ndarray | None = None,
+) -> Saccade:
+    """One saccade: remember the fixation that ends, sample the next, move the memory with it.
+
+    ``centre`` (the current fixation, at the image centre) is pushed onto ``ior``; the target is
+    drawn with p proportional to ``saliency x IOR x reachable`` (Eq. 19 restricted to where a
+    saccade can land); if that is zero everywhere (a blank map), from ``IOR x reachable``; if
+    no pixel is reachable, from IOR alone (the caller then clamps, see :func:`gaze_command`).
+    Finally the remembered fixations move by the image displacement ``centre - target``.
+
+    Parameters
+    ----------
+    saliency : (H, W) non-negative map (NaN/inf/negative count as zero).
+    ior : the inhibition-of-return memory, updated in place.
+    rng : the caller's generator (one uniform draw).
+    centre : (row, col) of the current fixation.
+    reachable : (H, W) bool from :func:`reachable_mask` or :func:`box_mask`; None = every
+        pixel.
+    """
+    s = np.asarray(saliency)
+    if s.ndim != 2 or s.size == 0:
+        raise ValueError(f"expected a non-empty (H, W) saliency map, got shape {s.shape}")
+    if reachable is not None and np.shape(reachable) != s.shape:
+        raise ValueError(f"expected a reachable mask of shape {s.shape}, got {np.shape(reachable)}")
+    ior.push(centre)
+    allowed = ior.mask(s.shape).astype(np.float64)
+    if reachable is not None and np.any(reachable):
+        allowed *= reachable
+    weights = _valid_weights(s * allowed)
+    if weights is None:
+        weights = _valid_weights(allowed)
+    if weights is None:  # IOR zero everywhere: only on a degenerate, tiny image
+        weights = np.ones(s.shape)
+    row, col = sample_target(weights, rng)
+    ior.shift(du=centre[1] - col, dv=centre[0] - row)
+    return Saccade(row, col, weights)
+
+
+def sampling_entropy_ratio(weights: np.ndarray) -> float:
+    """Entropy of p = weights / sum(weights) over that of uniform sampling on its support.
+
+    ``H(p) / log(n)`` with ``n`` the number of pixels where ``weights > 0``: 1 for sampling
+    uniformly among them, lower the more the distribution concentrates; NaN for fewer than two
+    such pixels (no choice to spread).
+
+    Parameters
+    ----------
+    weights : (H, W) or any shape, non-negative (NaN/inf/negative count as zero).
+    """
+    w = _valid_weights(np.asarray(weights).ravel())
+    if w is None:
+        return float("nan")
+    p = w[w > 0] / w.sum()
+    if p.size < 2:
+        return float("nan")
+    return float(-(p * np.log(p)).sum() / np.log(p.size))
+
+
+def pixel_to_gaze_offset(u: float, v: float, K: np.ndarray) -> tuple[float, float]:
+    """Version and tilt changes (radians) that bring the left eye's optical axis through (u, v)
+    from the straight-ahead pose (zero tilt, version and vergence).
+
+    tilt = atan((cy - v) / fy), version = atan2(x, sqrt(1 + y^2)) with ``x = (u - cx) / fx``,
+    ``y = (v - cy) / fy``: :func:`gaze_after_saccade` at the zero pose. From any other pose use
+    that function (added to a non-zero pose these offsets are only a small-angle
+    approximation). Signs: see the module docstring.
 
     Parameters
     ----------
@@ -145,11 +350,5 @@ def pixel_to_gaze_offset(u: float, v: float, K: np.ndarray) -> tuple[float, floa
     -------
     (d_version, d_tilt) in radians.
     """
-    k = np.asarray(K, dtype=np.float64)
-    if k.shape != (3, 3) or k[0, 0] <= 0 or k[1, 1] <= 0:
-        raise ValueError(f"expected a 3x3 intrinsics matrix with fx, fy > 0, got {k.tolist()}")
-    x = (float(u) - k[0, 2]) / k[0, 0]
-    y = (float(v) - k[1, 2]) / k[1, 1]
-    d_tilt = float(np.arctan(-y))
-    d_version = float(-np.arctan2(x, np.sqrt(1.0 + y * y)))
-    return d_version, d_tilt
+    tilt, version = gaze_after_saccade(u, v, K, (0.0, 0.0, 0.0))
+    return float(version), float(tilt)

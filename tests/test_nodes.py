@@ -25,11 +25,21 @@ from aec_nodes.ros_io import (  # noqa: E402
     joint_state_msg,
     stamp_to_frame,
 )
-from aec_nodes.saccades import pixel_to_gaze_offset  # noqa: E402
+from sim_head.kinematics import R_LINK_TO_OPTICAL, eye_rotation, gimbal_angles  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
 K = np.array([[250.0, 0.0, 159.5], [0.0, 257.0, 119.5], [0.0, 0.0, 1.0]])
+
+
+def _landing(u: float, v: float, pose: dict) -> dict:
+    """The gaze that looks through pixel (u, v) of the left eye at ``pose``, by the head's
+    rotation matrices (sim_head.kinematics), the oracle of the scheduler's commands."""
+    vergence = pose["eyes_vergence"]
+    rot = eye_rotation(pose["eyes_tilt"], pose["eyes_version"] + 0.5 * vergence)
+    ray = np.array([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], 1.0])
+    pan, tilt = gimbal_angles(rot @ R_LINK_TO_OPTICAL @ ray)
+    return {"eyes_tilt": tilt, "eyes_version": pan - 0.5 * vergence}
 
 
 def test_stamp_joiner_emits_complete_sets_once_in_order_and_reports_repeats() -> None:
@@ -266,9 +276,7 @@ def test_scheduler_holds_gaze_saccades_to_the_salient_pixel_and_changes_scenes(r
         if frame == 0:
             assert cmd == {"eyes_tilt": 0.01, "eyes_version": -0.02}
         elif frame == 1:
-            d_version, d_tilt = pixel_to_gaze_offset(peak[1], peak[0], K)
-            assert cmd["eyes_version"] == pytest.approx(pose["eyes_version"] + d_version)
-            assert cmd["eyes_tilt"] == pytest.approx(pose["eyes_tilt"] + d_tilt)
+            assert cmd == pytest.approx(_landing(peak[1], peak[0], pose), abs=1e-12)
             pose = {**pose, "eyes_tilt": cmd["eyes_tilt"], "eyes_version": cmd["eyes_version"]}
     # a saccade ends fixation 0; fixation 2 starts in a new scene instead, without a saccade
     assert [(f.point.x, f.point.y, f.point.z) for f in fixations] == [(peak[1], peak[0], 1.0)]
@@ -292,6 +300,29 @@ def test_scheduler_without_hold_answers_only_the_saccade_frames(ros, spin_until)
     assert [stamp_to_frame(c.header.stamp) for c in rig.commands] == [1, 3, 5]
 
 
+def test_scheduler_targets_only_pixels_reachable_within_the_limits(ros, spin_until) -> None:
+    """At the version limit everything salient lies beyond it: the targets stay on the side
+    the head can still turn to, and the commanded version never exceeds the limit."""
+    rig = _SchedulerRig(ros, spin_until, frames_per_fixation=1, fixations_per_scene=0,
+                        hold_every_frame=False, version_limits_deg=[-25.0, 25.0])  # fmt: skip
+    limit = np.radians(25.0)
+    pose = {"eyes_tilt": 0.01, "eyes_version": limit, "eyes_vergence": 0.05}
+    s = np.full((240, 320), 1e-6, np.float32)
+    s[:, 200:] = 1.0  # without the reachability mask nearly every draw lands here
+    for frame in range(8):
+        stamp = frame_stamp(frame)
+        rig.send_frame(pose, stamp)
+        rig.saliency.publish(array_to_image(s, stamp=stamp))
+        spin_until(ros, lambda: len(rig.commands) > frame and len(rig.fixations) > frame)
+    for c, f in zip(rig.commands, rig.fixations):
+        cmd = dict(zip(c.name, c.position))
+        assert f.point.x < 200 and cmd["eyes_version"] <= limit + 1e-12
+        assert cmd == pytest.approx(_landing(f.point.x, f.point.y, pose), abs=1e-12)
+    assert rig.node.saccades_ == 8 and rig.node.clamps_ == 0
+    with pytest.raises(ValueError, match="version_limits_deg"):
+        _add(ros, type(rig.node), version_limits_deg=[10.0, -10.0])
+
+
 def test_scheduler_saccade_waits_for_camera_info_instead_of_holding(ros, spin_until) -> None:
     """A camera_info subscription that matched late must not turn a saccade into a hold (the run
     would depend on discovery timing): the answer waits for the first camera_info."""
@@ -309,9 +340,8 @@ def test_scheduler_saccade_waits_for_camera_info_instead_of_holding(ros, spin_un
     rig.info.publish(camera_info_msg(K, width=320, height=240, frame_id="left", stamp=stamp))
     spin_until(ros, lambda: rig.commands and rig.fixations)
     assert [stamp_to_frame(c.header.stamp) for c in rig.commands] == [1]
-    d_version, _ = pixel_to_gaze_offset(250, 60, K)
     cmd = dict(zip(rig.commands[0].name, rig.commands[0].position))
-    assert cmd["eyes_version"] == pytest.approx(pose["eyes_version"] + d_version)
+    assert cmd == pytest.approx(_landing(250, 60, pose), abs=1e-12)
     assert (rig.fixations[0].point.x, rig.fixations[0].point.y) == (250.0, 60.0)
 
 

@@ -87,10 +87,10 @@ def test_pixel_to_gaze_offset_signs_and_geometry() -> None:
     k = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1]])
     assert pixel_to_gaze_offset(cx, cy, k) == pytest.approx((0.0, 0.0))
     dv, dt = pixel_to_gaze_offset(300, 20, k)  # right and up of the centre
-    assert dv < 0 and dt > 0  # REP 103: version positive = left, tilt positive = up
+    assert dv > 0 and dt > 0  # sim_head.kinematics: version positive = right, tilt positive = up
     # tilt (outer, about the camera x axis) then version (inner yaw) puts the optical axis on
     # the ray through the pixel; camera frame x right, y down, z forward
-    yaw = -dv
+    yaw = dv
     axis = np.array([np.sin(yaw), 0.0, np.cos(yaw)])
     tilt = np.array([[1, 0, 0], [0, np.cos(dt), -np.sin(dt)], [0, np.sin(dt), np.cos(dt)]])
     axis = tilt @ axis

@@ -5,9 +5,13 @@ With ``hold_every_frame`` the node answers every frame with a ``/head/command`` 
 ``eyes_tilt`` and ``eyes_version`` (for a head whose lock-step awaits the gaze on every frame);
 without, only the last frame of each fixation (the head's ``frames_per_fixation`` set to the
 same N: the training graph, one message and one wake-up less per frame). On the last frame it
-waits for ``/aec/saliency_map`` of that frame, samples the next target from saliency x IOR
-(:func:`aec_nodes.saccades.sample_target`), converts the target pixel to a gaze change with the
-left ``camera_info`` K and commands it; the head renders the next frame there (before the first
+waits for ``/aec/saliency_map`` of that frame and takes the saccade step of the in-process driver
+(:func:`aec_nodes.saccades.saccade_step`): the next target is sampled from saliency x IOR among
+the pixels reachable from the current pose within ``tilt_limits_deg`` / ``version_limits_deg``
+(the head's joint limits), then converted with the left ``camera_info`` K into the exact tilt
+and version that look through it (:func:`aec_nodes.saccades.gaze_command`), and commanded; the
+head renders the next frame there. A target that still needs clamping (only when nothing is
+reachable) is clamped here, counted in ``clamps_`` and logged at debug level (before the first
 camera_info the answer waits for one: the lock-step head re-sends a frame it waits for, its
 camera_info included, so a subscription that matched late still gets one). It publishes the
 target on ``/aec/fixation`` (x = column, y = row of the left image, z = index of the fixation
@@ -31,7 +35,6 @@ from functools import partial
 from typing import Any, NamedTuple
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -50,11 +53,17 @@ from aec_nodes.ros_io import (
     parse_joint_state,
     stamp_to_frame,
 )
-from aec_nodes.saccades import InhibitionOfReturn, pixel_to_gaze_offset, sample_target
+from aec_nodes.saccades import (
+    GazeLimits,
+    InhibitionOfReturn,
+    gaze_command,
+    reachable_mask,
+    saccade_step,
+)
 
 __all__ = ["SaccadeSchedulerConfig", "SaccadeSchedulerNode", "main"]
 
-TILT, VERSION = "eyes_tilt", "eyes_version"
+TILT, VERSION, VERGENCE = "eyes_tilt", "eyes_version", "eyes_vergence"
 SEED_STREAM = 3  # distinct from the learners' streams when every node gets the same seed
 
 
@@ -85,11 +94,31 @@ class SaccadeSchedulerConfig:
         "below the head's stall_timeout, 5 s, so its first re-send retries)",
         low=0.01,
     )
+    tilt_limits_deg: tuple[float, float] = param(
+        (-30.0, 30.0), "eyes_tilt range (low, high) in degrees that targets must stay within: "
+        "the head's joint limits (sim_head's default +-30)"
+    )
+    version_limits_deg: tuple[float, float] = param(
+        (-30.0, 30.0), "eyes_version range (low, high) in degrees, as tilt_limits_deg"
+    )
     hold_every_frame: bool = param(
         True,
         "answer every frame with the held gaze (true), or only the last frame of each fixation "
         "(false: for a head whose lock-step awaits the gaze there only, its frames_per_fixation)",
     )
+
+    def __post_init__(self) -> None:
+        for name in ("tilt_limits_deg", "version_limits_deg"):
+            value = getattr(self, name)
+            if len(value) != 2 or not all(map(math.isfinite, value)) or value[0] > value[1]:
+                msg = f"parameter {name!r} must be finite (low, high) with low <= high, got {value}"
+                raise ValueError(msg)
+
+    def gaze_limits(self) -> GazeLimits:
+        """The limits in radians."""
+        lo_t, hi_t = (math.radians(a) for a in self.tilt_limits_deg)
+        lo_v, hi_v = (math.radians(a) for a in self.version_limits_deg)
+        return GazeLimits(tilt=(lo_t, hi_t), version=(lo_v, hi_v))
 
 
 class SaccadeSchedulerNode(Node):
@@ -100,6 +129,9 @@ class SaccadeSchedulerNode(Node):
         self.cfg = declare_config(self, SaccadeSchedulerConfig)
         self._rng = np.random.default_rng([self.cfg.seed, SEED_STREAM])
         self._ior = InhibitionOfReturn(sigma1=self.cfg.ior_sigma1, sigma2=self.cfg.ior_sigma2)
+        self._limits = self.cfg.gaze_limits()
+        self.saccades_ = 0  # saccades commanded
+        self.clamps_ = 0  # of which clamped into the limits (nothing reachable)
         self._hold: tuple[float, float] | None = None  # (tilt, version) commanded
         self._K: np.ndarray | None = None
         self._info: bytes | None = None  # the latest left camera_info, not yet parsed
@@ -156,10 +188,10 @@ class SaccadeSchedulerNode(Node):
             msg = parse_joint_state(data)
             frame = stamp_to_frame(msg.header.stamp)
             names = list(msg.name)
-            pose = (msg.position[names.index(TILT)], msg.position[names.index(VERSION)])
+            pose = tuple(msg.position[names.index(n)] for n in (TILT, VERSION, VERGENCE))
         except (MessageFormatError, ValueError, IndexError) as exc:
             self.get_logger().warning(
-                f"dropping /head/joint_states: expected {TILT} and {VERSION}: {exc}"
+                f"dropping /head/joint_states: expected {TILT}, {VERSION} and {VERGENCE}: {exc}"
             )
             return
         if not all(math.isfinite(p) for p in pose):
@@ -200,7 +232,7 @@ class SaccadeSchedulerNode(Node):
     def _on_saccade_frame(self, frame: int, got: dict) -> None:
         # a newer saccade frame (real-time head) supersedes a waiting answer or scene change
         self._waiting = self._scene_call = None
-        (tilt, version), stamp = got["joints"]
+        (tilt, version, vergence), stamp = got["joints"]
         fixation = frame // self.cfg.frames_per_fixation + 1  # the one that starts next
         per_scene = self.cfg.fixations_per_scene
         if per_scene and fixation % per_scene == 0:
@@ -216,12 +248,18 @@ class SaccadeSchedulerNode(Node):
             return
         saliency = got["saliency"]
         centre = (float(K[1, 2]), float(K[0, 2]))  # (row, col) of the optical axis
-        self._ior.push(centre)  # the fixation that ends now
-        ior = self._ior.mask(saliency.shape)
-        row, col = sample_target(saliency * ior, self._rng, fallback=ior)
-        self._ior.shift(centre[1] - col, centre[0] - row)  # the target moves to the centre
-        d_version, d_tilt = pixel_to_gaze_offset(col, row, K)
-        self._hold = (float(tilt + d_tilt), float(version + d_version))
+        pose = (tilt, version, vergence)
+        reach = reachable_mask(saliency.shape, K, pose, self._limits)
+        row, col, _ = saccade_step(saliency, self._ior, self._rng, centre=centre, reachable=reach)
+        new_tilt, new_version, clamped = gaze_command(col, row, K, pose, self._limits)
+        self.saccades_ += 1
+        if clamped:
+            self.clamps_ += 1
+            self.get_logger().debug(
+                f"frame {frame}: target ({col}, {row}) is beyond the gaze limits from this pose; "
+                f"clamped ({self.clamps_} of {self.saccades_} saccades)"
+            )
+        self._hold = (new_tilt, new_version)
         point = PointStamped()
         point.header.stamp = stamp
         point.header.frame_id = "left_eye"
