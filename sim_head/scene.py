@@ -1,4 +1,4 @@
-"""Scenes of textured rectangles: the paper's iCub world and the frontoparallel test plane.
+"""Scenes of textured rectangles: the paper's iCub world, a furnished room, the test plane.
 
 A :class:`Scene` is renderer-independent: the fast renderer (``sim_head.render_fast``) and the
 PyBullet reference (``sim_head.render_bullet``) draw the same object. Coordinates are in the
@@ -11,12 +11,19 @@ A :class:`TexturedPlane` is a rectangle with centre ``center`` and orthonormal i
 ``center - width/2 u_axis - height/2 v_axis`` (the texture's top-left). A frontoparallel plane
 facing the head has ``u_axis = (0, -1, 0)`` (image right) and ``v_axis = (0, 0, -1)`` (down), so
 it looks like its texture, unmirrored.
+
+Two layouts: :class:`SceneConfig` is the paper's iCub world (a background plane and five
+frontoparallel squares); :class:`RoomConfig` (a ``SceneConfig``, so the head and the stereo pairs
+take it where they take one) is a room with a back wall, a floor, a side wall, a table and 3-6
+objects on them, textured per surface so that weakly textured walls sit beside textured
+objects. :func:`random_scene` and :func:`scene_textures` build either, by the config's type.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -25,13 +32,15 @@ from sim_head.camera import CameraModel
 from sim_head.textures import TextureBank
 
 __all__ = [
-    "TexturedPlane",
+    "RoomConfig",
     "Scene",
     "SceneConfig",
+    "TexturedPlane",
     "frontoparallel_plane",
-    "random_scene",
-    "scene_textures",
     "frontoparallel_scene",
+    "random_scene",
+    "room_scene",
+    "scene_textures",
     "tile_texture",
 ]
 
@@ -233,6 +242,296 @@ class SceneConfig:
             bad("fill_value", "an int in [0, 255]")
 
 
+_SURFACE_KINDS = ("wall", "floor", "table", "object")
+# About a third of a random view is low texture with these (measured with
+# ``python -m sim_head.world_stats``: the ``low_texture_share`` line).
+_ROOM_TEXTURES = (
+    ("wall", (("low_texture", 0.55), ("dead_leaves", 0.25), ("photo_crops", 0.2))),
+    ("floor", (("low_texture", 0.45), ("photo_crops", 0.35), ("dead_leaves", 0.2))),
+    ("table", (("low_texture", 0.35), ("photo_crops", 0.35), ("dead_leaves", 0.3))),
+    ("object", (("low_texture", 0.1), ("photo_crops", 0.6), ("dead_leaves", 0.3))),
+)
+
+
+@dataclass(frozen=True)
+class RoomConfig(SceneConfig):
+    """Geometry and textures of a furnished room (the natural worlds; lengths in metres).
+
+    Room frame: the head frame (x forward, y left, z up, origin between the eyes) turned about
+    the y axis so that the viewer looks down into the room by ``pitch_deg``.
+
+    - back wall: frontoparallel at ``background_depth`` +- ``wall_jitter``, ``background_size``
+      (width, height) from the floor up;
+    - floor: ``eye_height`` below the eyes, from ``floor_near`` to the back wall;
+    - one side wall, left or right at random, ``side_wall_offset`` from the midline, from
+      ``floor_near`` to the back wall (the back wall and the floor end at it);
+    - a table: top ``table_height`` above the floor, near edge at ``table_near``,
+      ``table_width`` x ``table_depth``, centred within +-``table_offset`` of the midline;
+    - ``n_objects`` objects (a box with its faces towards the viewer, with probability
+      ``box_share``, else an upright panel), sides in ``object_size``, yawed by up to
+      ``object_yaw_deg``, nearest point at a depth in ``depth_range``, within
+      +-``object_azimuth_deg`` of straight ahead and ``background_gap`` in front of the back
+      wall. An object over the table stands on it; any other stands on the floor with
+      probability ``floor_share``, else on a shelf (bottom at ``shelf_height`` from the eyes).
+
+    Every surface carries its own texture, its source drawn with the weights of its kind in
+    ``texture_weights`` (``wall`` for both walls), at about one texel per pixel of a camera of
+    ``focal_texels`` pixels focal length at the surface's distance (at most ``max_texels`` a
+    side); a photograph crop smaller than the surface is mirror-tiled, a larger one cropped, so
+    it keeps its scale. Of the inherited fields ``background_depth``, ``background_size``,
+    ``depth_range``, ``background_gap``, ``fill_value`` and the test-plane fields (the Fig. 5
+    frontoparallel planes) apply; ``background_texel``, ``n_planes``, ``plane_size`` and
+    ``offset_fraction`` do not.
+    """
+
+    background_depth: float = 2.5
+    background_size: tuple[float, float] = (12.0, 5.0)
+    depth_range: tuple[float, float] = (0.5, 2.3)
+    wall_jitter: float = 0.1
+    eye_height: float = 1.2
+    floor_near: float = 0.3
+    side_wall_offset: tuple[float, float] = (0.9, 1.5)
+    table_height: float = 0.75
+    table_near: tuple[float, float] = (0.55, 0.8)
+    table_width: tuple[float, float] = (0.9, 1.6)
+    table_depth: tuple[float, float] = (0.5, 0.8)
+    table_offset: float = 0.3
+    n_objects: tuple[int, int] = (3, 6)
+    object_size: tuple[float, float] = (0.1, 0.6)
+    object_azimuth_deg: float = 26.0
+    object_yaw_deg: float = 40.0
+    box_share: float = 0.5
+    floor_share: float = 0.5
+    shelf_height: tuple[float, float] = (-0.6, 0.3)
+    pitch_deg: float = 0.0
+    focal_texels: float = 256.0
+    max_texels: int = 2048
+    texture_weights: tuple[tuple[str, tuple[tuple[str, float], ...]], ...] = _ROOM_TEXTURES
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+
+        def bad(name: str, rule: str) -> None:
+            value = getattr(self, name)
+            msg = f"The '{name}' parameter of RoomConfig must be {rule}. Got {value!r}."
+            raise ValueError(msg)
+
+        for name in ("side_wall_offset", "table_near", "table_width", "table_depth",
+                     "object_size", "shelf_height"):
+            lo, hi = getattr(self, name)
+            if not (math.isfinite(lo) and lo <= hi) or (name != "shelf_height" and lo <= 0):
+                rule = "(low, high) with low <= high"
+                bad(name, rule if name == "shelf_height" else f"{rule}, low > 0")
+        for name in ("eye_height", "table_height", "focal_texels", "floor_near"):
+            if not getattr(self, name) > 0:
+                bad(name, "a float > 0")
+        if not self.table_height < self.eye_height:
+            bad("table_height", "below eye_height")
+        if not 0 <= self.wall_jitter < self.background_depth - self.depth_range[1]:
+            bad("wall_jitter", "in [0, background_depth - depth_range[1])")
+        lo, hi = self.n_objects
+        if not (isinstance(lo, int) and isinstance(hi, int) and 0 <= lo <= hi):
+            bad("n_objects", "(low, high) ints with 0 <= low <= high")
+        for name in ("box_share", "floor_share"):
+            if not 0 <= getattr(self, name) <= 1:
+                bad(name, "a float in [0, 1]")
+        for name in ("object_azimuth_deg", "object_yaw_deg", "pitch_deg"):
+            if not -89 < getattr(self, name) < 89:
+                bad(name, "a float in (-89, 89) deg")
+        if not (isinstance(self.max_texels, int) and self.max_texels >= 2):
+            bad("max_texels", "an int >= 2")
+        weights = dict(self.texture_weights)
+        if sorted(weights) != sorted(_SURFACE_KINDS) or len(weights) != len(self.texture_weights):
+            bad("texture_weights", f"one entry per surface kind {_SURFACE_KINDS}")
+        for kind, pairs in weights.items():
+            values = [w for _, w in pairs]
+            if not values or min(values) < 0 or sum(values) <= 0:
+                bad("texture_weights", f"weights >= 0 with a positive sum for {kind!r}")
+
+    def weights(self, kind: str) -> tuple[tuple[str, ...], np.ndarray]:
+        """The texture sources of surface ``kind`` and their probabilities."""
+        pairs = dict(self.texture_weights)[kind]
+        p = np.array([w for _, w in pairs], np.float64)
+        return tuple(src for src, _ in pairs), p / p.sum()
+
+
+class _Surface(NamedTuple):
+    """One planned rectangle of a room: room-frame geometry and its texture."""
+
+    kind: str
+    center: np.ndarray
+    u_axis: np.ndarray
+    v_axis: np.ndarray
+    width: float
+    height: float
+    texture: str
+    shape: tuple[int, int]
+    offset: tuple[float, float]  # where a texture of another size is cropped/tiled (0..1)
+
+
+def _face(
+    center: np.ndarray, outward: np.ndarray, v_axis: np.ndarray, width: float, height: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float]:
+    """``(center, outward normal, u, v, width, height)`` of a face seen from outside: ``u`` is
+    chosen so that ``u x v = -outward`` (the texture unmirrored from outside)."""
+    return center, outward, np.cross(outward, v_axis), v_axis, width, height
+
+
+def _object_faces(
+    size: tuple[float, float, float], bottom: float, yaw: float, box: bool
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float]]:
+    """The faces (:func:`_face`) of an object whose base is centred at x = y = 0, ``bottom``
+    high: an upright panel (its front only, facing -x at ``yaw`` 0), or all six of a box."""
+    w, h, d = size
+    a = np.array([math.cos(yaw), math.sin(yaw), 0.0])  # forward, away from the viewer
+    b = np.array([-math.sin(yaw), math.cos(yaw), 0.0])  # left
+    up = np.array([0.0, 0.0, 1.0])
+    mid = np.array([0.0, 0.0, bottom + 0.5 * h])
+    if not box:
+        return [_face(mid, a, -up, w, h)]  # a panel: the viewer looks at its front
+    return [
+        _face(mid - 0.5 * d * a, -a, -up, w, h),  # front
+        _face(mid + 0.5 * d * a, a, -up, w, h),  # back
+        _face(mid + 0.5 * w * b, b, -up, d, h),  # left
+        _face(mid - 0.5 * w * b, -b, -up, d, h),  # right
+        _face(mid + 0.5 * h * up, up, -a, w, d),  # top
+        _face(mid - 0.5 * h * up, -up, a, w, d),  # bottom
+    ]
+
+
+def _face_corners(face) -> np.ndarray:
+    center, _, u, v, w, h = face
+    signs = ((-1, -1), (-1, 1), (1, 1), (1, -1))
+    return np.array([center + su * 0.5 * w * u + sv * 0.5 * h * v for su, sv in signs])
+
+
+def _pick_texture(
+    bank: TextureBank, split: str, rng: np.random.Generator, config: RoomConfig, kind: str
+) -> str:
+    sources, p = config.weights(kind)
+    source = sources[int(rng.choice(len(sources), p=p))]
+    if source not in bank.sources:
+        msg = (
+            f"expected the texture bank to hold source {source!r} (RoomConfig.texture_weights "
+            f"for {kind!r}), got sources {bank.sources}"
+        )
+        raise ValueError(msg)
+    names = bank.names(split, source)
+    if not names:
+        msg = f"expected {split} textures of source {source!r} in the bank, got none"
+        raise ValueError(msg)
+    return names[int(rng.integers(len(names)))]
+
+
+def _room_plan(
+    bank: TextureBank, split: str, rng: np.random.Generator, config: RoomConfig
+) -> list[_Surface]:
+    """Every surface of a random room (room frame), all drawn from ``rng`` in a fixed order."""
+    cfg = config
+    rooms: list[tuple[str, tuple]] = []  # (kind, face) in the room frame
+    wall_x = cfg.background_depth + float(rng.uniform(-cfg.wall_jitter, cfg.wall_jitter))
+    floor_z = -cfg.eye_height
+    width, height = cfg.background_size
+    side = 1.0 if rng.random() < 0.5 else -1.0
+    side_y = side * float(rng.uniform(*cfg.side_wall_offset))
+    # the back wall and the floor span the room's width and end at the side wall
+    y_lo, y_hi = (-0.5 * width, side_y) if side > 0 else (side_y, 0.5 * width)
+    y_mid, span = 0.5 * (y_lo + y_hi), y_hi - y_lo
+    x_mid, depth = 0.5 * (cfg.floor_near + wall_x), wall_x - cfg.floor_near
+    ex, ey, ez = np.eye(3)
+    wall_z = floor_z + 0.5 * height
+    rooms.append(("wall", _face(np.array([wall_x, y_mid, wall_z]), ex, -ez, span, height)))
+    rooms.append(("floor", _face(np.array([x_mid, y_mid, floor_z]), -ez, -ex, span, depth)))
+    rooms.append(("wall", _face(np.array([x_mid, side_y, wall_z]), side * ey, -ez, depth, height)))
+    t_near = float(rng.uniform(*cfg.table_near))
+    t_w, t_d = float(rng.uniform(*cfg.table_width)), float(rng.uniform(*cfg.table_depth))
+    t_y = float(rng.uniform(-cfg.table_offset, cfg.table_offset))
+    t_z = floor_z + cfg.table_height
+    rooms.append(("table", _face(np.array([t_near + 0.5 * t_d, t_y, t_z]), ez, -ex, t_w, t_d)))
+
+    n_objects = int(rng.integers(cfg.n_objects[0], cfg.n_objects[1] + 1))
+    d_lo, d_hi = cfg.depth_range
+    x_max = wall_x - cfg.background_gap
+    for _ in range(n_objects):
+        box = bool(rng.random() < cfg.box_share)
+        size = tuple(float(v) for v in rng.uniform(*cfg.object_size, size=3))
+        yaw = math.radians(float(rng.uniform(-cfg.object_yaw_deg, cfg.object_yaw_deg)))
+        near = float(rng.uniform(d_lo, d_hi))
+        y = near * math.tan(math.radians(float(rng.uniform(-1.0, 1.0)) * cfg.object_azimuth_deg))
+        on_table = t_near <= near <= t_near + t_d and abs(y - t_y) <= 0.5 * t_w
+        if on_table:
+            bottom = t_z
+        elif rng.random() < cfg.floor_share:
+            bottom = floor_z
+        else:
+            bottom = float(rng.uniform(*cfg.shelf_height))
+        faces = _object_faces(size, bottom, yaw, box)
+        corners = np.concatenate([_face_corners(f) for f in faces])
+        # nearest point at depth `near`, inside the room (in front of the back wall, off the
+        # side wall): the object keeps its size and is moved
+        shift = np.array([near - corners[:, 0].min(), y, 0.0])
+        shift[0] -= max(0.0, corners[:, 0].max() + shift[0] - x_max)
+        beyond = (corners[:, 1] + y - side_y) * side
+        shift[1] -= side * max(0.0, beyond.max() + 0.01)
+        for center, outward, u, v, w, h in faces:
+            c = center + shift
+            if float(-c @ outward) > 0.0:  # faces the viewer
+                rooms.append(("object", (c, outward, u, v, w, h)))
+
+    plan = []
+    for kind, (center, _, u, v, w, h) in rooms:
+        texel = float(np.linalg.norm(center)) / cfg.focal_texels
+        shape = tuple(int(min(cfg.max_texels, max(2, round(x / texel)))) for x in (h, w))
+        name = _pick_texture(bank, split, rng, cfg, kind)
+        offset = (float(rng.random()), float(rng.random()))
+        plan.append(_Surface(kind, center, u, v, w, h, name, shape, offset))
+    return plan
+
+
+def _fit_texture(
+    tex: np.ndarray, shape: tuple[int, int], offset: tuple[float, float]
+) -> np.ndarray:
+    """``tex`` at one texel per texel on ``shape``: cropped where larger, mirror-tiled where
+    smaller, from the fractional ``offset`` (row, column)."""
+    if tex.shape == tuple(shape):
+        return tex
+    start = tuple(
+        int(f * (t - s)) if t >= s else int(f * 2 * t) for f, t, s in zip(offset, tex.shape, shape)
+    )
+    return tile_texture(tex, shape, start)
+
+
+def room_scene(
+    bank: TextureBank,
+    split: str,
+    rng: np.random.Generator,
+    config: RoomConfig = RoomConfig(),
+    index: int = 0,
+) -> Scene:
+    """A random furnished room (:class:`RoomConfig`) with textures of ``split`` only.
+
+    The whole room, textures included, is drawn from ``rng`` first (what
+    :func:`scene_textures` returns for a ``RoomConfig``), then the textures are fetched.
+    """
+    plan = _room_plan(bank, split, rng, config)
+    p = math.radians(config.pitch_deg)
+    # room frame -> head frame: the viewer looks down by pitch_deg (a rotation about y)
+    c, s = math.cos(p), math.sin(p)
+    rot = np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
+    planes = []
+    for surface in plan:
+        tex = _fit_texture(bank.get(surface.texture, surface.shape), surface.shape, surface.offset)
+        planes.append(
+            TexturedPlane(
+                center=rot @ surface.center, u_axis=rot @ surface.u_axis,
+                v_axis=rot @ surface.v_axis, width=surface.width, height=surface.height,
+                texture=tex, name=surface.texture,
+            )
+        )
+    label = f"{split}/{index}"
+    return Scene(planes=tuple(planes), fill_value=config.fill_value, label=label, split=split)
+
+
 def tile_texture(texture: np.ndarray, shape: tuple[int, int], offset: tuple[int, int] = (0, 0)) -> np.ndarray:
     """Mirror-tile ``texture`` (no seams) to ``shape`` = (h, w), starting at ``offset`` (row, col)."""
     h, w = shape
@@ -276,12 +575,16 @@ def random_scene(
     config: SceneConfig = SceneConfig(),
     index: int = 0,
 ) -> Scene:
-    """The paper's iCub world: a background plane and ``n_planes`` square planes in front of it.
+    """A random scene of the config's layout, with textures of ``split`` only.
 
-    Depths are uniform in ``depth_range`` (capped ``background_gap`` in front of the
-    background), centres uniform within ``offset_fraction`` of the straight-ahead field of view
-    at that depth; textures drawn from ``split`` (distinct while the split allows it).
+    A :class:`SceneConfig`: the paper's iCub world, a background plane and ``n_planes`` square
+    planes in front of it. Depths are uniform in ``depth_range`` (capped ``background_gap`` in
+    front of the background), centres uniform within ``offset_fraction`` of the straight-ahead
+    field of view at that depth; textures drawn from ``split`` (distinct while the split
+    allows it). A :class:`RoomConfig`: :func:`room_scene` (``camera`` is not used).
     """
+    if isinstance(config, RoomConfig):
+        return room_scene(bank, split, rng, config, index)
     textures = scene_textures(bank, split, rng, config)
     names = [name for name, _ in textures]
     bw, bh = config.background_size
@@ -313,7 +616,10 @@ def scene_textures(
     bank: TextureBank, split: str, rng: np.random.Generator, config: SceneConfig = SceneConfig()
 ) -> list[tuple[str, tuple[int, int] | None]]:
     """The textures :func:`random_scene` draws first from ``rng``: ``(name, shape)`` pairs for
-    :meth:`TextureBank.get`, the background first (at its tiled size), the planes' at the bank's."""
+    :meth:`TextureBank.get`, the background first (at its tiled size), the planes' at the bank's;
+    for a :class:`RoomConfig`, every surface's, at its size."""
+    if isinstance(config, RoomConfig):
+        return [(s.texture, s.shape) for s in _room_plan(bank, split, rng, config)]
     names = bank.sample(split, config.n_planes + 1, rng)
     bw, bh = config.background_size
     shape = (max(1, round(bh / config.background_texel)), max(1, round(bw / config.background_texel)))
