@@ -37,11 +37,12 @@ from aec_nodes.saliency import (
     SaliencyConfig,
     correlation_coefficient,
     feature_subset,
+    load_bases,
     make_saliency,
     response_maps,
 )
 
-__all__ = ["stereo_scene", "fig4_scenes", "random_bases", "load_bases", "train_bases",
+__all__ = ["stereo_scene", "fig4_scenes", "random_bases", "train_bases",
            "saliency_ms", "fig4_curve", "seeded_bases", "figures", "main"]
 
 H, W = 240, 320
@@ -102,23 +103,6 @@ def fig4_scenes(kind: str, n: int, rng: np.random.Generator):  # noqa: ANN201
 def random_bases(rng: np.random.Generator, n: int = N_SUBSPACES) -> np.ndarray:
     """(n, 200, 2) random orthonormal 2-d subspaces (the untrained GASSOM initialisation)."""
     return np.linalg.qr(rng.standard_normal((n, 200, 2)))[0].astype(np.float32)
-
-
-def load_bases(path: str | Path) -> np.ndarray:
-    """Coarse bases (N, 200, 2) from a state file or an .npz holding a ``bases`` array."""
-    from aec_nodes.state import StateFormatError, load_state
-
-    try:
-        bases = load_state(path)["encoder"]["coarse"]["bases"]
-    except StateFormatError:
-        with np.load(path) as data:
-            if "bases" not in data.files:
-                raise ValueError(f"expected a state file or an .npz with 'bases' in {path}, "
-                                 f"got keys {data.files}") from None
-            bases = data["bases"]
-    except KeyError as exc:
-        raise ValueError(f"expected encoder/coarse/bases in the state file {path}") from exc
-    return np.asarray(bases, dtype=np.float32)
 
 
 def train_bases(n_frames: int, rng: np.random.Generator, frames_per_scene: int = 10) -> np.ndarray:

@@ -312,24 +312,33 @@ def saccade_step(
     return Saccade(row, col, weights)
 
 
-def sampling_entropy_ratio(weights: np.ndarray) -> float:
-    """Entropy of p = weights / sum(weights) over that of uniform sampling on its support.
+def sampling_entropy_ratio(weights: np.ndarray, support: np.ndarray | None = None) -> float:
+    """Entropy of p = weights / sum(weights) over that of uniform sampling on the same pixels.
 
-    ``H(p) / log(n)`` with ``n`` the number of pixels where ``weights > 0``: 1 for sampling
-    uniformly among them, lower the more the distribution concentrates; NaN for fewer than two
-    such pixels (no choice to spread).
+    ``H(p) / log(n)`` with ``n`` the number of pixels in ``support`` (or where ``weights > 0``):
+    1 for sampling uniformly among them, lower the more the distribution concentrates; NaN for
+    fewer than two such pixels (no choice to spread).
 
     Parameters
     ----------
     weights : (H, W) or any shape, non-negative (NaN/inf/negative count as zero).
+    support : bool of the same shape, the pixels sampling could choose from (e.g. a map's
+        non-border pixels that are reachable); None = where ``weights > 0``. Zero weights inside
+        it count as pixels p concentrates away from; positive weights outside it are added.
     """
     w = _valid_weights(np.asarray(weights).ravel())
     if w is None:
         return float("nan")
+    n = int(np.count_nonzero(w > 0))
+    if support is not None:
+        if np.shape(support) != np.shape(weights):
+            raise ValueError(f"expected a support of shape {np.shape(weights)}, got "
+                             f"{np.shape(support)}")
+        n = int(np.count_nonzero(np.asarray(support, dtype=bool).ravel() | (w > 0)))
     p = w[w > 0] / w.sum()
-    if p.size < 2:
+    if n < 2:
         return float("nan")
-    return float(-(p * np.log(p)).sum() / np.log(p.size))
+    return float(-(p * np.log(p)).sum() / np.log(n))
 
 
 def pixel_to_gaze_offset(u: float, v: float, K: np.ndarray) -> tuple[float, float]:

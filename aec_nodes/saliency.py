@@ -40,6 +40,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -47,6 +48,7 @@ from aec_nodes.patches import PATCH_SIZE, image_patches, saliency_input, salienc
 
 __all__ = [
     "KINDS",
+    "SHARPENINGS",
     "VARIANTS",
     "SaliencyConfig",
     "SaliencyFn",
@@ -59,11 +61,14 @@ __all__ = [
     "make_saliency",
     "correlation_coefficient",
     "bases_from_matlab",
+    "load_bases",
     "coarse_fixation_index",
+    "saliency_support",
 ]
 
 KINDS: tuple[str, ...] = ("random", "itti", "aim", "gbaim", "lbaim")
 VARIANTS: tuple[str, ...] = ("paper", "released")
+SHARPENINGS: tuple[str, ...] = ("none", "smooth_square", "stretch")
 COARSE_FACTOR = 4
 _PAD_BEFORE = PATCH_SIZE // 2  # 5: a patch's value sits at its centre (4.5 from its corner)
 _PAD_AFTER = PATCH_SIZE - 1 - _PAD_BEFORE  # 4
@@ -88,6 +93,13 @@ class SaliencyConfig:
     itti_centres, itti_deltas : Itti-Koch centre levels c and surround offsets delta (s = c + delta).
     itti_orientations : Gabor orientations in degrees.
     aim_basis_path : .npz with an ``filters`` (n, 100) array; None = the shipped basis.
+    sharpen : post-processing of the paper variant's BAIM self-information map before it is
+        padded (an option, not the paper): "none" (default, Eqs. 13-17 and Eq. 19 as written);
+        "smooth_square", the released code's contrast step at the paper's coarse scale (its
+        30x30, sigma 5 px Gaussian is 8 taps, sigma 1.25 on the x4 coarse grid, then squared);
+        "stretch", the map minus its minimum over the patch grid (p proportional to how much
+        more informative a patch is than the least informative one; Eq. 13's sum of 25
+        self-informations otherwise carries a common offset that keeps Eq. 19 near uniform).
     """
 
     variant: str = "paper"
@@ -99,10 +111,17 @@ class SaliencyConfig:
     itti_deltas: tuple[int, ...] = (3, 4)
     itti_orientations: tuple[float, ...] = (0.0, 45.0, 90.0, 135.0)
     aim_basis_path: str | None = None
+    sharpen: str = "none"
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
             raise ValueError(f"expected variant in {VARIANTS}, got {self.variant!r}")
+        if self.sharpen not in SHARPENINGS:
+            raise ValueError(f"expected sharpen in {SHARPENINGS}, got {self.sharpen!r}")
+        if self.sharpen != "none" and self.variant != "paper":
+            msg = (f"expected sharpen 'none' with variant {self.variant!r} (the released maps are "
+                   f"smoothed and squared already), got {self.sharpen!r}")
+            raise ValueError(msg)
         if self.n_features < 1:
             raise ValueError(f"expected n_features >= 1, got {self.n_features}")
         if not 0.0 <= self.alpha < 1.0:
@@ -185,6 +204,24 @@ def bases_from_matlab(bases1: np.ndarray, bases2: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(b.transpose(1, 0, 2), dtype=np.float32)
 
 
+def load_bases(path: str | Path) -> np.ndarray:
+    """Coarse bases (N, 200, 2) from a state file (``aec_nodes.state``, an agent's or the
+    encoder's, with ``encoder/coarse/bases``) or an .npz holding a ``bases`` array."""
+    from aec_nodes.state import StateFormatError, load_state
+
+    try:
+        bases = load_state(path)["encoder"]["coarse"]["bases"]
+    except StateFormatError:
+        with np.load(path) as data:
+            if "bases" not in data.files:
+                raise ValueError(f"expected a state file or an .npz with 'bases' in {path}, "
+                                 f"got keys {data.files}") from None
+            bases = data["bases"]
+    except KeyError as exc:
+        raise ValueError(f"expected encoder/coarse/bases in the state file {path}") from exc
+    return np.asarray(bases, dtype=np.float32)
+
+
 # ----------------------------------------------------------------------------- BAIM, paper
 
 
@@ -244,6 +281,7 @@ def baim_paper(
     bins: int | None = None,
     alpha: float = 1e-6,
     image_shape: tuple[int, int] | None = None,
+    sharpen: str = "none",
 ) -> np.ndarray:
     """GBAIM (``fixation=None``) or LBAIM saliency as in the paper's text (Eqs. 13-17).
 
@@ -257,6 +295,7 @@ def baim_paper(
     image_shape : full-resolution output shape; None = 4 (rows + 9), 4 (cols + 9). A larger
         shape (image sides not multiples of 4) is zero-filled at the bottom/right, where
         :func:`aec_nodes.patches.saliency_input` cropped.
+    sharpen : :data:`SHARPENINGS` post-processing of the patch grid (``SaliencyConfig.sharpen``).
 
     Returns
     -------
@@ -273,7 +312,21 @@ def baim_paper(
     if fixation is not None:
         win = _window(coarse_fixation_index(fixation, (rows, cols)), window // 2, (rows, cols))
     s = _self_information(idx, win, n_bins, alpha, released=False)
-    return _pad_upsample(s, image_shape)
+    return _pad_upsample(_sharpened(s, sharpen), image_shape)
+
+
+def _sharpened(s: np.ndarray, how: str) -> np.ndarray:
+    """``SaliencyConfig.sharpen`` applied to a (rows, cols) patch-grid map."""
+    if how == "none":
+        return s
+    if how == "stretch":
+        return s - s.min()
+    if how == "smooth_square":
+        taps = _GAUSS_SIZE // COARSE_FACTOR + (_GAUSS_SIZE // COARSE_FACTOR) % 2  # 8, even
+        return (_filter2_same(s, _gaussian_1d(taps, _GAUSS_SIGMA / COARSE_FACTOR)) ** 2).astype(
+            np.float32
+        )
+    raise ValueError(f"expected sharpen in {SHARPENINGS}, got {how!r}")
 
 
 def _pad_upsample(s: np.ndarray, image_shape: tuple[int, int] | None) -> np.ndarray:
@@ -293,6 +346,36 @@ def _pad_upsample(s: np.ndarray, image_shape: tuple[int, int] | None) -> np.ndar
     return out
 
 
+def saliency_support(
+    kind: str, image_shape: tuple[int, int], variant: str = "paper"
+) -> np.ndarray:
+    """Pixels where a ``kind`` map holds patch values: not its padded border.
+
+    BAIM maps of the paper variant and AIM maps are zero-padded coarse patch grids (20 px top and
+    left, 16 px bottom and right at 240x320, a quarter of the image), released-variant BAIM
+    maps are padded with their minimum (5 px before, 4 after); Itti and random maps cover the
+    whole image. Fig. 11's random baseline over this support keeps the border from passing for a
+    preference.
+
+    Returns
+    -------
+    (H, W) bool.
+    """
+    if kind not in KINDS:
+        raise ValueError(f"expected kind in {KINDS}, got {kind!r}")
+    if variant not in VARIANTS:
+        raise ValueError(f"expected variant in {VARIANTS}, got {variant!r}")
+    h, w = image_shape
+    if kind in ("random", "itti"):
+        return np.ones((h, w), dtype=bool)
+    if kind in ("gbaim", "lbaim") and variant == "released":
+        out = np.zeros((h, w), dtype=bool)
+        out[_PAD_BEFORE : h - _PAD_AFTER, _PAD_BEFORE : w - _PAD_AFTER] = True
+        return out
+    grid = (h // COARSE_FACTOR - (PATCH_SIZE - 1), w // COARSE_FACTOR - (PATCH_SIZE - 1))
+    return _pad_upsample(np.ones(grid, dtype=np.float32), (h, w)) > 0
+
+
 # ----------------------------------------------------------------------------- BAIM, released
 
 
@@ -300,11 +383,12 @@ _GAUSS_SIZE = 30
 _GAUSS_SIGMA = 5.0
 
 
-def _gaussian_1d() -> np.ndarray:
-    """1-D factor of ``fspecial('gaussian', [30 30], 5)`` (the 2-D kernel is its outer product;
-    no tap falls under MATLAB's eps cut-off)."""
-    x = np.arange(_GAUSS_SIZE, dtype=np.float64) - (_GAUSS_SIZE - 1) / 2.0
-    g = np.exp(-(x * x) / (2.0 * _GAUSS_SIGMA**2))
+def _gaussian_1d(size: int = _GAUSS_SIZE, sigma: float = _GAUSS_SIGMA) -> np.ndarray:
+    """1-D factor of ``fspecial('gaussian', [size size], sigma)``, by default the released
+    code's [30 30], 5 (the 2-D kernel is its outer product; no tap falls under MATLAB's eps
+    cut-off)."""
+    x = np.arange(size, dtype=np.float64) - (size - 1) / 2.0
+    g = np.exp(-(x * x) / (2.0 * sigma**2))
     return g / g.sum()
 
 
@@ -462,7 +546,7 @@ def make_saliency(kind: str, cfg: SaliencyConfig | None = None) -> SaliencyFn:
             if released:
                 return baim_released(maps, fix, bins=cfg.bins, window=window, image_shape=shape)
             return baim_paper(maps, fix, window=window, bins=cfg.bins, alpha=cfg.alpha,
-                              image_shape=shape)
+                              image_shape=shape, sharpen=cfg.sharpen)
 
     sal.__doc__ = f"{kind} saliency ({cfg.variant} variant): see aec_nodes.saliency.make_saliency"
     return sal

@@ -126,6 +126,7 @@ class SaccadeChooser:
         beyond its limits; 0 with a known rig unless nothing was reachable).
     last_map_, last_weights_ : (H, W) the last saliency map and the distribution the target
         was drawn from (Eq. 19 on the reachable pixels).
+    last_reachable_ : (H, W) bool, the reachable pixels of the last choice (None: all).
     """
 
     def __init__(self, kind: str, rng: np.random.Generator, saliency_config: Any = None, *,
@@ -145,6 +146,7 @@ class SaccadeChooser:
         self.clamps_ = 0
         self.last_map_: np.ndarray | None = None
         self.last_weights_: np.ndarray | None = None
+        self.last_reachable_: np.ndarray | None = None
 
     @property
     def needs_images(self) -> bool:
@@ -197,7 +199,7 @@ class SaccadeChooser:
         target = saccade_step(sal, self.ior, self.rng, centre=centre, reachable=reach)
         self.saccades_ += 1
         self.clamps_ += bool(reach is not None and not reach[target.row, target.col])
-        self.last_map_, self.last_weights_ = sal, target.weights
+        self.last_map_, self.last_weights_, self.last_reachable_ = sal, target.weights, reach
         return float(target.col), float(target.row)
 
 

@@ -174,3 +174,8 @@ def test_sampling_entropy_ratio_against_a_hand_computed_value() -> None:
     assert sampling_entropy_ratio(w) == pytest.approx(1.5 / math.log2(3), rel=1e-12)
     assert sampling_entropy_ratio(np.full((3, 4), 7.0)) == pytest.approx(1.0)
     assert math.isnan(sampling_entropy_ratio(np.array([0.0, 3.0, np.nan])))
+    # against uniform on a given support: the zero-weight pixel in it counts, p = (1/4, 1/4, 1/2)
+    # on 4 pixels: 1.5 bits over 2
+    assert sampling_entropy_ratio(w, np.ones((2, 2), bool)) == pytest.approx(0.75, rel=1e-12)
+    with pytest.raises(ValueError, match="support of shape"):
+        sampling_entropy_ratio(w, np.ones(3, bool))

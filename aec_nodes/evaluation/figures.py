@@ -15,7 +15,7 @@ import numpy as np
 
 from aec_nodes.evaluation.offline import FigureData
 
-__all__ = ["PLOTTERS", "plot_figure", "plot_comparison"]
+__all__ = ["PLOTTERS", "plot_bars", "plot_comparison", "plot_figure"]
 
 
 def _plt() -> Any:
@@ -213,3 +213,29 @@ def plot_comparison(key: str, runs: Runs, out: Path) -> Path | None:
         ax.legend(fontsize=8)
     ax.set_title(present[0][1].title, fontsize=10)
     return _save(fig, Path(out) / f"{key}.png")
+
+
+def plot_bars(
+    groups: dict[str, dict[str, float]], path: Path, *, title: str, ylabel: str,
+    reference: float | None = None,
+) -> Path:
+    """Grouped bar chart: one group per key of ``groups`` (e.g. a policy), one bar per series
+    inside it (e.g. a baseline); a dashed line at ``reference`` (e.g. 1 for ratios)."""
+    plt = _plt()
+    names = list(groups)
+    series = list(dict.fromkeys(k for g in groups.values() for k in g))
+    width = 0.8 / max(1, len(series))
+    fig, ax = plt.subplots(figsize=(1.2 + 1.1 * len(names) * max(1, len(series)) ** 0.5, 3.6))
+    for i, label in enumerate(series):
+        x = np.arange(len(names)) + (i - (len(series) - 1) / 2) * width
+        y = [groups[n].get(label, np.nan) for n in names]
+        bars = ax.bar(x, y, width, label=label if len(series) > 1 else None)
+        ax.bar_label(bars, fmt="%.3g", fontsize=7)
+    if reference is not None:
+        ax.axhline(reference, color="k", ls="--", lw=0.8)
+    ax.set_xticks(np.arange(len(names)), names)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    if len(series) > 1:
+        ax.legend(fontsize=8)
+    return _save(fig, Path(path))
