@@ -159,3 +159,17 @@ def test_a_tiny_run_prints_every_figure_and_writes_json_and_charts(tmp_path, cap
                  "--out", str(again)]) == 0
     lines2 = dict(line.split(": ") for line in capsys.readouterr().out.strip().splitlines())
     assert lines2 == lines and not math.isnan(float(lines["fig11_ratio_lbaim"]))
+
+
+@pytest.mark.parametrize("version", [-0.4, 0.0, 0.4])
+def test_bag_fig11_vergence_demand_matches_the_simulator_at_eccentric_gaze(version) -> None:
+    """The recorded runs' Fig. 11 computes disparity from depth and the left eye's pan: at the
+    centre pixel it is the ideal vergence the simulator's ground truth gives."""
+    from aec_nodes.evaluation.offline import vergence_demand
+    from sim_head.head import HeadConfig, HeadSimulator
+    from sim_head.kinematics import HeadPose
+
+    sim = HeadSimulator(HeadConfig(), seed=0)
+    sim.set_pose(HeadPose(0.1, version, 0.05))
+    demand = vergence_demand(sim.depth_images()[0], sim.camera.K, 0.068, version + 0.025)
+    assert demand[119, 159] == pytest.approx(math.degrees(sim.ideal_vergence()), abs=0.02)

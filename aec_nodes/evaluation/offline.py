@@ -253,8 +253,9 @@ def vergence_demand(
 
     The difference of two pixels' demands is their relative disparity, which is what Eq. 25
     compares. Left eye at the origin of its optical frame (x right, y down, z forward); the right
-    eye sits ``baseline`` away along the head's baseline, which the left eye's yaw (REP 103, left
-    positive) turns within that frame; tilt turns about the baseline and so does not matter.
+    eye sits ``baseline`` away along the head's baseline, which the left eye's pan
+    (``sim_head.kinematics``: version + vergence / 2, right positive) turns within that frame;
+    tilt turns about the baseline and so does not matter.
 
     Parameters
     ----------
@@ -270,7 +271,8 @@ def vergence_demand(
     u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
     x = (u - K[0, 2]) / K[0, 0] * z
     y = (v - K[1, 2]) / K[1, 1] * z
-    right = np.array([baseline * math.cos(left_yaw), 0.0, -baseline * math.sin(left_yaw)])
+    # turning the eye right brings the head's right (where the right eye sits) forward
+    right = np.array([baseline * math.cos(left_yaw), 0.0, baseline * math.sin(left_yaw)])
     px, py, pz = x - right[0], y - right[1], z - right[2]
     dot = x * px + y * py + z * pz
     norms = np.sqrt((x * x + y * y + z * z) * (px * px + py * py + pz * pz))
