@@ -53,7 +53,8 @@ def _parser() -> argparse.ArgumentParser:
 
     p = _Parser(prog=PROG, description=__doc__.split("\n\n")[0])
     p.add_argument("--env", choices=("head", "pairs"), default="head")
-    p.add_argument("--world", help="named world (sim_head.worlds), passed to make_rig as world=")
+    p.add_argument("--world", help="named world of the env (sim_head.worlds, e.g. head_natural; "
+                                   "default: the rig's default layout)")
     p.add_argument("--frames", type=int, default=20000, help="training frames for the bases")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=Path("bags/selection_effects"))
@@ -87,15 +88,21 @@ def _policies(text: str) -> list[str]:
 
 
 def _rig(env: str, seed: int, world: str | None) -> Any:
+    """``make_rig(env, seed)``, with ``world=`` when given (or, where ``make_rig`` does not take
+    it yet, the named world's rig keywords from ``sim_head.worlds``)."""
+    import inspect
+
     from aec_nodes.training import make_rig
 
     if world is None:
         return make_rig(env, seed)
-    try:
+    if "world" in inspect.signature(make_rig).parameters:
         return make_rig(env, seed, world=world)
-    except TypeError as exc:  # a make_rig / rig without named worlds
-        raise UsageError(f"unknown world {world!r}: this checkout has no named worlds "
-                         f"({exc})") from exc
+    try:
+        from sim_head.worlds import get_world
+    except ImportError as exc:
+        raise UsageError(f"unknown world {world!r}: this checkout has no named worlds") from exc
+    return make_rig(env, seed, **get_world(world, env).rig_kwargs())
 
 
 def _train(rig: Any, a: argparse.Namespace) -> Any:
