@@ -345,6 +345,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--pairs-planes", type=int, metavar="N",
                    help="pairs only: frontoparallel planes per generated pair in front of the "
                         "background (default: TsukubaLikeConfig's 16); fewer = less clutter")
+    p.add_argument("--world", metavar="NAME",
+                   help="a named world of sim_head.worlds for --env head or pairs, e.g. "
+                        "head_natural (default: the rig's defaults, the control worlds)")
     p.add_argument("--compare", type=Path, nargs="+", metavar="CSV",
                    help="train nothing: overlay these learning_curve_*.csv in --out (a .png)")
     args = p.parse_args(argv)
@@ -360,7 +363,10 @@ def main(argv: list[str] | None = None) -> int:
         rig_kwargs = pairs_rig_kwargs(args.pairs_planes)
     except ValueError as exc:
         p.error(str(exc))
-    rig = make_rig(args.env, seed=args.seed, **rig_kwargs)
+    try:
+        rig = make_rig(args.env, seed=args.seed, world=args.world, **rig_kwargs)
+    except ValueError as exc:  # e.g. an unknown world, or one of another env
+        p.error(str(exc))
     overrides = {k: v for k, v in (("actor_rate", args.actor_rate), ("discount", args.discount),
                                    ("weight_decay", args.weight_decay)) if v is not None}
     nac = NacConfig(**overrides)
@@ -394,7 +400,8 @@ def main(argv: list[str] | None = None) -> int:
         # fine window is one surface separates verging from choosing a surface.
         from aec_nodes.vergence_eval import evaluate_vergence
 
-        one = make_rig("pairs", seed=args.seed, test_max_disparity_spread=1.0, **rig_kwargs)
+        one = make_rig("pairs", seed=args.seed, world=args.world, test_max_disparity_spread=1.0,
+                       **rig_kwargs)
         ev = evaluate_vergence(agent, one, np.random.default_rng(cfg.eval_seed),
                                max_conditions=cfg.final_eval_conditions)
         print(f"rmse_final_one_surface: {ev.rmse:.4f}")
@@ -410,6 +417,7 @@ def main(argv: list[str] | None = None) -> int:
                     + ([f"decay{args.weight_decay:g}"] if args.weight_decay is not None else [])
                     + (["decrease"] if args.reward == "error_decrease" else [])
                     + ([f"planes{args.pairs_planes}"] if args.pairs_planes is not None else [])
+                    + ([args.world] if args.world is not None else [])
                     + [f"seed{args.seed}"])
     with open(args.out / f"learning_curve_{stem}.csv", "w", newline="") as fh:
         w = csv.writer(fh)

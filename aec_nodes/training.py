@@ -348,18 +348,29 @@ class Trainer:
               file=self.log, flush=True)
 
 
-def make_rig(env: str, seed: int = 0, *, test_max_disparity_spread: float | None = None,
-             **kwargs: Any) -> Any:
+def make_rig(env: str, seed: int = 0, *, world: str | None = None,
+             test_max_disparity_spread: float | None = None, **kwargs: Any) -> Any:
     """A ``StereoRig`` by name: "head" (``sim_head.head.HeadSimulator``), "pairs"
     (``StereoPairSimulator`` over rendered Tsukuba-like pairs) or "synthetic"
     (:class:`aec_nodes.bench_learning.SyntheticPlaneRig`, no simulator needed).
 
-    ``test_max_disparity_spread`` (pairs only): test fixations only where the fixated surface
-    fills the fine window (``StereoPairConfig.test_max_disparity_spread``); None = the paper's
-    protocol. ``kwargs`` go to the rig (synthetic), the pair source (pairs) or ``HeadConfig``.
+    ``world`` (head and pairs): a world of ``sim_head.worlds`` (e.g. "head_natural"), whose
+    keywords are added to ``kwargs`` (a keyword of both is an error); None = the rig's
+    defaults, which are the control worlds. ``test_max_disparity_spread`` (pairs only): test
+    fixations only where the fixated surface fills the fine window
+    (``StereoPairConfig.test_max_disparity_spread``); None = the paper's protocol. ``kwargs`` go
+    to the rig (synthetic), the pair source (pairs) or ``HeadConfig``.
     """
     if test_max_disparity_spread is not None and env != "pairs":
         raise ValueError(f"expected test_max_disparity_spread only for env 'pairs', got env {env!r}")
+    if world is not None:
+        from sim_head.worlds import get_world
+
+        world_kwargs = get_world(world, env).rig_kwargs()
+        both = sorted(set(world_kwargs) & set(kwargs))
+        if both:
+            raise ValueError(f"expected either world {world!r} or the keywords {both}, got both")
+        kwargs = {**world_kwargs, **kwargs}
     if env == "synthetic":
         from aec_nodes.bench_learning import SyntheticPlaneRig
 
