@@ -12,6 +12,16 @@ textures nearest-neighbour and without mip-maps, so a perfect match is not expec
 path's mip-mapped far planes are smooth where the reference aliases). Extra lines: the worst
 pose, and ``fast_nomip_vs_reference_corr`` with mip-mapping off (same texture level as the
 reference), which isolates the geometry.
+
+Then, per named world of :mod:`sim_head.worlds` (median over ``--world-scenes`` seeded scenes)::
+
+    fast_render_ms_median_<world>: X   # one 320x240 stereo pair of the world's scene, fast path
+    pair_render_ms_median_<world>: Y   # pairs worlds: one full-size pair (640x480, with depth)
+
+For a head world X is timed like the first line (``set_pose`` + ``render`` at the bench poses);
+for a pairs world it is both parallel cameras rendering the generated pair's scene at 320x240
+(the eye size; same field of view), and Y is what generating one pair costs in rendering
+(done once per pair, its textures not counted). Target: every X <= 5.
 """
 
 from __future__ import annotations
@@ -19,11 +29,15 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from collections.abc import Callable
+from dataclasses import replace
+from functools import partial
 
 import numpy as np
 
 from sim_head.head import HeadConfig, HeadSimulator
 from sim_head.kinematics import HeadPose
+from sim_head.worlds import WORLDS
 
 
 def bench_poses(n: int, seed: int) -> list[HeadPose]:
@@ -52,15 +66,59 @@ def _time_renders(sim: HeadSimulator, poses: list[HeadPose], repeats: int) -> li
     return times
 
 
+def _median_ms(fn: Callable[[], object], repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(times))
+
+
+def world_render_ms(
+    name: str, poses: list[HeadPose], repeats: int, scenes: int, seed: int
+) -> dict[str, float]:
+    """``{line name: ms}`` of world ``name`` (module docstring), median over ``scenes`` scenes."""
+    from sim_head.pairs_dataset import TsukubaLikePairs
+    from sim_head.render_fast import render_stereo
+    from sim_head.scene import random_scene
+
+    world = WORLDS[name]
+    per_scene = max(1, repeats // scenes)
+    if world.env == "head":
+        eye = []
+        with HeadSimulator(HeadConfig(**world.rig_kwargs()), seed=seed) as sim:
+            for _ in range(scenes):
+                sim.randomize_scene("train")
+                _time_renders(sim, poses, min(8, per_scene))  # warm-up (mip levels)
+                eye.extend(_time_renders(sim, poses, per_scene))
+        return {f"fast_render_ms_median_{name}": 1e3 * float(np.median(eye))}
+    pairs = TsukubaLikePairs(seed=seed, **world.rig_kwargs())
+    cfg = pairs.config
+    rigs = {"fast_render_ms_median": (replace(cfg, size=(320, 240)), per_scene),
+            "pair_render_ms_median": (cfg, max(1, per_scene // 4))}
+    times: dict[str, list[float]] = {key: [] for key in rigs}
+    for i in range(scenes):
+        rng = np.random.default_rng([seed, i])
+        scene = random_scene(pairs.bank, "train", rng, cfg.camera, cfg.scene, i)
+        for key, (rig, n) in rigs.items():
+            render = partial(render_stereo, scene, *rig.camera_poses(), rig.camera)
+            render()  # warm-up (mip levels)
+            times[key].append(_median_ms(render, n))
+    return {f"{key}_{name}": float(np.median(t)) for key, t in times.items()}
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m sim_head.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=0, help="scene and pose seed (default 0)")
     parser.add_argument("--poses", type=int, default=8, help="number of poses (default 8)")
     parser.add_argument("--fast-repeats", type=int, default=400, help="fast renders timed (default 400)")
     parser.add_argument("--reference-repeats", type=int, default=24, help="reference renders timed (default 24)")
+    parser.add_argument("--world-scenes", type=int, default=4,
+                        help="scenes per named world (default 4); 0 = no world lines")
     args = parser.parse_args(argv)
-    if args.poses < 2 or args.fast_repeats < 1 or args.reference_repeats < 1:
-        parser.error("--poses must be >= 2 and the repeat counts >= 1")
+    if args.poses < 2 or args.fast_repeats < 1 or args.reference_repeats < 1 or args.world_scenes < 0:
+        parser.error("--poses must be >= 2, the repeat counts >= 1 and --world-scenes >= 0")
 
     fast = HeadSimulator(HeadConfig(renderer="fast"), seed=args.seed)
     ref = HeadSimulator(HeadConfig(renderer="bullet"), seed=args.seed)
@@ -94,6 +152,9 @@ def main(argv: list[str] | None = None) -> None:
     print(f"fast_vs_reference_corr_min_pose: {min(per_pose):.4f}")
     print(f"fast_nomip_vs_reference_corr: {corr_nomip:.4f}")
     print(f"poses: {len(poses)} scene: {fast.scene.label} seed: {args.seed}")
+    for name in WORLDS if args.world_scenes else ():
+        for line, ms in world_render_ms(name, poses, args.fast_repeats, args.world_scenes, args.seed).items():
+            print(f"{line}: {ms:.2f}")
 
 
 if __name__ == "__main__":

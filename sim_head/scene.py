@@ -242,14 +242,17 @@ class SceneConfig:
             bad("fill_value", "an int in [0, 255]")
 
 
-_SURFACE_KINDS = ("wall", "floor", "table", "object")
+_SURFACE_KINDS = ("wall", "floor", "table", "object", "poster")
 # About a third of a random view is low texture with these (measured with
 # ``python -m sim_head.world_stats``: the ``low_texture_share`` line).
+# Photographs go on the smaller surfaces: on a wall a 192 px crop would be mirror-tiled many
+# times (posters carry them there).
 _ROOM_TEXTURES = (
-    ("wall", (("low_texture", 0.55), ("dead_leaves", 0.25), ("photo_crops", 0.2))),
-    ("floor", (("low_texture", 0.45), ("photo_crops", 0.35), ("dead_leaves", 0.2))),
+    ("wall", (("low_texture", 0.5), ("dead_leaves", 0.5))),
+    ("floor", (("low_texture", 0.45), ("dead_leaves", 0.35), ("photo_crops", 0.2))),
     ("table", (("low_texture", 0.35), ("photo_crops", 0.35), ("dead_leaves", 0.3))),
     ("object", (("low_texture", 0.1), ("photo_crops", 0.6), ("dead_leaves", 0.3))),
+    ("poster", (("photo_crops", 0.8), ("dead_leaves", 0.2))),
 )
 
 
@@ -269,13 +272,17 @@ class RoomConfig(SceneConfig):
       ``table_width`` x ``table_depth``, centred within +-``table_offset`` of the midline;
     - ``n_objects`` objects (a box with its faces towards the viewer, with probability
       ``box_share``, else an upright panel), sides in ``object_size``, yawed by up to
-      ``object_yaw_deg``, nearest point at a depth in ``depth_range``, within
-      +-``object_azimuth_deg`` of straight ahead and ``background_gap`` in front of the back
-      wall. An object over the table stands on it; any other stands on the floor with
-      probability ``floor_share``, else on a shelf (bottom at ``shelf_height`` from the eyes).
+      ``object_yaw_deg``, nearest point at a depth in ``depth_range`` and ``background_gap``
+      in front of the back wall. With probability ``table_share`` an object stands on the
+      table (uniform on its top), else it stands within +-``object_azimuth_deg`` of straight
+      ahead: on the table if it is over it, else on the floor with probability
+      ``floor_share``, else on a shelf (its bottom at ``shelf_height`` from the eyes);
+    - ``n_posters`` frontoparallel pictures on the back wall, sides in ``poster_size``, their
+      centres within +-``object_azimuth_deg`` and ``poster_height`` (from the eyes).
 
-    Every surface carries its own texture, its source drawn with the weights of its kind in
-    ``texture_weights`` (``wall`` for both walls), at about one texel per pixel of a camera of
+    Every surface carries its own texture (an object one for all its faces), its source drawn
+    with the weights of its kind in ``texture_weights`` (``wall`` for both walls), at about
+    one texel per pixel of a camera of
     ``focal_texels`` pixels focal length at the surface's distance (at most ``max_texels`` a
     side); a photograph crop smaller than the surface is mirror-tiled, a larger one cropped, so
     it keeps its scale. Of the inherited fields ``background_depth``, ``background_size``,
@@ -301,8 +308,12 @@ class RoomConfig(SceneConfig):
     object_azimuth_deg: float = 26.0
     object_yaw_deg: float = 40.0
     box_share: float = 0.5
-    floor_share: float = 0.5
+    table_share: float = 0.4
+    floor_share: float = 0.4
     shelf_height: tuple[float, float] = (-0.6, 0.3)
+    n_posters: tuple[int, int] = (0, 2)
+    poster_size: tuple[float, float] = (0.3, 1.2)
+    poster_height: tuple[float, float] = (-0.4, 0.8)
     pitch_deg: float = 0.0
     focal_texels: float = 256.0
     max_texels: int = 2048
@@ -316,12 +327,13 @@ class RoomConfig(SceneConfig):
             msg = f"The '{name}' parameter of RoomConfig must be {rule}. Got {value!r}."
             raise ValueError(msg)
 
+        signed = ("shelf_height", "poster_height")
         for name in ("side_wall_offset", "table_near", "table_width", "table_depth",
-                     "object_size", "shelf_height"):
+                     "object_size", "poster_size", *signed):
             lo, hi = getattr(self, name)
-            if not (math.isfinite(lo) and lo <= hi) or (name != "shelf_height" and lo <= 0):
+            if not (math.isfinite(lo) and lo <= hi) or (name not in signed and lo <= 0):
                 rule = "(low, high) with low <= high"
-                bad(name, rule if name == "shelf_height" else f"{rule}, low > 0")
+                bad(name, rule if name in signed else f"{rule}, low > 0")
         for name in ("eye_height", "table_height", "focal_texels", "floor_near"):
             if not getattr(self, name) > 0:
                 bad(name, "a float > 0")
@@ -329,10 +341,11 @@ class RoomConfig(SceneConfig):
             bad("table_height", "below eye_height")
         if not 0 <= self.wall_jitter < self.background_depth - self.depth_range[1]:
             bad("wall_jitter", "in [0, background_depth - depth_range[1])")
-        lo, hi = self.n_objects
-        if not (isinstance(lo, int) and isinstance(hi, int) and 0 <= lo <= hi):
-            bad("n_objects", "(low, high) ints with 0 <= low <= high")
-        for name in ("box_share", "floor_share"):
+        for name in ("n_objects", "n_posters"):
+            lo, hi = getattr(self, name)
+            if not (isinstance(lo, int) and isinstance(hi, int) and 0 <= lo <= hi):
+                bad(name, "(low, high) ints with 0 <= low <= high")
+        for name in ("box_share", "table_share", "floor_share"):
             if not 0 <= getattr(self, name) <= 1:
                 bad(name, "a float in [0, 1]")
         for name in ("object_azimuth_deg", "object_yaw_deg", "pitch_deg"):
@@ -372,8 +385,9 @@ class _Surface(NamedTuple):
 def _face(
     center: np.ndarray, outward: np.ndarray, v_axis: np.ndarray, width: float, height: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float]:
-    """``(center, outward normal, u, v, width, height)`` of a face seen from outside: ``u`` is
-    chosen so that ``u x v = -outward`` (the texture unmirrored from outside)."""
+    """``(center, outward normal, u, v, width, height)`` of a face seen from the side its
+    ``outward`` normal points to: ``u = outward x v``, so ``u x v = -outward`` (the
+    :class:`TexturedPlane` normal) and the texture is seen unmirrored from there."""
     return center, outward, np.cross(outward, v_axis), v_axis, width, height
 
 
@@ -428,7 +442,7 @@ def _room_plan(
 ) -> list[_Surface]:
     """Every surface of a random room (room frame), all drawn from ``rng`` in a fixed order."""
     cfg = config
-    rooms: list[tuple[str, tuple]] = []  # (kind, face) in the room frame
+    groups: list[tuple[str, list[tuple]]] = []  # (kind, faces sharing one texture), room frame
     wall_x = cfg.background_depth + float(rng.uniform(-cfg.wall_jitter, cfg.wall_jitter))
     floor_z = -cfg.eye_height
     width, height = cfg.background_size
@@ -440,14 +454,23 @@ def _room_plan(
     x_mid, depth = 0.5 * (cfg.floor_near + wall_x), wall_x - cfg.floor_near
     ex, ey, ez = np.eye(3)
     wall_z = floor_z + 0.5 * height
-    rooms.append(("wall", _face(np.array([wall_x, y_mid, wall_z]), ex, -ez, span, height)))
-    rooms.append(("floor", _face(np.array([x_mid, y_mid, floor_z]), -ez, -ex, span, depth)))
-    rooms.append(("wall", _face(np.array([x_mid, side_y, wall_z]), side * ey, -ez, depth, height)))
+    groups.append(("wall", [_face(np.array([wall_x, y_mid, wall_z]), -ex, -ez, span, height)]))
+    groups.append(("floor", [_face(np.array([x_mid, y_mid, floor_z]), ez, -ex, span, depth)]))
+    side_wall = _face(np.array([x_mid, side_y, wall_z]), -side * ey, -ez, depth, height)
+    groups.append(("wall", [side_wall]))
     t_near = float(rng.uniform(*cfg.table_near))
     t_w, t_d = float(rng.uniform(*cfg.table_width)), float(rng.uniform(*cfg.table_depth))
     t_y = float(rng.uniform(-cfg.table_offset, cfg.table_offset))
     t_z = floor_z + cfg.table_height
-    rooms.append(("table", _face(np.array([t_near + 0.5 * t_d, t_y, t_z]), ez, -ex, t_w, t_d)))
+    groups.append(("table", [_face(np.array([t_near + 0.5 * t_d, t_y, t_z]), ez, -ex, t_w, t_d)]))
+
+    tan_az = math.tan(math.radians(cfg.object_azimuth_deg))
+    n_posters = int(rng.integers(cfg.n_posters[0], cfg.n_posters[1] + 1))
+    for _ in range(n_posters):
+        w, h = (float(v) for v in rng.uniform(*cfg.poster_size, size=2))
+        y = float(rng.uniform(-1.0, 1.0)) * wall_x * tan_az
+        z = float(rng.uniform(*cfg.poster_height))
+        groups.append(("poster", [_face(np.array([wall_x - 0.005, y, z]), -ex, -ez, w, h)]))
 
     n_objects = int(rng.integers(cfg.n_objects[0], cfg.n_objects[1] + 1))
     d_lo, d_hi = cfg.depth_range
@@ -456,12 +479,16 @@ def _room_plan(
         box = bool(rng.random() < cfg.box_share)
         size = tuple(float(v) for v in rng.uniform(*cfg.object_size, size=3))
         yaw = math.radians(float(rng.uniform(-cfg.object_yaw_deg, cfg.object_yaw_deg)))
-        near = float(rng.uniform(d_lo, d_hi))
-        y = near * math.tan(math.radians(float(rng.uniform(-1.0, 1.0)) * cfg.object_azimuth_deg))
-        on_table = t_near <= near <= t_near + t_d and abs(y - t_y) <= 0.5 * t_w
-        if on_table:
+        if rng.random() < cfg.table_share:
+            near = float(rng.uniform(t_near, t_near + t_d))
+            y = t_y + float(rng.uniform(-0.5, 0.5)) * t_w
+        else:
+            near = float(rng.uniform(d_lo, d_hi))
+            y = near * tan_az * float(rng.uniform(-1.0, 1.0))
+        support = rng.random()  # drawn for every object, so the draws stay in step
+        if t_near <= near <= t_near + t_d and abs(y - t_y) <= 0.5 * t_w:
             bottom = t_z
-        elif rng.random() < cfg.floor_share:
+        elif support < cfg.floor_share:
             bottom = floor_z
         else:
             bottom = float(rng.uniform(*cfg.shelf_height))
@@ -473,18 +500,21 @@ def _room_plan(
         shift[0] -= max(0.0, corners[:, 0].max() + shift[0] - x_max)
         beyond = (corners[:, 1] + y - side_y) * side
         shift[1] -= side * max(0.0, beyond.max() + 0.01)
-        for center, outward, u, v, w, h in faces:
-            c = center + shift
-            if float(-c @ outward) > 0.0:  # faces the viewer
-                rooms.append(("object", (c, outward, u, v, w, h)))
+        seen = [
+            (center + shift, *rest)
+            for center, *rest in faces
+            if float(-(center + shift) @ rest[0]) > 0.0  # its outward normal faces the viewer
+        ]
+        groups.append(("object", seen))
 
     plan = []
-    for kind, (center, _, u, v, w, h) in rooms:
-        texel = float(np.linalg.norm(center)) / cfg.focal_texels
-        shape = tuple(int(min(cfg.max_texels, max(2, round(x / texel)))) for x in (h, w))
+    for kind, faces in groups:
         name = _pick_texture(bank, split, rng, cfg, kind)
-        offset = (float(rng.random()), float(rng.random()))
-        plan.append(_Surface(kind, center, u, v, w, h, name, shape, offset))
+        for center, _, u, v, w, h in faces:
+            texel = float(np.linalg.norm(center)) / cfg.focal_texels
+            shape = tuple(int(min(cfg.max_texels, max(2, round(x / texel)))) for x in (h, w))
+            offset = (float(rng.random()), float(rng.random()))
+            plan.append(_Surface(kind, center, u, v, w, h, name, shape, offset))
     return plan
 
 
