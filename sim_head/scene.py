@@ -402,7 +402,7 @@ def _object_faces(
     up = np.array([0.0, 0.0, 1.0])
     mid = np.array([0.0, 0.0, bottom + 0.5 * h])
     if not box:
-        return [_face(mid, a, -up, w, h)]  # a panel: the viewer looks at its front
+        return [_face(mid, -a, -up, w, h)]  # a panel: the viewer looks at its front
     return [
         _face(mid - 0.5 * d * a, -a, -up, w, h),  # front
         _face(mid + 0.5 * d * a, a, -up, w, h),  # back

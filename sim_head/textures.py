@@ -130,6 +130,12 @@ def _paint_discs(img, xs, ys, rs, greys):
                     row[j] = a * g + (1.0 - a) * row[j]
 
 
+def _leaf_radii(n: int, rmin: float, rmax: float, rng: np.random.Generator) -> np.ndarray:
+    """``n`` radii with density ``p(r) ~ r**-3`` on ``[rmin, rmax]`` (inverse of its CDF)."""
+    a2, b2 = rmin**-2.0, rmax**-2.0
+    return (a2 - rng.random(n) * (a2 - b2)) ** -0.5
+
+
 def dead_leaves(
     shape: tuple[int, int],
     rng: np.random.Generator,
@@ -178,7 +184,7 @@ def dead_leaves(
     margin = min(rmax, 0.25 * max(h, w))
     area = (h + 2 * margin) * (w + 2 * margin)
     n = max(1, math.ceil(coverage * area / (math.pi * mean_r2)))
-    radii = (a2 - rng.random(n) * (a2 - b2)) ** -0.5
+    radii = _leaf_radii(n, rmin, rmax, rng)
     xs = rng.uniform(-margin, w + margin, n)
     ys = rng.uniform(-margin, h + margin, n)
     greys = rng.uniform(0.0, 255.0, n)
