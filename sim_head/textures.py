@@ -130,6 +130,14 @@ def _paint_discs(img, xs, ys, rs, greys):
                     row[j] = a * g + (1.0 - a) * row[j]
 
 
+def _checked_shape(shape: tuple[int, int]) -> tuple[int, int]:
+    h, w = (int(v) for v in shape)
+    if h < 1 or w < 1:
+        msg = f"expected a shape (h, w) of ints >= 1, got {shape!r}"
+        raise ValueError(msg)
+    return h, w
+
+
 def _leaf_radii(n: int, rmin: float, rmax: float, rng: np.random.Generator) -> np.ndarray:
     """``n`` radii with density ``p(r) ~ r**-3`` on ``[rmin, rmax]`` (inverse of its CDF)."""
     a2, b2 = rmin**-2.0, rmax**-2.0
@@ -168,10 +176,7 @@ def dead_leaves(
     -------
     (h, w) uint8
     """
-    h, w = (int(v) for v in shape)
-    if h < 1 or w < 1:
-        msg = f"expected a shape (h, w) of ints >= 1, got {shape!r}"
-        raise ValueError(msg)
+    h, w = _checked_shape(shape)
     if not (0 < rmin <= rmax and noise >= 0 and coverage > 0):
         msg = (
             "expected 0 < rmin <= rmax, noise >= 0 and coverage > 0, got "
@@ -211,10 +216,7 @@ def low_texture(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
     -------
     (h, w) uint8
     """
-    h, w = (int(v) for v in shape)
-    if h < 1 or w < 1:
-        msg = f"expected a shape (h, w) of ints >= 1, got {shape!r}"
-        raise ValueError(msg)
+    h, w = _checked_shape(shape)
     mean = rng.uniform(70.0, 190.0)
     angle = rng.uniform(0.0, 2.0 * math.pi)
     slope = rng.uniform(5.0, 40.0) / math.hypot(h, w)
@@ -227,6 +229,17 @@ def low_texture(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
     img += rng.uniform(1.0, 5.0) * smooth / max(float(smooth.std()), 1e-6)
     img += rng.normal(0.0, rng.uniform(0.5, 2.0), (h, w)).astype(np.float32)
     return np.clip(img, 0, 255).round().astype(np.uint8)
+
+
+def _checked_scale(scale: tuple[float, float]) -> tuple[float, float]:
+    lo, hi = (float(v) for v in scale)
+    if not 0 < lo <= hi <= 1:
+        msg = (
+            "expected a crop scale (low, high) with 0 < low <= high <= 1 (a crop no larger than "
+            f"its photograph), got {scale!r}"
+        )
+        raise ValueError(msg)
+    return lo, hi
 
 
 def photo_crop(
@@ -265,13 +278,7 @@ def photo_crop(
     if photo.ndim != 2 or photo.dtype != np.uint8:
         msg = f"expected a grey uint8 (h, w) photograph, got {photo.dtype} {photo.shape}"
         raise ValueError(msg)
-    lo, hi = (float(v) for v in scale)
-    if not 0 < lo <= hi <= 1:
-        msg = (
-            "expected scale (low, high) with 0 < low <= high <= 1 (a crop no larger than its "
-            f"photograph), got {scale!r}"
-        )
-        raise ValueError(msg)
+    lo, hi = _checked_scale(scale)
     size = int(size)
     h, w = photo.shape
     need = math.ceil(size * math.sqrt(2.0) / hi)
@@ -462,19 +469,16 @@ class TextureBank:
         if int(size) < 8:
             msg = f"The 'size' parameter of TextureBank must be an int >= 8. Got {size!r}."
             raise ValueError(msg)
-        lo, hi = crop_scale
-        if not (int(crop_size) >= 8 and 0 < lo <= hi <= 1):
-            msg = (
-                "expected crop_size >= 8 and crop_scale (low, high) with 0 < low <= high <= 1 "
-                f"(a crop no larger than its photograph), got {crop_size!r} and {crop_scale!r}"
-            )
+        lo, hi = _checked_scale(crop_scale)
+        if int(crop_size) < 8:
+            msg = f"expected crop_size >= 8 texels, got {crop_size!r}"
             raise ValueError(msg)
         self.sources = sources
         self.size = int(size)
         self.seed = int(seed)
         self.normalize_contrast = bool(normalize_contrast)
         self.crop_size = int(crop_size)
-        self.crop_scale = (float(lo), float(hi))
+        self.crop_scale = (lo, hi)
         self._cache: dict[str, np.ndarray] = {}
         self._cache_lock = threading.Lock()  # get() may run on a preloading thread too
         self.max_large_cached = 8
