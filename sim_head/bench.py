@@ -88,8 +88,10 @@ def world_render_ms(
     if world.env == "head":
         eye = []
         with HeadSimulator(HeadConfig(**world.rig_kwargs()), seed=seed) as sim:
-            for _ in range(scenes):
-                sim.randomize_scene("train")
+            for i in range(scenes):
+                # scenes set directly: no texture preloading runs beside the timed renders
+                rng = np.random.default_rng([seed, i])
+                sim.set_scene(random_scene(sim.bank, "train", rng, sim.camera, sim.config.scene, i))
                 _time_renders(sim, poses, min(8, per_scene))  # warm-up (mip levels)
                 eye.extend(_time_renders(sim, poses, per_scene))
         return {f"fast_render_ms_median_{name}": 1e3 * float(np.median(eye))}
@@ -117,7 +119,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--world-scenes", type=int, default=4,
                         help="scenes per named world (default 4); 0 = no world lines")
     args = parser.parse_args(argv)
-    if args.poses < 2 or args.fast_repeats < 1 or args.reference_repeats < 1 or args.world_scenes < 0:
+    if (args.poses < 2 or args.fast_repeats < 1 or args.reference_repeats < 1
+            or args.world_scenes < 0):
         parser.error("--poses must be >= 2, the repeat counts >= 1 and --world-scenes >= 0")
 
     fast = HeadSimulator(HeadConfig(renderer="fast"), seed=args.seed)
@@ -153,7 +156,8 @@ def main(argv: list[str] | None = None) -> None:
     print(f"fast_nomip_vs_reference_corr: {corr_nomip:.4f}")
     print(f"poses: {len(poses)} scene: {fast.scene.label} seed: {args.seed}")
     for name in WORLDS if args.world_scenes else ():
-        for line, ms in world_render_ms(name, poses, args.fast_repeats, args.world_scenes, args.seed).items():
+        lines = world_render_ms(name, poses, args.fast_repeats, args.world_scenes, args.seed)
+        for line, ms in lines.items():
             print(f"{line}: {ms:.2f}")
 
 
