@@ -282,10 +282,10 @@ class RoomConfig(SceneConfig):
 
     Every surface carries its own texture (an object one for all its faces), its source drawn
     with the weights of its kind in ``texture_weights`` (``wall`` for both walls), at about
-    one texel per pixel of a camera of
-    ``focal_texels`` pixels focal length at the surface's distance (at most ``max_texels`` a
-    side); a photograph crop smaller than the surface is mirror-tiled, a larger one cropped, so
-    it keeps its scale. Of the inherited fields ``background_depth``, ``background_size``,
+    one texel per pixel of a camera of ``focal_texels`` pixels focal length where the surface
+    is nearest to the eyes (at most ``max_texels`` a side; farther parts are mip-mapped); a
+    photograph crop smaller than the surface is mirror-tiled, a larger one cropped, so it
+    keeps its scale. Of the inherited fields ``background_depth``, ``background_size``,
     ``depth_range``, ``background_gap``, ``fill_value`` and the test-plane fields (the Fig. 5
     frontoparallel planes) apply; ``background_texel``, ``n_planes``, ``plane_size`` and
     ``offset_fraction`` do not.
@@ -419,6 +419,15 @@ def _face_corners(face) -> np.ndarray:
     return np.array([center + su * 0.5 * w * u + sv * 0.5 * h * v for su, sv in signs])
 
 
+def _nearest_distance(
+    center: np.ndarray, u: np.ndarray, v: np.ndarray, width: float, height: float
+) -> float:
+    """Distance from the origin (the eyes) to the nearest point of a rectangle."""
+    s = float(np.clip(-center @ u, -0.5 * width, 0.5 * width))
+    r = float(np.clip(-center @ v, -0.5 * height, 0.5 * height))
+    return float(np.linalg.norm(center + s * u + r * v))
+
+
 def _pick_texture(
     bank: TextureBank, split: str, rng: np.random.Generator, config: RoomConfig, kind: str
 ) -> str:
@@ -511,7 +520,7 @@ def _room_plan(
     for kind, faces in groups:
         name = _pick_texture(bank, split, rng, cfg, kind)
         for center, _, u, v, w, h in faces:
-            texel = float(np.linalg.norm(center)) / cfg.focal_texels
+            texel = _nearest_distance(center, u, v, w, h) / cfg.focal_texels
             shape = tuple(int(min(cfg.max_texels, max(2, round(x / texel)))) for x in (h, w))
             offset = (float(rng.random()), float(rng.random()))
             plan.append(_Surface(kind, center, u, v, w, h, name, shape, offset))
