@@ -33,11 +33,14 @@ from typing import Any
 import numpy as np
 
 __all__ = [
-    "pink_texture", "SyntheticPlaneRig", "read_curve", "group_by_seed", "summarize", "compare",
+    "pink_texture", "SyntheticPlaneRig", "read_curve", "read_curve_robust", "group_by_seed", "summarize", "compare",
     "pairs_rig_kwargs", "main",
 ]
 
 SEED_SUFFIX = re.compile(r"_seed(\d+)$")  # how a run's name ends: its seed
+ROBUST_COLUMNS = ("median_abs", "within_1")  # per checkpoint, beside the RMSE
+WORST_LAST = 5  # "the worst of the last k checkpoints": how stable a run ends
+CRITERION = 0.5  # rig units: the head target (deg), for the stability counts
 VERGENCE_ACTIONS_PX = (-16.0, -8.0, -4.0, -2.0, -1.0, 0.0, 1.0, 2.0, 4.0, 8.0, 16.0)
 
 
@@ -223,14 +226,23 @@ def group_by_seed(labels: list[str]) -> dict[str, list[str]]:
 
 def read_curve(path: Path) -> tuple[list[int], list[float], str]:
     """``(frames, rmse, unit)`` of a ``learning_curve_<run>.csv`` this benchmark wrote."""
+    frames, rmse, unit, _ = read_curve_robust(path)
+    return frames, rmse, unit
+
+
+def read_curve_robust(path: Path) -> tuple[list[int], list[float], str, dict[str, list[float]]]:
+    """:func:`read_curve` plus the robust columns (``median_abs``, ``within_1``) where the CSV
+    has them (curves written before they existed have none)."""
     with open(path, newline="") as fh:
         rows = list(csv.reader(fh))
     header = rows[0] if rows else []
     if len(header) < 2 or header[0] != "frame" or not header[1].startswith("rmse_"):
         raise ValueError(f"expected a learning-curve CSV (frame, rmse_<unit>, ...), got {path} "
                          f"with header {header}")
+    robust = {name: [float(r[header.index(name)]) for r in rows[1:]]
+              for name in ROBUST_COLUMNS if name in header}
     return ([int(r[0]) for r in rows[1:]], [float(r[1]) for r in rows[1:]],
-            header[1].removeprefix("rmse_"))
+            header[1].removeprefix("rmse_"), robust)
 
 
 def _by_seed(labels: list[str]) -> dict[str, str]:
@@ -247,25 +259,43 @@ def _frames_or_none(frames: float) -> str:
     return f"{frames:.0f}" if math.isfinite(frames) else "none"
 
 
-def summarize(curves: dict[str, tuple[list[int], list[float]]]) -> dict[str, str]:
+def summarize(curves: dict[str, tuple[list[int], list[float]]],
+              robust: dict[str, dict[str, list[float]]] | None = None,
+              criterion: float = CRITERION) -> dict[str, str]:
     """``name: value`` figures of saved runs, seeds grouped (:func:`group_by_seed`).
 
-    Per set-up, medians over its seeds: final RMSE, mean RMSE over the trained checkpoints
-    (frame > 0; the area under the curve, less sensitive to one checkpoint's flip) and frames to
-    the first checkpoint below 1 ("none" if at least half the seeds never get there). With
-    exactly two set-ups, seed by seed over the seeds they share: which reaches below 1 first
-    (the paper's "learns faster"), at the same checkpoint, or neither ever.
+    Per set-up, medians over its seeds: final RMSE, the worst RMSE of the last
+    :data:`WORST_LAST` checkpoints, mean RMSE over the trained checkpoints (frame > 0; the area
+    under the curve, less sensitive to one checkpoint's flip) and frames to the first checkpoint
+    below 1 ("none" if at least half the seeds never get there); the number of seeds whose final
+    RMSE is at most ``criterion``, and whose every checkpoint from half the run on is. Where
+    ``robust[label]`` gives the per-checkpoint ``median_abs`` and ``within_1``, also their final
+    values' medians. With exactly two set-ups, seed by seed over the seeds they share: which
+    reaches below 1 first (the paper's "learns faster"), at the same checkpoint, or neither ever.
     """
     groups = group_by_seed(list(curves))
+    robust = robust or {}
     out: dict[str, str] = {}
     for group, labels in groups.items():
         runs = [curves[label] for label in labels]
         below = float(np.median([_first_below_1(*run) for run in runs]))
         out[f"{group}_seeds"] = str(len(labels))
         out[f"{group}_rmse_final_median"] = f"{np.median([r[-1] for _, r in runs]):.4f}"
+        worst = [max(r[-WORST_LAST:]) for _, r in runs]
+        out[f"{group}_rmse_worst_last_{WORST_LAST}_median"] = f"{np.median(worst):.4f}"
         trained = [np.mean([r for f, r in zip(*run) if f > 0] or run[1]) for run in runs]
         out[f"{group}_rmse_mean_median"] = f"{np.median(trained):.4f}"
         out[f"{group}_frames_to_rmse_below_1_median"] = _frames_or_none(below)
+        final_ok = sum(r[-1] <= criterion for _, r in runs)
+        late_ok = sum(all(x <= criterion for f, x in zip(fr, r) if 2 * f >= fr[-1])
+                      for fr, r in runs)
+        out[f"{group}_seeds_final_at_most_{criterion:g}"] = f"{final_ok}/{len(runs)}"
+        out[f"{group}_seeds_second_half_at_most_{criterion:g}"] = f"{late_ok}/{len(runs)}"
+        for name in ROBUST_COLUMNS:
+            finals = [robust[label][name][-1] for label in labels
+                      if name in robust.get(label, {})]
+            if finals:
+                out[f"{group}_final_{name}_median"] = f"{np.median(finals):.4f}"
     if len(groups) == 2:
         (a, a_labels), (b, b_labels) = groups.items()
         a_by_seed, b_by_seed = _by_seed(a_labels), _by_seed(b_labels)
@@ -282,16 +312,17 @@ def summarize(curves: dict[str, tuple[list[int], list[float]]]) -> dict[str, str
 
 def compare(paths: list[Path], out: Path) -> int:
     """Overlay saved learning curves (``--compare``) and print :func:`summarize`'s figures."""
-    curves, units = {}, set()
+    curves, robust, units = {}, {}, set()
     for path in paths:
-        frames, rmse, unit = read_curve(path)
-        curves[path.stem.removeprefix("learning_curve_")] = (frames, rmse)
+        frames, rmse, unit, extra = read_curve_robust(path)
+        label = path.stem.removeprefix("learning_curve_")
+        curves[label], robust[label] = (frames, rmse), extra
         units.add(unit)
     if len(units) != 1:
         raise ValueError(f"expected curves in one unit, got {sorted(units)}")
     out.parent.mkdir(parents=True, exist_ok=True)
     _plot(out, curves, units.pop(), f"{len(curves)} learning curves")
-    for name, value in summarize(curves).items():
+    for name, value in summarize(curves, robust).items():
         print(f"{name}: {value}")
     print(f"curves: {out}", file=sys.stderr)
     return 0
@@ -348,6 +379,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--world", metavar="NAME",
                    help="a named world of sim_head.worlds for --env head or pairs, e.g. "
                         "head_natural (default: the rig's defaults, the control worlds)")
+    p.add_argument("--greedy-average", type=float, default=None, metavar="RATE",
+                   help="greedy test actions from a moving average of the policy weights at this "
+                        "rate per update (NacConfig.greedy_average; 0 = the current weights)")
+    p.add_argument("--scaler-freeze-after", type=int, default=None, metavar="FRAMES",
+                   help="stop updating the feature scaler after this many frames "
+                        "(AgentConfig.scaler_freeze_after; 0 = never)")
+    p.add_argument("--depth-range", type=float, nargs=2, metavar=("NEAR", "FAR"),
+                   help="head only: depths (m) of the training planes (SceneConfig.depth_range)")
+    p.add_argument("--eval-draws", type=int, default=None, metavar="K",
+                   help="draws of the test set per checkpoint (TrainingConfig.eval_draws)")
     p.add_argument("--compare", type=Path, nargs="+", metavar="CSV",
                    help="train nothing: overlay these learning_curve_*.csv in --out (a .png)")
     args = p.parse_args(argv)
@@ -359,25 +400,37 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.pairs_planes is not None and args.env != "pairs":
         p.error("--pairs-planes needs --env pairs")
+    if args.depth_range is not None and args.env != "head":
+        p.error("--depth-range needs --env head")
     try:
         rig_kwargs = pairs_rig_kwargs(args.pairs_planes)
+        if args.depth_range is not None:
+            from sim_head.scene import SceneConfig
+
+            rig_kwargs["scene"] = SceneConfig(depth_range=tuple(args.depth_range))
+        overrides = {k: v for k, v in (("actor_rate", args.actor_rate),
+                                       ("discount", args.discount),
+                                       ("weight_decay", args.weight_decay),
+                                       ("greedy_average", args.greedy_average)) if v is not None}
+        agent_overrides = ({} if args.scaler_freeze_after is None
+                           else {"scaler_freeze_after": args.scaler_freeze_after})
+        agent_cfg = AgentConfig(nac=NacConfig(**overrides), scaling=args.scaling,
+                                reward=args.reward, **agent_overrides)
+        cfg = TrainingConfig(
+            frames=args.frames, n_checkpoints=args.checkpoints,
+            eval_conditions=args.eval_conditions or None,
+            final_eval_conditions=args.final_eval_conditions or None,
+            progress_every=args.progress_every, reset_on_scene=args.reset_on_scene,
+            fresh_disparity=tuple(args.fresh_disparity) if args.fresh_disparity else None,
+            **({} if args.eval_draws is None else {"eval_draws": args.eval_draws}),
+        )
     except ValueError as exc:
         p.error(str(exc))
     try:
         rig = make_rig(args.env, seed=args.seed, world=args.world, **rig_kwargs)
     except ValueError as exc:  # e.g. an unknown world, or one of another env
         p.error(str(exc))
-    overrides = {k: v for k, v in (("actor_rate", args.actor_rate), ("discount", args.discount),
-                                   ("weight_decay", args.weight_decay)) if v is not None}
-    nac = NacConfig(**overrides)
-    agent = AecAgent(AgentConfig(nac=nac, scaling=args.scaling, reward=args.reward), seed=args.seed)
-    cfg = TrainingConfig(
-        frames=args.frames, n_checkpoints=args.checkpoints,
-        eval_conditions=args.eval_conditions or None,
-        final_eval_conditions=args.final_eval_conditions or None,
-        progress_every=args.progress_every, reset_on_scene=args.reset_on_scene,
-        fresh_disparity=tuple(args.fresh_disparity) if args.fresh_disparity else None,
-    )
+    agent = AecAgent(agent_cfg, seed=args.seed)
     chooser = SaccadeChooser(args.saccades, np.random.default_rng([args.seed, 1]))
     trainer = Trainer(rig, agent, cfg, saccades=chooser, log=sys.stderr)
     checkpoints = trainer.run()
@@ -389,6 +442,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"rmse_untrained: {rmse[0]:.4f}")
     print(f"rmse_final: {rmse[-1]:.4f}")
     print(f"frames_to_rmse_below_1: {_frames_or_none(_first_below_1(frames, rmse))}")
+    print(f"rmse_worst_last_{WORST_LAST}: {max(rmse[-WORST_LAST:]):.4f}")
     # The RMSE of a few dozen conditions is dominated by its worst ones: say how many.
     final = np.abs(checkpoints[-1].evaluation.final_errors)
     print(f"final_abs_error_median: {np.median(final):.4f}")
@@ -415,15 +469,21 @@ def main(argv: list[str] | None = None) -> int:
                     + ([f"actor{args.actor_rate:g}"] if args.actor_rate is not None else [])
                     + ([f"gamma{args.discount:g}"] if args.discount is not None else [])
                     + ([f"decay{args.weight_decay:g}"] if args.weight_decay is not None else [])
+                    + ([f"avg{args.greedy_average:g}"] if args.greedy_average is not None else [])
+                    + ([f"freeze{args.scaler_freeze_after}"]
+                       if args.scaler_freeze_after is not None else [])
+                    + (["depth{:g}-{:g}".format(*args.depth_range)] if args.depth_range else [])
                     + (["decrease"] if args.reward == "error_decrease" else [])
                     + ([f"planes{args.pairs_planes}"] if args.pairs_planes is not None else [])
                     + ([args.world] if args.world is not None else [])
                     + [f"seed{args.seed}"])
     with open(args.out / f"learning_curve_{stem}.csv", "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["frame", f"rmse_{rig.vergence_unit}", "conditions"])
+        w.writerow(["frame", f"rmse_{rig.vergence_unit}", "conditions", *ROBUST_COLUMNS])
         for c in checkpoints:
-            w.writerow([c.frame, f"{c.rmse:.6f}", len(c.evaluation.final_errors)])
+            ev = c.evaluation
+            w.writerow([c.frame, f"{c.rmse:.6f}", len(ev.final_errors),
+                         f"{ev.median_abs_error:.6f}", f"{ev.fraction_within_1:.6f}"])
     save_state(args.out / f"agent_{stem}.npz", agent.state_dict())
     _plot(args.out / f"learning_curve_{stem}.png", {stem: (frames, rmse)}, rig.vergence_unit,
           f"{args.env}, {args.saccades} saccades, {args.scaling} features, seed {args.seed}")

@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from aec_nodes.ros_io import header_stamp, image_to_array, parse_image, stamp_to_frame
+from aec_nodes.vergence_eval import EVAL_SEED
 
 __all__ = ["ExperimentConfig", "FrameMonitor", "RewardMonitor", "default_ros_env", "evaluate_checkpoint", "run_experiment", "main"]
 
@@ -46,7 +47,6 @@ ROOT = Path(__file__).resolve().parents[1]
 GRAPH = ROOT / "ros_ws" / "graphs" / "train_head.yaml"
 SACCADE_KINDS = ("random", "itti", "aim", "gbaim", "lbaim")
 DEFAULT_FRAMES = 20_000  # about 10 minutes here (see README: graph throughput)
-EVAL_SEED = 12345  # same test conditions at every checkpoint
 QUICK_CONDITIONS = 20
 # Bag size: every frame's eyes (2 x 77 kB) and every fixation's maps (0.7 MB) would be ~3 GB
 # for the default budget; keeping every 10th (eyes: each fixation's first frame) gives ~0.5 GB.

@@ -21,7 +21,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from aec_nodes.agent import AecAgent, AgentConfig
-from aec_nodes.vergence_eval import VergenceEvaluation, evaluate_vergence
+from aec_nodes.vergence_eval import EVAL_SEED, VergenceEvaluation, evaluate_vergence
 
 __all__ = [
     "SACCADE_KINDS",
@@ -60,6 +60,8 @@ class TrainingConfig:
         ``final_eval_conditions``.
     final_eval_conditions : conditions at the last checkpoint (None = full protocol).
     eval_seed : seed of the test conditions (identical at every checkpoint).
+    eval_draws : draws of the test set per evaluation (``evaluate_vergence(draws=...)``; head:
+        that many held-out textures for every depth and initial vergence).
     progress_every : frames between progress lines (0 = none).
     reset_on_scene : at a scene change call ``rig.reset()`` (new scene *and* a fresh initial
         vergence: pairs +-20 px retinal disparity, head the default pose) instead of
@@ -79,7 +81,8 @@ class TrainingConfig:
     n_checkpoints: int = 10
     eval_conditions: int | None = 200
     final_eval_conditions: int | None = None
-    eval_seed: int = 12345
+    eval_seed: int = EVAL_SEED
+    eval_draws: int = 1
     progress_every: int = 5000
     reset_on_scene: bool = False
     fresh_disparity: tuple[float, float] | None = None
@@ -304,7 +307,7 @@ class Trainer:
         """Fig. 5 test now; the rig gets a fresh training scene and fixation afterwards."""
         t0 = time.perf_counter()
         ev = evaluate_vergence(self.agent, self.rig, np.random.default_rng(self.config.eval_seed),
-                               max_conditions=max_conditions)
+                               max_conditions=max_conditions, draws=self.config.eval_draws)
         self.rig.randomize_scene("train")
         self.saccades.reset()
         self._start_fixation = True

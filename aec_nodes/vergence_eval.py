@@ -20,8 +20,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
-__all__ = ["VergenceEvaluation", "evaluate_vergence", "EvalAgent", "RewardEncoder",
+__all__ = ["EVAL_SEED", "VergenceEvaluation", "evaluate_vergence", "EvalAgent", "RewardEncoder",
            "RewardOptimum", "reward_optimum"]
+
+# The one seed of the test set: every checkpoint of every run, the summary and the report
+# draw the same test conditions, so one checkpoint has one score.
+EVAL_SEED = 12345
 
 
 class EvalAgent(Protocol):
@@ -201,3 +205,49 @@ def _one_draw(rig: Any, rng: np.random.Generator,
         pick = np.linspace(0, len(setups) - 1, max_conditions).round().astype(int)
         setups = [setups[i] for i in pick]
     return setups
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m aec_nodes.vergence_eval AGENT.npz [--env head] [--eval-seeds S ...]``.
+
+    Scores one saved agent (``aec_nodes.state.save_state`` of ``AecAgent.state_dict()``, as
+    ``bench_learning`` writes it) on the Fig. 5 test under several evaluation seeds and prints
+    ``rmse_eval_seed_<S>`` per seed, their median and ``rmse_eval_seed_spread`` (max - min):
+    how much of a checkpoint's score is the draw of the test textures.
+    """
+    import argparse
+
+    p = argparse.ArgumentParser(description=main.__doc__.split("\n\n")[0])
+    p.add_argument("agent", help="a saved agent (.npz)")
+    p.add_argument("--env", choices=("head", "pairs", "synthetic"), default="head")
+    p.add_argument("--eval-seeds", type=int, nargs="+", default=[EVAL_SEED, 0, 1, 2, 3])
+    p.add_argument("--draws", type=int, default=1, help="test-set draws per evaluation")
+    p.add_argument("--conditions", type=int, default=0,
+                   help="evenly spaced test conditions per draw (0 = the full protocol)")
+    a = p.parse_args(argv)
+    if a.draws < 1 or a.conditions < 0:
+        p.error(f"expected --draws >= 1 and --conditions >= 0, got {a.draws} and {a.conditions}")
+    if len(set(a.eval_seeds)) != len(a.eval_seeds):
+        p.error(f"expected distinct --eval-seeds, got {a.eval_seeds}")
+    from aec_nodes.agent import AecAgent
+    from aec_nodes.state import StateFormatError, load_state
+    from aec_nodes.training import make_rig
+
+    try:
+        agent = AecAgent.from_state(load_state(a.agent))
+    except (OSError, ValueError, KeyError, StateFormatError) as exc:
+        p.error(f"cannot load the agent {a.agent}: {exc}")
+    rig = make_rig(a.env, seed=0)
+    scores = []
+    for seed in a.eval_seeds:
+        ev = evaluate_vergence(agent, rig, np.random.default_rng(seed),
+                               max_conditions=a.conditions or None, draws=a.draws)
+        scores.append(ev.rmse)
+        print(f"rmse_eval_seed_{seed}: {ev.rmse:.4f}", flush=True)
+    print(f"rmse_eval_seed_median: {np.median(scores):.4f}")
+    print(f"rmse_eval_seed_spread: {max(scores) - min(scores):.4f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

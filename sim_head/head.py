@@ -75,6 +75,10 @@ class HeadConfig:
     frame_period : simulated seconds per frame.
     test_depths : depths (m) of the Fig. 5 test planes.
     test_initial_vergences_deg : initial vergences (deg) of the Fig. 5 protocol.
+    test_texture_sources : texture sources the Fig. 5 test planes draw from (None = every
+        source of the bank). A natural world keeps its low-texture walls out of the test: a
+        plane with no texture carries no disparity to verge on (the paper's test planes show
+        natural images).
     """
 
     renderer: str = "fast"
@@ -92,6 +96,7 @@ class HeadConfig:
     frame_period: float = 0.04
     test_depths: tuple[float, ...] = (0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0)
     test_initial_vergences_deg: tuple[float, ...] = (0.0, 2.0, 4.0, 6.0, 8.0, 10.0)
+    test_texture_sources: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         def bad(name: str, rule: str) -> None:
@@ -121,6 +126,11 @@ class HeadConfig:
         if not verg or not all(math.isfinite(v) for v in verg):
             bad("test_initial_vergences_deg", "a non-empty sequence of finite floats")
         object.__setattr__(self, "test_initial_vergences_deg", verg)
+        if self.test_texture_sources is not None:
+            srcs = tuple(self.test_texture_sources)
+            if not srcs or not set(srcs) <= set(self.texture_sources):
+                bad("test_texture_sources", f"None or a non-empty subset of {self.texture_sources}")
+            object.__setattr__(self, "test_texture_sources", srcs)
         object.__setattr__(self, "n_procedural", tuple(int(n) for n in self.n_procedural))
         if self.texture_folder is not None:
             object.__setattr__(self, "texture_folder", str(Path(self.texture_folder)))
@@ -457,8 +467,16 @@ class HeadSimulator:
             if initial_vergences_deg is None
             else tuple(float(v) for v in initial_vergences_deg)
         )
-        n_test = len(self.bank.names("test"))
-        plan = [(d, v, int(rng.integers(n_test))) for d in depths for v in verg]
+        names = self.bank.names("test")
+        allowed = list(range(len(names)))
+        if self.config.test_texture_sources is not None:
+            keep = {n for src in self.config.test_texture_sources
+                    for n in self.bank.names("test", src)}
+            allowed = [i for i, n in enumerate(names) if n in keep]
+        if not allowed:
+            msg = f"expected test textures from {self.config.test_texture_sources}, got none"
+            raise ValueError(msg)
+        plan = [(d, v, allowed[int(rng.integers(len(allowed)))]) for d in depths for v in verg]
 
         def make(depth: float, vergence_deg: float, texture: int) -> Callable[[], None]:
             def setup() -> None:

@@ -57,7 +57,9 @@ class World:
 def _head_natural() -> dict[str, Any]:
     from sim_head.scene import RoomConfig
 
-    return {"scene": RoomConfig(), "texture_sources": NATURAL_SOURCES}
+    # the Fig. 5 test planes carry photographs and dead leaves, never a low-texture wall
+    return {"scene": RoomConfig(), "texture_sources": NATURAL_SOURCES,
+            "test_texture_sources": ("photo_crops", "dead_leaves")}
 
 
 def _pairs_natural() -> dict[str, Any]:

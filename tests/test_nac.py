@@ -53,3 +53,59 @@ def test_validation_and_softmax_stability():
     with pytest.raises(ValueError, match="critic_rate"):
         NacConfig(critic_rate=-1.0)
     assert np.isfinite(softmax(np.array([1e4, 0.0, -1e4]))).all()
+
+
+def _transitions(n, n_features, seed):
+    rng = np.random.default_rng(seed)
+    return [(rng.standard_normal(n_features), int(rng.integers(3)), float(rng.standard_normal()),
+             rng.standard_normal(n_features)) for _ in range(n)]
+
+
+def test_greedy_average_leaves_training_unchanged_and_averages_the_weights():
+    """The averaged weights follow theta_avg <- theta_avg + r (theta - theta_avg) after each
+    update, written out here from the plain learner's weights; the learner itself (theta, w, v)
+    is the same with and without the average."""
+    rate = 0.1
+    plain = NaturalActorCritic(NacConfig(n_features=4, n_actions=3), np.random.default_rng(5))
+    avg = NaturalActorCritic(NacConfig(n_features=4, n_actions=3, greedy_average=rate),
+                             np.random.default_rng(5))
+    expected = plain.theta_.copy()
+    for s, a, r, s2 in _transitions(50, 4, 0):
+        plain.update(s, a, r, s2)
+        avg.update(s, a, r, s2)
+        expected = expected + rate * (plain.theta_ - expected)
+    np.testing.assert_array_equal(avg.theta_, plain.theta_)
+    np.testing.assert_array_equal(avg.w_, plain.w_)
+    np.testing.assert_allclose(avg.theta_avg_, expected, rtol=1e-12, atol=1e-15)
+    assert not np.allclose(avg.theta_avg_, avg.theta_)
+    # without the option the "average" is the weights themselves
+    np.testing.assert_array_equal(plain.theta_avg_, plain.theta_)
+
+
+def test_greedy_actions_use_the_average_and_sampling_the_current_weights():
+    pi = NaturalActorCritic(NacConfig(n_features=2, n_actions=3, greedy_average=0.01),
+                            np.random.default_rng(0))
+    s = np.array([1.0, 0.0])
+    pi.theta_ = np.array([[0.0, 0.0], [50.0, 0.0], [0.0, 0.0]])  # current: action 1
+    pi.theta_avg_ = np.array([[0.0, 0.0], [0.0, 0.0], [50.0, 0.0]])  # average: action 2
+    assert pi.act(s, greedy=True)[0] == 2
+    assert {pi.act(s)[0] for _ in range(20)} == {1}
+    plain = NaturalActorCritic(NacConfig(n_features=2, n_actions=3), np.random.default_rng(0))
+    plain.theta_ = pi.theta_.copy()
+    plain.theta_avg_ = pi.theta_avg_.copy()
+    assert plain.act(s, greedy=True)[0] == 1
+
+
+def test_averaged_weights_round_trip_and_old_states_start_from_the_weights():
+    cfg = NacConfig(n_features=4, n_actions=3, greedy_average=0.2)
+    pi = NaturalActorCritic(cfg, np.random.default_rng(1))
+    for s, a, r, s2 in _transitions(10, 4, 1):
+        pi.update(s, a, r, s2)
+    state = pi.state_dict()
+    back = NaturalActorCritic(cfg, np.random.default_rng(9)).load_state_dict(state)
+    np.testing.assert_array_equal(back.theta_avg_, pi.theta_avg_)
+    old = {k: v for k, v in state.items() if k != "theta_avg"}
+    back = NaturalActorCritic(cfg, np.random.default_rng(9)).load_state_dict(old)
+    np.testing.assert_array_equal(back.theta_avg_, pi.theta_)
+    with pytest.raises(ValueError, match="greedy_average"):
+        NacConfig(greedy_average=1.5)

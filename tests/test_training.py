@@ -236,6 +236,28 @@ def test_summarize_gives_medians_per_set_up_and_who_gets_below_1_first():
     assert never["a_frames_to_rmse_below_1_median"] == "none" and "paired_seeds" not in never
 
 
+def test_summarize_reports_how_stable_runs_end():
+    """Worst of the last 5 checkpoints, seeds meeting 0.5 at the end and from half the run on,
+    and the final robust figures, on curves whose answers are counted by hand."""
+    frames = [0, 10, 20, 30, 40, 50, 60]
+    curves = {
+        "h_seed0": (frames, [4.0, 2.0, 0.3, 0.2, 0.4, 0.3, 0.2]),  # stable from 20: worst 0.4
+        "h_seed1": (frames, [4.0, 0.3, 0.3, 0.3, 2.0, 0.3, 0.3]),  # ends low, flips at 40
+        "h_seed2": (frames, [4.0, 0.3, 0.3, 0.3, 0.3, 0.3, 1.2]),  # ends high
+    }
+    robust = {"h_seed0": {"median_abs": [9.0] * 6 + [0.1], "within_1": [0.0] * 6 + [1.0]},
+              "h_seed1": {"median_abs": [9.0] * 6 + [0.3], "within_1": [0.0] * 6 + [0.9]},
+              "h_seed2": {"median_abs": [9.0] * 6 + [0.2], "within_1": [0.0] * 6 + [0.5]}}
+    out = summarize(curves, robust)
+    # worst of the last five: 0.4, 2.0, 1.2 -> median 1.2
+    assert float(out["h_rmse_worst_last_5_median"]) == pytest.approx(1.2)
+    assert out["h_seeds_final_at_most_0.5"] == "2/3"
+    assert out["h_seeds_second_half_at_most_0.5"] == "1/3"  # frames 30-60: only seed 0
+    assert float(out["h_final_median_abs_median"]) == pytest.approx(0.2)
+    assert float(out["h_final_within_1_median"]) == pytest.approx(0.9)
+    assert "h_final_median_abs_median" not in summarize(curves)  # old CSVs: no columns
+
+
 def test_scene_changes_every_fixations_per_scene():
     rig = _rig()
     rig.events.clear()

@@ -207,3 +207,24 @@ def test_bench_learning_unknown_world_exits_2(capsys):
         main(["--env", "head", "--world", "pairs_natural", "--frames", "1"])
     assert err.value.code == 2
     assert "expected a world for env 'head'" in capsys.readouterr().err
+
+
+def test_fig5_test_planes_of_the_natural_head_carry_no_low_texture():
+    """The natural world's test planes draw photographs and dead leaves only; a bank of every
+    source draws from all of them, with the old draws (rng.integers over the whole split)."""
+    kw = get_world("head_natural").rig_kwargs()
+    natural = HeadSimulator(HeadConfig(**kw), seed=0)
+    names = natural.bank.names("test")
+    used = {names[s.condition["texture"]] for s in natural.test_conditions(np.random.default_rng(4))}
+    assert used and not any(n.startswith("low_texture/") for n in used)
+    assert any(n.startswith("photo_crops/") for n in used)
+    kw.pop("test_texture_sources")
+    every = HeadSimulator(HeadConfig(**kw), seed=0)
+    rng = np.random.default_rng(4)
+    expected = [int(rng.integers(len(names))) for _ in range(42)]
+    got = [s.condition["texture"] for s in every.test_conditions(np.random.default_rng(4))]
+    assert got == expected
+    with pytest.raises(ValueError, match="test_texture_sources"):
+        HeadConfig(texture_sources=("procedural",), test_texture_sources=("dead_leaves",))
+    natural.close()
+    every.close()

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from aec_nodes.evaluation.offline import EvalConfig, EvaluationError, evaluate_run
 from aec_nodes.evaluation.report import compare_runs, default_out, headline, write_run_report
+from aec_nodes.vergence_eval import EVAL_SEED
 
 __all__ = ["main"]
 
@@ -36,7 +37,8 @@ def _config_args(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--saccades", choices=("random", "itti", "aim", "gbaim", "lbaim"),
                     help="the run's saliency kind for an in-process Fig. 11 when no depth was "
                     "recorded (default: from the run's summary.json, else lbaim)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the test conditions, Figs. 4, 11")
+    ap.add_argument("--seed", type=int, default=EVAL_SEED,
+                    help="seed of the test conditions, Figs. 4, 11 (default: the one used everywhere)")
 
 
 def _config(a: argparse.Namespace) -> EvalConfig:

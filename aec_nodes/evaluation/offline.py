@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from aec_nodes.bagio import BagError, BagReader
+from aec_nodes.vergence_eval import EVAL_SEED
 
 __all__ = [
     "Checkpoint",
@@ -129,7 +130,7 @@ class EvalConfig:
     fig5_conditions: int | None = None
     fig11_scenes: int = 20
     fig11_fixations: int = 10
-    eval_seed: int = 0
+    eval_seed: int = EVAL_SEED
 
     def __post_init__(self) -> None:
         checks = {

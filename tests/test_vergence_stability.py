@@ -1,0 +1,62 @@
+"""The vergence learner's stability options, the test's draws, and learning itself end to end."""
+
+import numpy as np
+import pytest
+
+from aec_nodes.agent import AecAgent, AgentConfig
+from aec_nodes.bench_learning import SyntheticPlaneRig
+from aec_nodes.gassom import GassomConfig
+from aec_nodes.nac import NacConfig
+from aec_nodes.vergence_eval import evaluate_vergence
+
+SMALL = dict(gassom=GassomConfig(n_subspaces=16, map_shape=(4, 4)), nac=NacConfig(n_features=48))
+
+
+def _frames(n, seed=0):
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        left = rng.integers(0, 256, (240, 320), dtype=np.uint8)
+        yield left, np.roll(left, int(rng.integers(-3, 4)), axis=1)
+
+
+def test_scaler_learns_until_freeze_after_frames_then_stops():
+    agent = AecAgent(AgentConfig(**SMALL, scaler_freeze_after=3), seed=0)
+    means = []
+    for left, right in _frames(6):
+        agent.encoder.observe(left, right)
+        means.append(agent.encoder.scaler.mean_.copy())
+    assert agent.encoder.scaler.count_ == 3
+    assert not np.array_equal(means[1], means[2])  # learning: frames 1..3 move the statistics
+    np.testing.assert_array_equal(means[2], means[5])  # frozen after the third frame
+    assert agent.encoder.n_frames_ == 6  # the bases keep learning
+    never = AecAgent(AgentConfig(**SMALL), seed=0)
+    for left, right in _frames(6):
+        never.encoder.observe(left, right)
+    assert never.encoder.scaler.count_ == 6
+    with pytest.raises(ValueError, match="scaler_freeze_after"):
+        AgentConfig(**SMALL, scaler_freeze_after=-1)
+
+
+class _Still:
+    def step(self, left, right, *, new_fixation, learn=True, greedy=False):
+        return 5, None  # the "0" action: errors stay the initial ones
+
+
+def test_test_draws_repeat_the_protocol_with_new_inputs_and_keep_the_first_draw():
+    def rig():
+        return SyntheticPlaneRig(seed=0, n_train=2, n_test=4, test_inputs=2,
+                                 test_disparities=(-4, 0, 4))
+
+    one = evaluate_vergence(_Still(), rig(), np.random.default_rng(3), iterations=1)
+    r3, places = rig(), {}
+    three = evaluate_vergence(_Still(), r3, np.random.default_rng(3), iterations=1, draws=3,
+                              on_step=lambda i: places.setdefault(i, (r3.y, r3.x, r3.disparity)))
+    draws = [{places[i] for i in range(k * 6, k * 6 + 6)} for k in range(3)]
+    assert draws[0] != draws[1] and draws[1] != draws[2]  # new test inputs in every draw
+    assert len(one.final_errors) == 6 and len(three.final_errors) == 18
+    np.testing.assert_array_equal(three.initial_errors[:6], one.initial_errors)
+    assert three.initial_errors.tolist() == [-4.0, 0.0, 4.0] * 6
+    # the robust figures, by hand: errors stay (-4, 0, 4): median |e| 4, one in three within 1
+    assert one.median_abs_error == 4.0 and one.fraction_within_1 == pytest.approx(1 / 3)
+    with pytest.raises(ValueError, match="draws"):
+        evaluate_vergence(_Still(), rig(), np.random.default_rng(3), draws=0)
