@@ -159,10 +159,10 @@ def bench_in_process(saccades: str, seed: int, *, warmup: int, frames: int) -> f
     """Frames/s of the in-process driver on the same schedule (no ROS)."""
     from aec_nodes.training import SaccadeChooser, Trainer, TrainingConfig, default_agent, make_rig
 
+    rig = make_rig("head", seed=seed)
     trainer = Trainer(
-        make_rig("head", seed=seed), default_agent(seed),
-        TrainingConfig(frames=warmup + frames, progress_every=0),
-        saccades=SaccadeChooser(saccades, np.random.default_rng([seed, 1])), log=None,
+        rig, default_agent(seed), TrainingConfig(frames=warmup + frames, progress_every=0),
+        saccades=SaccadeChooser(saccades, np.random.default_rng([seed, 1]), rig=rig), log=None,
     )  # fmt: skip
     for _ in range(warmup):
         trainer.frame_step()

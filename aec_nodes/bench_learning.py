@@ -431,7 +431,7 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:  # e.g. an unknown world, or one of another env
         p.error(str(exc))
     agent = AecAgent(agent_cfg, seed=args.seed)
-    chooser = SaccadeChooser(args.saccades, np.random.default_rng([args.seed, 1]))
+    chooser = SaccadeChooser(args.saccades, np.random.default_rng([args.seed, 1]), rig=rig)
     trainer = Trainer(rig, agent, cfg, saccades=chooser, log=sys.stderr)
     checkpoints = trainer.run()
 

@@ -256,7 +256,8 @@ class Trainer:
 
     def __post_init__(self) -> None:
         if self.saccades is None:
-            self.saccades = SaccadeChooser("random", np.random.default_rng([self.seed, 1]))
+            self.saccades = SaccadeChooser("random", np.random.default_rng([self.seed, 1]),
+                                           rig=self.rig)
         self._disparity_rng = np.random.default_rng([self.seed, 2])
         self._actions = np.asarray(self.rig.vergence_actions, dtype=np.float64)
         if self._actions.shape != (self.agent.config.nac.n_actions,):

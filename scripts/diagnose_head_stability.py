@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     agent = AecAgent(AgentConfig(nac=nac, scaler_freeze_after=a.scaler_freeze_after),
                      seed=a.seed)
     cfg = TrainingConfig(frames=a.frames, n_checkpoints=1, progress_every=0)
-    chooser = SaccadeChooser(a.saccades, np.random.default_rng([a.seed, 1]))
+    chooser = SaccadeChooser(a.saccades, np.random.default_rng([a.seed, 1]), rig=rig)
     trainer = Trainer(rig, agent, cfg, saccades=chooser, log=None)
     nacs = agent.policy.nac
     emas = {r: nacs.theta_.copy() for r in a.averages}
