@@ -60,3 +60,31 @@ def test_test_draws_repeat_the_protocol_with_new_inputs_and_keep_the_first_draw(
     assert one.median_abs_error == 4.0 and one.fraction_within_1 == pytest.approx(1 / 3)
     with pytest.raises(ValueError, match="draws"):
         evaluate_vergence(_Still(), rig(), np.random.default_rng(3), draws=0)
+
+
+class _SmallStepRig(SyntheticPlaneRig):
+    """Disparities within +-3 px and five actions: a problem the fine scale alone solves."""
+
+    vergence_actions = (-2.0, -1.0, 0.0, 1.0, 2.0)
+
+
+def test_learning_end_to_end_lowers_the_vergence_error():
+    """Rig -> patches -> GASSOM -> scaler -> NAC -> rig, from random weights, in a few thousand
+    frames of a small configuration (16 subspaces, fast constant GASSOM rate). A learner that
+    does not learn (an actor that never moves, a reward of the wrong sign, bases that stay
+    random) ends near the untrained error, here 6.4 px."""
+    from aec_nodes.training import Trainer, TrainingConfig
+
+    cfg = AgentConfig(
+        gassom=GassomConfig(n_subspaces=16, map_shape=(4, 4), lr_start=0.01, lr_tau=1e9,
+                            nb_start=0.5),
+        nac=NacConfig(n_features=48, n_actions=5), scaler_rate=1e-2)
+    rig = _SmallStepRig(seed=0, disparity_range=3, shift_limit=6, n_train=4, n_test=2,
+                        test_inputs=3, test_disparities=(-3, -2, -1, 0, 1, 2, 3))
+    trainer = Trainer(rig, AecAgent(cfg, seed=0),
+                      TrainingConfig(frames=3000, n_checkpoints=1, eval_conditions=None,
+                                     progress_every=0), log=None)
+    untrained, trained = trainer.run()
+    assert untrained.rmse > 4.0  # the random policy runs to the shift limits
+    assert trained.rmse < 0.5 * untrained.rmse
+    assert trained.evaluation.median_abs_error < untrained.evaluation.median_abs_error
