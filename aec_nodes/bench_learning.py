@@ -33,8 +33,8 @@ from typing import Any
 import numpy as np
 
 __all__ = [
-    "pink_texture", "SyntheticPlaneRig", "read_curve", "read_curve_robust", "group_by_seed", "summarize", "compare",
-    "pairs_rig_kwargs", "main",
+    "pink_texture", "SyntheticPlaneRig", "read_curve", "read_curve_robust", "group_by_seed",
+    "summarize", "compare", "pairs_rig_kwargs", "main",
 ]
 
 SEED_SUFFIX = re.compile(r"_seed(\d+)$")  # how a run's name ends: its seed

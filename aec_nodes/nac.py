@@ -61,7 +61,8 @@ class NacConfig:
             if not v >= 0:
                 raise ValueError(f"The {name!r} parameter of NacConfig must be >= 0. Got {v}.")
         if not 0.0 <= self.greedy_average <= 1.0:
-            msg = f"The 'greedy_average' parameter of NacConfig must be in [0, 1]. Got {self.greedy_average}."
+            msg = ("The 'greedy_average' parameter of NacConfig must be in [0, 1]. "
+                   f"Got {self.greedy_average}.")
             raise ValueError(msg)
         if not self.temperature > 0:
             raise ValueError(f"The 'temperature' parameter of NacConfig must be > 0. Got {self.temperature}.")

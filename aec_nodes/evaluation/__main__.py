@@ -38,7 +38,8 @@ def _config_args(ap: argparse.ArgumentParser) -> None:
                     help="the run's saliency kind for an in-process Fig. 11 when no depth was "
                     "recorded (default: from the run's summary.json, else lbaim)")
     ap.add_argument("--seed", type=int, default=EVAL_SEED,
-                    help="seed of the test conditions, Figs. 4, 11 (default: the one used everywhere)")
+                    help="seed of the test conditions, Figs. 4, 11 (default: the one used "
+                    "everywhere)")
 
 
 def _config(a: argparse.Namespace) -> EvalConfig:
