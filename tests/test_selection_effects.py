@@ -173,3 +173,21 @@ def test_bag_fig11_vergence_demand_matches_the_simulator_at_eccentric_gaze(versi
     sim.set_pose(HeadPose(0.1, version, 0.05))
     demand = vergence_demand(sim.depth_images()[0], sim.camera.K, 0.068, version + 0.025)
     assert demand[119, 159] == pytest.approx(math.degrees(sim.ideal_vergence()), abs=0.02)
+
+
+def test_paper_maps_ignore_contrast_where_the_released_maps_follow_it() -> None:
+    """Why the paper-text BAIM does not prefer textured windows (Fig. 7 on the natural worlds):
+    its patches are normalised to unit variance, so a faint, nearly textureless half responds
+    as variedly as a textured one; the released code's raw patches keep the contrast."""
+    rng = np.random.default_rng(1)
+    tex = pink_noise((H, W), rng) - 0.5
+    faint = 0.5 + np.where(np.arange(W)[None, :] < W // 2, tex, 0.03 * tex)
+    img = (np.clip(faint, 0, 1) * 255).astype(np.uint8)
+    bases = np.linalg.qr(rng.standard_normal((25, 200, 2)))[0].astype(np.float32)
+    shares = {}
+    for variant in ("paper", "released"):
+        maps = response_maps(img, img, bases, variant)
+        s = make_saliency("gbaim", SaliencyConfig(variant=variant))(maps=maps, left=img)
+        shares[variant] = 1.0 - _share_on_right_half(s)  # the textured (left) half's share
+    assert abs(shares["paper"] - 0.5) < 0.1
+    assert shares["released"] > 0.8
