@@ -97,9 +97,13 @@ class SaliencyConfig:
         padded (an option, not the paper): "none" (default, Eqs. 13-17 and Eq. 19 as written);
         "smooth_square", the released code's contrast step at the paper's coarse scale (its
         30x30, sigma 5 px Gaussian is 8 taps, sigma 1.25 on the x4 coarse grid, then squared);
-        "stretch", the map minus its minimum over the patch grid (p proportional to how much
-        more informative a patch is than the least informative one; Eq. 13's sum of 25
-        self-informations otherwise carries a common offset that keeps Eq. 19 near uniform).
+        "stretch", the map minus its minimum over the patch grid (Eq. 13's sum of 25
+        self-informations carries a common offset that keeps Eq. 19 near uniform). Measured
+        with ``python -m aec_nodes.selection_effects`` on the natural worlds, both concentrate
+        Eq. 19 only a little (sampling entropy ratio 0.997 -> 0.98-0.99) and lower Fig. 7's
+        entropy further: the paper map's unit-variance patches do not see contrast, so what
+        they sharpen is not a preference for texture. ``variant="released"`` is the map that
+        follows texture (ratio 0.94-0.96, Fig. 7 +0.2 to +1.2 bits over random).
     """
 
     variant: str = "paper"
