@@ -38,7 +38,7 @@ SACCADE_KINDS = ("random", "itti", "aim", "gbaim", "lbaim")
 # 0.5 m); the Fig. 5 test starts +-20 px from them. A margin of ~20 px on either side, like
 # the head's range, keeps an untrained policy near inputs that carry a disparity signal.
 PAIRS_SHIFT_LIMITS = (-8, 90)
-# The scenes' depths (0.5-2 m) need 1.95-7.8 deg of vergence and the Fig. 5 test starts at
+# The scenes' depths (0.4-2 m) need 1.95-9.7 deg of vergence and the Fig. 5 test starts at
 # 0-10 deg. The iCub joint allows 0-50 deg, but an untrained policy random-walks ~1.6 deg per
 # frame and within 1000 frames spent 85 % of them beyond 8 deg of error, past the coarse
 # scale's capture range (~6 deg), where no input carries a disparity signal (measured). The

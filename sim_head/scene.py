@@ -198,6 +198,11 @@ class SceneConfig:
 
     ``offset_fraction`` bounds a small plane's centre to that fraction of the default-pose
     field of view at its depth, so every plane starts out visible in the cameras.
+    ``depth_range`` of the small planes starts at 0.4 m (the paper: "between the iCub and the
+    background plane"): a saccade between a 0.4 m plane and the background leaves up to
+    7.8 deg of vergence error, the range the Fig. 5 test starts from (-7.8..+8.1 deg); with
+    planes from 0.5 m training never saw errors beyond 5.9 deg, and the greedy policy's
+    choice at the test's largest errors flipped from one checkpoint to the next.
     ``background_texel`` (m) sets how finely the background texture is tiled (about one texel
     per pixel at 2 m); ``test_plane_texel_px`` does the same for the test plane, in pixels.
     """
@@ -207,7 +212,7 @@ class SceneConfig:
     background_texel: float = 0.0078
     n_planes: int = 5
     plane_size: float = 0.6
-    depth_range: tuple[float, float] = (0.5, 2.0)
+    depth_range: tuple[float, float] = (0.4, 2.0)
     background_gap: float = 0.05
     offset_fraction: float = 0.8
     test_plane_half_angle_deg: float = 60.0
