@@ -4,11 +4,12 @@ Two BAIM variants, selected by ``variant``:
 
 ``"paper"`` (default, the paper's text, Eqs. 13-17)
     Response maps are squared projections of the *coarse* (x4 bicubic-down-sampled) binocular
-    patches at stride 1, left/right normalised separately (:func:`aec_nodes.patches.saliency_patches`),
-    so a 240x320 pair gives (K, 51, 71) maps. Each map is scaled to 0-1 on its own; histograms
-    have ``K = round(sqrt(P_sal))`` equal-width bins ``[k/K, (k+1)/K)`` (the value 1 falls in the
-    last bin, otherwise each map's maximum would get probability ``alpha``), ``p = alpha +
-    (1 - alpha) h``, ``alpha = 1e-6``, ``S = sum_n -ln p_n``. GBAIM takes the histogram over the
+    patches at stride 1, left/right normalised separately
+    (:func:`aec_nodes.patches.saliency_patches`), so a 240x320 pair gives (K, 51, 71) maps.
+    Each map is scaled to 0-1 on its own; histograms have ``K = round(sqrt(P_sal))``
+    equal-width bins ``[k/K, (k+1)/K)`` (the value 1 falls in the last bin, otherwise each
+    map's maximum would get probability ``alpha``), ``p = alpha + (1 - alpha) h``,
+    ``alpha = 1e-6``, ``S = sum_n -ln p_n``. GBAIM takes the histogram over the
     whole map, LBAIM over the 31x31 patches around the fixation (cropped at the map border), with
     ``h`` normalised by the number of patches it counts. The coarse map is zero-padded to the coarse
     image size (5 before, 4 after, so a value sits at its patch centre) and up-sampled x4
@@ -90,7 +91,8 @@ class SaliencyConfig:
         100 for GBAIM, 55 for LBAIM).
     lbaim_window : side of the LBAIM histogram window in patches; None = 31 (paper) or 41
         (released).
-    itti_centres, itti_deltas : Itti-Koch centre levels c and surround offsets delta (s = c + delta).
+    itti_centres, itti_deltas : Itti-Koch centre levels c and surround offsets delta
+        (s = c + delta).
     itti_orientations : Gabor orientations in degrees.
     aim_basis_path : .npz with an ``filters`` (n, 100) array; None = the shipped basis.
     sharpen : post-processing of the paper variant's BAIM self-information map before it is

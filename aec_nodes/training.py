@@ -180,7 +180,8 @@ class SaccadeChooser:
                             (x_lo - fx + w // 2, x_hi - fx + w // 2))
         return None
 
-    def choose(self, left: np.ndarray, right: np.ndarray, coarse_bases: np.ndarray) -> tuple[float, float]:
+    def choose(self, left: np.ndarray, right: np.ndarray,
+               coarse_bases: np.ndarray) -> tuple[float, float]:
         """Target pixel (u, v) in the current left image; updates the IOR memory.
 
         Parameters
