@@ -189,7 +189,9 @@ def run(argv: Sequence[str] | None = None) -> int:
         from aec_nodes.state import save_state
 
         save_state(a.out / "agent.npz", agent.state_dict())
-    label = f"{a.env}{'' if a.world is None else ' ' + a.world}, seed {a.seed}"
+    label = ", ".join([a.world or a.env, f"seed {a.seed}"]
+                      + ([f"{a.variant} maps"] if a.variant != "paper" else [])
+                      + ([f"sharpen {a.sharpen}"] if a.sharpen != "none" else []))
     pictures = _plots(values, kinds, a.out, label)
     _write_json(a.out / "selection_effects.json", {
         "command": [PROG, *(sys.argv[1:] if argv is None else argv)],
