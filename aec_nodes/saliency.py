@@ -225,7 +225,10 @@ def load_bases(path: str | Path) -> np.ndarray:
             bases = data["bases"]
     except KeyError as exc:
         raise ValueError(f"expected encoder/coarse/bases in the state file {path}") from exc
-    return np.asarray(bases, dtype=np.float32)
+    bases = np.asarray(bases, dtype=np.float32)
+    if bases.ndim != 3 or bases.shape[1:] != (200, 2):
+        raise ValueError(f"expected bases of shape (N, 200, 2) in {path}, got {bases.shape}")
+    return bases
 
 
 # ----------------------------------------------------------------------------- BAIM, paper

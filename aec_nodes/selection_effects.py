@@ -161,6 +161,8 @@ def run(argv: Sequence[str] | None = None) -> int:
     _policies(a.train_saccades)
     if a.frames < 1:
         raise UsageError(f"expected --frames >= 1, got {a.frames}")
+    if a.out.exists() and not a.out.is_dir():
+        raise UsageError(f"expected --out to be a folder, got the file {a.out}")
     try:
         cfg = SelectionConfig(scenes=a.scenes, fixations=a.fixations, seed=a.seed,
                               verge=not a.no_verge)

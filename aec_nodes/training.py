@@ -88,7 +88,8 @@ class TrainingConfig:
     fresh_disparity: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
-        for name in ("frames", "frames_per_fixation", "fixations_per_scene", "n_checkpoints"):
+        for name in ("frames", "frames_per_fixation", "fixations_per_scene", "n_checkpoints",
+                     "eval_draws"):
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 1):
                 raise ValueError(f"The {name!r} parameter of TrainingConfig must be an int >= 1. Got {v}.")

@@ -220,6 +220,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=main.__doc__.split("\n\n")[0])
     p.add_argument("agent", help="a saved agent (.npz)")
     p.add_argument("--env", choices=("head", "pairs", "synthetic"), default="head")
+    p.add_argument("--world", help="the named world the agent trained in (sim_head.worlds; "
+                   "default: the rig's defaults)")
     p.add_argument("--eval-seeds", type=int, nargs="+", default=[EVAL_SEED, 0, 1, 2, 3])
     p.add_argument("--draws", type=int, default=1, help="test-set draws per evaluation")
     p.add_argument("--conditions", type=int, default=0,
@@ -237,7 +239,13 @@ def main(argv: list[str] | None = None) -> int:
         agent = AecAgent.from_state(load_state(a.agent))
     except (OSError, ValueError, KeyError, StateFormatError) as exc:
         p.error(f"cannot load the agent {a.agent}: {exc}")
-    rig = make_rig(a.env, seed=0)
+    try:
+        rig = make_rig(a.env, seed=0, world=a.world)
+    except ValueError as exc:
+        p.error(str(exc))
+    if agent.config.nac.n_actions != len(rig.vergence_actions):
+        p.error(f"expected an agent for {len(rig.vergence_actions)} vergence actions (--env "
+                f"{a.env}), got one with {agent.config.nac.n_actions}")
     scores = []
     for seed in a.eval_seeds:
         ev = evaluate_vergence(agent, rig, np.random.default_rng(seed),

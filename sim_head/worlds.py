@@ -5,9 +5,10 @@ keywords for the head, :class:`~sim_head.pairs_dataset.TsukubaLikePairs` keyword
 a :class:`~sim_head.pairs_dataset.TsukubaLikeConfig`, and ``bank``) for the generated pairs.
 
 ``head_control``, ``pairs_control``
-    Today's layouts, unchanged (no keywords: the rigs' defaults, so they render bit for bit as
-    before): the head's background plane and five 0.6 m planes with 1/f and scikit-image
-    textures, the pairs' background and sixteen 0.25 m planes.
+    The rigs' default layouts (no keywords): the head's background plane and five 0.6 m
+    planes at 0.4-2 m with 1/f and scikit-image textures, the pairs' background and sixteen
+    0.25 m planes (as before the named worlds, bit for bit; the head's planes started at
+    0.5 m then).
 ``head_natural``, ``pairs_natural``
     A furnished room (:class:`~sim_head.scene.RoomConfig`: back wall, floor, side wall,
     table, 3-6 objects) textured with photograph crops, dead leaves and low-texture surfaces

@@ -191,3 +191,15 @@ def test_paper_maps_ignore_contrast_where_the_released_maps_follow_it() -> None:
         shares[variant] = 1.0 - _share_on_right_half(s)  # the textured (left) half's share
     assert abs(shares["paper"] - 0.5) < 0.1
     assert shares["released"] > 0.8
+
+
+def test_an_out_file_or_misshapen_bases_are_refused_before_any_work(tmp_path, capsys) -> None:
+    a_file = tmp_path / "taken"
+    a_file.write_text("keep me")
+    assert main(["--frames", "5", "--out", str(a_file)]) == 2
+    assert "folder" in capsys.readouterr().err and a_file.read_text() == "keep me"
+    bad = tmp_path / "bases.npz"
+    np.savez(bad, bases=np.zeros((4, 100, 2), np.float32))
+    out = tmp_path / "out"
+    assert main(["--bases", str(bad), "--out", str(out)]) == 2
+    assert "(N, 200, 2)" in capsys.readouterr().err and not out.exists()

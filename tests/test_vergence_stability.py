@@ -88,3 +88,40 @@ def test_learning_end_to_end_lowers_the_vergence_error():
     assert untrained.rmse > 4.0  # the random policy runs to the shift limits
     assert trained.rmse < 0.5 * untrained.rmse
     assert trained.evaluation.median_abs_error < untrained.evaluation.median_abs_error
+
+
+def test_bad_draws_and_agents_for_another_rig_exit_2(tmp_path, capsys):
+    from aec_nodes.bench_learning import main as bench_main
+    from aec_nodes.state import save_state
+    from aec_nodes.training import TrainingConfig
+    from aec_nodes.vergence_eval import main as eval_main
+
+    with pytest.raises(ValueError, match="eval_draws"):
+        TrainingConfig(eval_draws=0)
+    with pytest.raises(SystemExit) as exit_info:
+        bench_main(["--frames", "10", "--eval-draws", "0", "--out", str(tmp_path)])
+    assert exit_info.value.code == 2 and "eval_draws" in capsys.readouterr().err
+    five = AecAgent(AgentConfig(**{**SMALL, "nac": NacConfig(n_features=48, n_actions=5)}))
+    save_state(tmp_path / "five.npz", five.state_dict())
+    with pytest.raises(SystemExit) as exit_info:
+        eval_main([str(tmp_path / "five.npz"), "--env", "synthetic"])
+    assert exit_info.value.code == 2 and "11 vergence actions" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:
+        eval_main([str(tmp_path / "five.npz"), "--env", "synthetic", "--world", "attic"])
+    assert exit_info.value.code == 2
+
+
+def test_vergence_eval_prints_the_spread_over_evaluation_seeds(tmp_path, capsys):
+    from aec_nodes.state import save_state
+    from aec_nodes.vergence_eval import main as eval_main
+
+    save_state(tmp_path / "agent.npz", AecAgent(AgentConfig(**SMALL), seed=1).state_dict())
+    assert eval_main([str(tmp_path / "agent.npz"), "--env", "synthetic", "--conditions", "3",
+                      "--eval-seeds", "1", "2", "3"]) == 0
+    lines = dict(line.split(": ") for line in capsys.readouterr().out.strip().splitlines())
+    per_seed = [float(lines[f"rmse_eval_seed_{s}"]) for s in (1, 2, 3)]
+    assert float(lines["rmse_eval_seed_spread"]) == pytest.approx(max(per_seed) - min(per_seed),
+                                                                  abs=2e-4)
+    assert float(lines["rmse_eval_seed_median"]) == pytest.approx(sorted(per_seed)[1], abs=1e-4)
+    with pytest.raises(SystemExit):  # duplicated seeds: argparse error, exit 2
+        eval_main([str(tmp_path / "agent.npz"), "--eval-seeds", "1", "1"])

@@ -34,9 +34,10 @@ def test_registry_names_and_errors():
         get_world("pairs_natural", "head")
 
 
-def test_head_control_renders_the_old_layout_bit_for_bit():
-    # the layout of before the worlds: random_scene with the default config and bank, drawn
-    # from default_rng(seed) for the first training scene, seen from the default pose
+def test_head_control_renders_the_default_layout_bit_for_bit():
+    # the head's default layout: random_scene with the default config (planes 0.4-2 m) and
+    # bank, drawn from default_rng(seed) for the first training scene, seen from the default
+    # pose
     seed = 5
     sim = HeadSimulator(HeadConfig(**get_world("head_control").rig_kwargs()), seed=seed)
     cam = CameraModel()
