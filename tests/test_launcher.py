@@ -138,6 +138,20 @@ def test_sigterm_stops_every_node_and_prefixes_output(dummy_graph: Path) -> None
     assert not any(_alive(p) for p in pids.values()), "a node outlived the launcher"
 
 
+def test_a_burst_of_signals_still_stops_every_node(dummy_graph: Path) -> None:
+    """Hundreds of SIGINT/SIGTERM in a row stop the graph like one. (The stop flag's handler
+    once took a lock, and a signal arriving inside it deadlocked the launcher in a graph test;
+    this burst did not reproduce that race on the old code in 3 tries, so it guards the
+    behaviour, not the race.)"""
+    proc = _launch(dummy_graph)
+    pids = _wait_pids(dummy_graph.parent, ("a", "b"))
+    for i in range(400):
+        proc.send_signal(signal.SIGTERM if i % 2 else signal.SIGINT)
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0, out
+    assert not any(_alive(p) for p in pids.values()), "a node outlived the launcher"
+
+
 def test_a_dying_node_stops_the_graph_with_nonzero_exit(
     dummy_graph: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

@@ -314,10 +314,13 @@ def run_graph(graph: GraphSpec, *, composed: bool = False) -> int:
             sys.stdout.write(f"[launch] {text}\n")
             sys.stdout.flush()
 
-    stop_requested = threading.Event()
+    # A plain flag, not a threading.Event: Event.set takes a lock, and a second signal arriving
+    # while the first handler holds it (SIGTERM from the parent's death beside a Ctrl-C, say)
+    # ran the handler again inside it and deadlocked the launcher with its nodes still running.
+    stop_requested = [False]
 
     def on_signal(signum: int, _frame: Any) -> None:
-        stop_requested.set()
+        stop_requested[0] = True
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     children: list[_Child] = []
@@ -342,7 +345,7 @@ def run_graph(graph: GraphSpec, *, composed: bool = False) -> int:
                 children.append(_Child(spec.name, _node_argv(spec, params_file), env, out_lock))
             log(f"graph {graph.name!r}: started {', '.join(c.label for c in children)}")
             status = 0
-            while not stop_requested.is_set():
+            while not stop_requested[0]:
                 ended = [c for c in children if c.proc.poll() is not None]
                 if ended:
                     code = ended[0].proc.returncode
