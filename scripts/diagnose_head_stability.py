@@ -30,7 +30,7 @@ import numpy as np
 from aec_nodes.agent import AecAgent, AgentConfig
 from aec_nodes.nac import NacConfig
 from aec_nodes.training import SACCADE_KINDS, SaccadeChooser, Trainer, TrainingConfig, make_rig
-from aec_nodes.vergence_eval import evaluate_vergence
+from aec_nodes.vergence_eval import EVAL_SEED, evaluate_vergence
 
 
 def _score(agent: AecAgent, rig, seed: int, draws: int):
@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--every", type=int, default=5000)
     p.add_argument("--averages", type=float, nargs="*", default=[1e-3, 1e-4])
     p.add_argument("--eval-draws", type=int, default=1)
-    p.add_argument("--eval-seed", type=int, default=12345)
+    p.add_argument("--eval-seed", type=int, default=EVAL_SEED)
     p.add_argument("--depth-range", type=float, nargs=2, default=None)
     p.add_argument("--discount", type=float, default=None)
     p.add_argument("--actor-rate", type=float, default=None)
@@ -65,7 +65,8 @@ def main(argv: list[str] | None = None) -> int:
                        if v is not None})
     agent = AecAgent(AgentConfig(nac=nac, scaler_freeze_after=a.scaler_freeze_after),
                      seed=a.seed)
-    cfg = TrainingConfig(frames=a.frames, n_checkpoints=1, progress_every=0)
+    cfg = TrainingConfig(frames=a.frames, n_checkpoints=1, progress_every=0,
+                         eval_seed=a.eval_seed, eval_draws=a.eval_draws)
     chooser = SaccadeChooser(a.saccades, np.random.default_rng([a.seed, 1]), rig=rig)
     trainer = Trainer(rig, agent, cfg, saccades=chooser, log=None)
     nacs = agent.policy.nac
@@ -83,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     n_up = nacs.n_updates_
     while True:
         if trainer.frame_ % a.every == 0:
-            readings = {"raw": _score(agent, rig, a.eval_seed, a.eval_draws)}
+            readings = {}
             theta = nacs.theta_
             for r, ema in emas.items():
                 nacs.theta_ = ema
@@ -94,6 +95,8 @@ def main(argv: list[str] | None = None) -> int:
             readings["prev_scaler"] = _score(agent, rig, a.eval_seed, a.eval_draws)
             agent.encoder.scaler = scaler
             prev_scaler = copy.deepcopy(scaler)
+            # the trained policy last: Trainer.evaluate also gives the rig a fresh training scene
+            readings = {"raw": trainer.evaluate(None).evaluation, **readings}
             for name, ev in readings.items():
                 err = np.abs(ev.final_errors)
                 worst = int(np.argmax(err))
@@ -108,9 +111,6 @@ def main(argv: list[str] | None = None) -> int:
                 w.writerow(["frame", "reading", "rmse", "median_abs", "within_1", "worst_abs",
                             "worst_initial"])
                 w.writerows(rows)
-            rig.randomize_scene("train")
-            chooser.reset()
-            trainer._start_fixation = True
         if trainer.frame_ >= a.frames:
             break
         trainer.frame_step()

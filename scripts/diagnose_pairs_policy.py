@@ -38,7 +38,7 @@ from aec_nodes.agent import AecAgent  # noqa: E402
 from aec_nodes.bench_learning import pairs_rig_kwargs  # noqa: E402
 from aec_nodes.state import load_state  # noqa: E402
 from aec_nodes.training import make_rig  # noqa: E402
-from aec_nodes.vergence_eval import evaluate_vergence, reward_optimum  # noqa: E402
+from aec_nodes.vergence_eval import EVAL_SEED, evaluate_vergence, reward_optimum  # noqa: E402
 
 COARSE_HALF = 110  # half the 220 px coarse vergence window
 MEDIUM_HALF = 55  # half the 110 px medium window
@@ -169,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
             shares_at[i] = (_share_at(rig, COARSE_HALF, true_at[i]),
                             _share_at(rig, MEDIUM_HALF, true_at[i]))
 
-    ev = evaluate_vergence(agent, rig, np.random.default_rng(12345),
+    ev = evaluate_vergence(agent, rig, np.random.default_rng(EVAL_SEED),
                            max_conditions=args.conditions, on_step=watch)
     initial, final = ev.initial_errors, ev.final_errors
     padded = np.array([padded_at[i] for i in range(final.size)])
@@ -193,19 +193,19 @@ def main(argv: list[str] | None = None) -> int:
         print(f"pairs_{name}_fixated_surface_share_medium_median: {medium:.2f}")
 
     one_surface = make_rig("pairs", seed=args.seed, test_max_disparity_spread=1.0, **rig_kwargs)
-    _line("pairs_one_surface", evaluate_vergence(agent, one_surface, np.random.default_rng(12345),
+    _line("pairs_one_surface", evaluate_vergence(agent, one_surface, np.random.default_rng(EVAL_SEED),
                                                  max_conditions=args.conditions).final_errors)
 
-    sampled = evaluate_vergence(agent, rig, np.random.default_rng(12345),
+    sampled = evaluate_vergence(agent, rig, np.random.default_rng(EVAL_SEED),
                                 max_conditions=args.conditions, greedy=False)
     _line("pairs_all_sampled_actions", sampled.final_errors)
 
     synthetic = evaluate_vergence(agent, make_rig("synthetic", seed=args.seed),
-                                  np.random.default_rng(12345), max_conditions=210)
+                                  np.random.default_rng(EVAL_SEED), max_conditions=210)
     _line("synthetic_planes", synthetic.final_errors)
 
     for prefix, test_rig in (("pairs", rig), ("pairs_one_surface", one_surface)):
-        optimum = reward_optimum(agent.encoder, test_rig, np.random.default_rng(12345),
+        optimum = reward_optimum(agent.encoder, test_rig, np.random.default_rng(EVAL_SEED),
                                  SWEEP_PX, max_conditions=REWARD_OPTIMUM_INPUTS)
         _line(f"{prefix}_reward_optimum", optimum.errors)
         for name, errors in optimum.scale_errors.items():
@@ -219,7 +219,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"supervised_fit_converged: {int(converged)}")
         print(f"supervised_train_accuracy: {np.mean(np.argmax(x @ weights.T, axis=1) == y):.3f}")
         for prefix, test_rig in (("supervised_all", rig), ("supervised_one_surface", one_surface)):
-            _line(prefix, evaluate_vergence(fitted, test_rig, np.random.default_rng(12345),
+            _line(prefix, evaluate_vergence(fitted, test_rig, np.random.default_rng(EVAL_SEED),
                                             max_conditions=args.conditions).final_errors)
     return 0
 
