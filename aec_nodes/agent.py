@@ -19,7 +19,7 @@ import numpy as np
 from aec_nodes.features import SCALINGS, RunningScaler
 from aec_nodes.gassom import Encoding, Gassom, GassomConfig
 from aec_nodes.nac import NacConfig, NaturalActorCritic
-from aec_nodes.patches import SCALE_NAMES, vergence_patches
+from aec_nodes.patches import SCALE_NAMES, scale_patches, vergence_patches, wide_scale_spec
 from aec_nodes.state import StateFormatError
 
 REWARDS = ("error", "error_decrease")  # AgentConfig.reward
@@ -36,8 +36,9 @@ class AgentConfig:
 
     Attributes
     ----------
-    gassom : one config for the three scales' GASSOMs.
-    nac : vergence policy; ``nac.n_features`` must be 3 x ``gassom.n_subspaces``.
+    gassom : one config for the scales' GASSOMs.
+    nac : vergence policy; ``nac.n_features`` must be the number of scales (3, or 4 with
+        ``wide_scale``) x ``gassom.n_subspaces``.
     scaling : feature scaling of the pooled responses, "zscore" | "l2" | "none" (SPEC 6).
     scaler_rate, scaler_clip, scaler_cap : the running z-score's time constant, clip, norm cap.
     scaler_freeze_after : stop updating the running z-score once the encoder has learned from
@@ -50,6 +51,12 @@ class AgentConfig:
         plus a positive multiple, so the best policy is the same (over an unending fixation);
         but the critic no longer has to predict how large E_avg is on a texture, which varies
         across fixations far more than vergence changes it.
+    wide_scale : 0 (the paper's three scales) or the down-sampling factor of a fourth, "wide"
+        scale (even, e.g. 12): a 20 x 20 input from a ``20 * wide_scale`` px window, 3 x 3
+        patches at the vergence stride, pooled and rewarded like the others. Its patches
+        span ``10 * wide_scale`` px, so it still sees the sign of disparities that have left
+        the coarse scale's patches (beyond about 4 deg on the head); its GASSOM, features and
+        error come after the fine scale's.
     """
 
     gassom: GassomConfig = field(default_factory=GassomConfig)
@@ -60,6 +67,12 @@ class AgentConfig:
     scaler_cap: float = 1.0
     scaler_freeze_after: int = 0
     reward: str = "error"
+    wide_scale: int = 0
+
+    @property
+    def scale_names(self) -> tuple[str, ...]:
+        """The scales in feature order: coarse, medium, fine (and wide)."""
+        return SCALE_NAMES + (("wide",) if self.wide_scale else ())
 
     def __post_init__(self) -> None:
         if self.scaling not in SCALINGS:
@@ -70,10 +83,22 @@ class AgentConfig:
             raise ValueError(msg)
         if self.reward not in REWARDS:
             raise ValueError(f"expected reward in {REWARDS}, got {self.reward!r}")
-        n = len(SCALE_NAMES) * self.gassom.n_subspaces
+        if self.wide_scale:
+            wide_scale_spec(self.wide_scale)  # raises on a bad factor
+        n = len(self.scale_names) * self.gassom.n_subspaces
         if self.nac.n_features != n:
-            msg = f"expected nac.n_features == {n} (3 scales x n_subspaces), got {self.nac.n_features}"
+            msg = (f"expected nac.n_features == {n} ({len(self.scale_names)} scales x "
+                   f"n_subspaces), got {self.nac.n_features}")
             raise ValueError(msg)
+
+    @classmethod
+    def with_policy(cls, nac: NacConfig, **fields: Any) -> AgentConfig:
+        """``AgentConfig(nac=nac, **fields)`` with ``nac.n_features`` set to match the scales
+        and the GASSOM size (the one number both configs must agree on)."""
+        gassom = fields.get("gassom", GassomConfig())
+        n_scales = len(SCALE_NAMES) + (1 if fields.get("wide_scale") else 0)
+        nac = dataclasses.replace(nac, n_features=n_scales * gassom.n_subspaces)
+        return cls(nac=nac, **fields)
 
     def to_json(self) -> str:
         """Canonical JSON of all fields (stored in state files to detect mismatches)."""
@@ -140,10 +165,12 @@ class AecEncoder:
 
     def __init__(self, config: AgentConfig, rng: np.random.Generator) -> None:
         self.config = config
-        seeds = rng.spawn(len(SCALE_NAMES))
+        # the paper's scales draw the same bases with and without the wide scale
+        seeds = rng.spawn(len(SCALE_NAMES)) + (rng.spawn(1) if config.wide_scale else [])
         self.gassoms: dict[str, Gassom] = {
-            name: Gassom(config.gassom, r) for name, r in zip(SCALE_NAMES, seeds)
+            name: Gassom(config.gassom, r) for name, r in zip(config.scale_names, seeds)
         }
+        self._wide = wide_scale_spec(config.wide_scale) if config.wide_scale else None
         self.scaler = RunningScaler(
             config.nac.n_features, config.scaling, rate=config.scaler_rate,
             clip=config.scaler_clip, cap=config.scaler_cap,
@@ -158,6 +185,8 @@ class AecEncoder:
     def encode(self, left: np.ndarray, right: np.ndarray) -> dict[str, tuple[np.ndarray, Encoding]]:
         """Patches and their encoding per scale, without learning."""
         patches = vergence_patches(left, right)
+        if self._wide is not None:
+            patches["wide"] = scale_patches(left, right, self._wide)
         return {name: (x, self.gassoms[name].encode(x)) for name, x in patches.items()}
 
     def encode_frame(

@@ -385,6 +385,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scaler-freeze-after", type=int, default=None, metavar="FRAMES",
                    help="stop updating the feature scaler after this many frames "
                         "(AgentConfig.scaler_freeze_after; 0 = never)")
+    p.add_argument("--wide-scale", type=int, default=None, metavar="FACTOR",
+                   help="a fourth, wide vergence scale down-sampled by FACTOR (even; "
+                        "AgentConfig.wide_scale; 0 = the paper's three scales)")
     p.add_argument("--depth-range", type=float, nargs=2, metavar=("NEAR", "FAR"),
                    help="head only: depths (m) of the training planes (SceneConfig.depth_range)")
     p.add_argument("--eval-draws", type=int, default=None, metavar="K",
@@ -412,10 +415,10 @@ def main(argv: list[str] | None = None) -> int:
                                        ("discount", args.discount),
                                        ("weight_decay", args.weight_decay),
                                        ("greedy_average", args.greedy_average)) if v is not None}
-        agent_overrides = ({} if args.scaler_freeze_after is None
-                           else {"scaler_freeze_after": args.scaler_freeze_after})
-        agent_cfg = AgentConfig(nac=NacConfig(**overrides), scaling=args.scaling,
-                                reward=args.reward, **agent_overrides)
+        agent_overrides = {k: v for k, v in (("scaler_freeze_after", args.scaler_freeze_after),
+                                             ("wide_scale", args.wide_scale)) if v is not None}
+        agent_cfg = AgentConfig.with_policy(NacConfig(**overrides), scaling=args.scaling,
+                                            reward=args.reward, **agent_overrides)
         cfg = TrainingConfig(
             frames=args.frames, n_checkpoints=args.checkpoints,
             eval_conditions=args.eval_conditions or None,
@@ -473,6 +476,7 @@ def main(argv: list[str] | None = None) -> int:
                     + ([f"freeze{args.scaler_freeze_after}"]
                        if args.scaler_freeze_after is not None else [])
                     + (["depth{:g}-{:g}".format(*args.depth_range)] if args.depth_range else [])
+                    + ([f"wide{args.wide_scale}"] if args.wide_scale else [])
                     + (["decrease"] if args.reward == "error_decrease" else [])
                     + ([f"planes{args.pairs_planes}"] if args.pairs_planes is not None else [])
                     + ([args.world] if args.world is not None else [])

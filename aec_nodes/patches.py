@@ -38,6 +38,9 @@ __all__ = [
     "image_patches",
     "normalise_patches",
     "vergence_patches",
+    "WIDE_SIZE",
+    "wide_scale_spec",
+    "scale_patches",
     "saliency_patches",
     "saliency_input",
 ]
@@ -67,6 +70,17 @@ SCALES: tuple[ScaleSpec, ...] = (
     ScaleSpec("fine", 55, 1),
 )
 SCALE_NAMES: tuple[str, ...] = tuple(s.name for s in SCALES)
+# The optional fourth, "wide" scale (not in the paper): a WIDE_SIZE x WIDE_SIZE input, so 3 x 3
+# patches at the vergence stride, each covering 10 x factor image pixels. Its capture range
+# grows with the factor (see AgentConfig.wide_scale).
+WIDE_SIZE = 20
+
+
+def wide_scale_spec(factor: int) -> ScaleSpec:
+    """The wide scale of down-sampling ``factor``: a ``WIDE_SIZE * factor`` px window."""
+    if not (isinstance(factor, int) and factor >= 2 and factor % 2 == 0):
+        raise ValueError(f"expected an even integer wide-scale factor >= 2, got {factor!r}")
+    return ScaleSpec("wide", WIDE_SIZE * factor, factor)
 
 
 def _cubic(x: np.ndarray) -> np.ndarray:
@@ -261,6 +275,15 @@ def vergence_patches(left: np.ndarray, right: np.ndarray) -> dict[str, np.ndarra
             inputs[s, e] = downsample(centre_window(image, spec.window), spec.factor)
     x = _normalise_halves(_binocular_halves(inputs, VERGENCE_STRIDE))
     return {spec.name: x[s] for s, spec in enumerate(SCALES)}
+
+
+def scale_patches(left: np.ndarray, right: np.ndarray, spec: ScaleSpec) -> np.ndarray:
+    """The binocular patches of one scale ``spec`` at the vergence stride, fixation at the
+    centre: (positions, 200) float32, normalised like :func:`vergence_patches`."""
+    _check_pair(left, right)
+    eyes = np.stack([downsample(centre_window(image, spec.window), spec.factor)
+                     for image in (left, right)])
+    return _normalise_halves(_binocular_halves(eyes, VERGENCE_STRIDE))
 
 
 def saliency_input(image: np.ndarray, factor: int = 4) -> np.ndarray:

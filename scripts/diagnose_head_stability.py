@@ -50,6 +50,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--discount", type=float, default=None)
     p.add_argument("--actor-rate", type=float, default=None)
     p.add_argument("--scaler-freeze-after", type=int, default=0)
+    p.add_argument("--wide-scale", type=int, default=0)
+    p.add_argument("--greedy-average", type=float, default=None,
+                   help="train with NacConfig.greedy_average (then 'raw' is the averaged policy)")
     p.add_argument("--out", type=Path, default=Path("runs/diagnose_head"))
     a = p.parse_args(argv)
     if a.frames < a.every or a.every < 1:
@@ -61,10 +64,10 @@ def main(argv: list[str] | None = None) -> int:
 
         rig_kwargs["scene"] = SceneConfig(depth_range=tuple(a.depth_range))
     rig = make_rig("head", seed=a.seed, **rig_kwargs)
-    nac = NacConfig(**{k: v for k, v in (("discount", a.discount), ("actor_rate", a.actor_rate))
-                       if v is not None})
-    agent = AecAgent(AgentConfig(nac=nac, scaler_freeze_after=a.scaler_freeze_after),
-                     seed=a.seed)
+    nac = NacConfig(**{k: v for k, v in (("discount", a.discount), ("actor_rate", a.actor_rate),
+                                         ("greedy_average", a.greedy_average)) if v is not None})
+    agent = AecAgent(AgentConfig.with_policy(nac, scaler_freeze_after=a.scaler_freeze_after,
+                                             wide_scale=a.wide_scale), seed=a.seed)
     cfg = TrainingConfig(frames=a.frames, n_checkpoints=1, progress_every=0,
                          eval_seed=a.eval_seed, eval_draws=a.eval_draws)
     chooser = SaccadeChooser(a.saccades, np.random.default_rng([a.seed, 1]), rig=rig)
@@ -78,6 +81,8 @@ def main(argv: list[str] | None = None) -> int:
         + ([f"gamma{a.discount:g}"] if a.discount is not None else [])
         + ([f"actor{a.actor_rate:g}"] if a.actor_rate is not None else [])
         + ([f"freeze{a.scaler_freeze_after}"] if a.scaler_freeze_after else [])
+        + ([f"wide{a.wide_scale}"] if a.wide_scale else [])
+        + ([f"avg{a.greedy_average:g}"] if a.greedy_average is not None else [])
     )
     a.out.mkdir(parents=True, exist_ok=True)
     rows = []

@@ -1,0 +1,97 @@
+"""The optional fourth, wide vergence scale (AgentConfig.wide_scale): off = the paper's agent;
+on = a 20 x 20 input whose patches still match at disparities the coarse scale has lost."""
+
+import numpy as np
+import pytest
+
+from aec_nodes.agent import AecAgent, AgentConfig
+from aec_nodes.nac import NacConfig
+from aec_nodes.patches import downsample, scale_patches, vergence_patches, wide_scale_spec
+from aec_nodes.state import load_state, save_state
+
+
+def _smooth_texture(rng, shape=(240, 400)):
+    """Low-pass noise (natural-image-like: most power at low frequencies)."""
+    f = np.fft.rfft2(rng.standard_normal(shape))
+    fy = np.fft.fftfreq(shape[0])[:, None]
+    fx = np.fft.rfftfreq(shape[1])[None, :]
+    img = np.fft.irfft2(f / np.maximum(np.hypot(fx, fy), 1.0 / 64) ** 1.5, s=shape)
+    img = (img - img.min()) / np.ptp(img) * 255
+    return img.astype(np.uint8)
+
+
+def _shifted_pair(shift, seed=0):
+    tex = _smooth_texture(np.random.default_rng(seed))
+    return tex[:, 40:360], tex[:, 40 + shift:360 + shift]
+
+
+def _overlap_correlation(x, lag):
+    """Mean correlation, over patches, of the right half's columns 0..9-lag with the left
+    half's columns lag..9: how well a patch pair still shares content at a disparity of
+    ``lag`` pixels of its scale (None when fewer than 3 columns are shared)."""
+    if 10 - lag < 3:
+        return None
+    left = x[:, :100].reshape(-1, 10, 10)[:, :, lag:].reshape(len(x), -1)
+    right = x[:, 100:].reshape(-1, 10, 10)[:, :, :10 - lag].reshape(len(x), -1)
+    left = left - left.mean(axis=1, keepdims=True)
+    right = right - right.mean(axis=1, keepdims=True)
+    return float(np.mean(np.sum(left * right, axis=1) / np.sqrt(
+        np.sum(left**2, axis=1) * np.sum(right**2, axis=1))))
+
+
+def test_bad_factors_are_rejected():
+    for bad in (0, 3, -4, 2.0):
+        with pytest.raises(ValueError, match="wide-scale factor"):
+            wide_scale_spec(bad)
+    with pytest.raises(ValueError, match="wide-scale factor"):
+        AgentConfig.with_policy(NacConfig(), wide_scale=5)
+
+
+def test_wide_patches_are_the_down_sampled_window_at_the_vergence_stride():
+    left, right = _shifted_pair(4)
+    x = scale_patches(left, right, wide_scale_spec(12))
+    assert x.shape == (9, 200) and x.dtype == np.float32
+    # patch (row 1, col 2) of the 20 x 20 input of the centred 240 px window
+    small = downsample(left[:, 40:280], 12)
+    raw = small[5:15, 10:20].astype(np.float64).ravel()
+    want = (raw - raw.mean()) / raw.std() / np.sqrt(200)
+    np.testing.assert_allclose(x[5, :100], want, atol=1e-5)
+
+
+def test_wide_patches_still_share_content_where_the_coarse_patches_do_not():
+    # 36 px is about the head's largest test error (8 deg at 256 px focal length): 9 px of the
+    # coarse scale (1 of a patch's 10 columns left in common), 3 px of the wide scale's
+    left, right = _shifted_pair(36)
+    wide = scale_patches(left, right, wide_scale_spec(12))
+    assert _overlap_correlation(wide, 3) > 0.95
+    assert _overlap_correlation(wide, 0) < 0.9  # the shift is there, and visible
+    assert _overlap_correlation(vergence_patches(left, right)["coarse"], 9) is None
+
+
+def test_off_is_the_papers_agent_and_on_adds_a_scale_after_the_others():
+    left, right = _shifted_pair(8)
+    paper = AecAgent(AgentConfig(), seed=3)
+    wide = AecAgent(AgentConfig.with_policy(NacConfig(), wide_scale=12), seed=3)
+    assert AgentConfig.with_policy(NacConfig()) == AgentConfig()
+    a = paper.encoder.observe(left, right, learn=False)
+    b = wide.encoder.observe(left, right, learn=False)
+    assert a.raw.shape == (972,) and b.raw.shape == (1296,)
+    assert list(b.errors) == ["coarse", "medium", "fine", "wide"]
+    np.testing.assert_array_equal(b.raw[:972], a.raw)  # same bases for the paper's scales
+    assert b.reward == pytest.approx(-np.mean(list(b.errors.values())))
+    assert b.reward != pytest.approx(a.reward)
+
+
+def test_a_wide_agent_saves_and_loads_and_refuses_a_three_scale_file(tmp_path):
+    left, right = _shifted_pair(8)
+    cfg = AgentConfig.with_policy(NacConfig(), wide_scale=12)
+    agent = AecAgent(cfg, seed=1)
+    for i in range(3):
+        agent.step(left, right, new_fixation=i == 0)
+    save_state(tmp_path / "w.npz", agent.state_dict())
+    back = AecAgent.from_state(load_state(tmp_path / "w.npz"))
+    assert back.config == cfg
+    np.testing.assert_array_equal(back.encoder.gassoms["wide"].bases_,
+                                  agent.encoder.gassoms["wide"].bases_)
+    with pytest.raises(Exception, match="another configuration"):
+        AecAgent(AgentConfig(), seed=1).load_state_dict(load_state(tmp_path / "w.npz"))
