@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from aec_nodes.ros_io import header_stamp, image_to_array, parse_image, stamp_to_frame
+from aec_wire.messages import header_stamp, image_to_array, parse_image, stamp_to_frame
 from aec_nodes.vergence_eval import EVAL_SEED
 
 __all__ = ["ExperimentConfig", "FrameMonitor", "RewardMonitor", "default_ros_env", "evaluate_checkpoint", "run_experiment", "main"]

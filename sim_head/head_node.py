@@ -52,12 +52,9 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
-from aec_nodes.nodes.common import declare_config, init_stoppable, param, spin_events
-from aec_nodes.ros_io import (
-    CLOCK_QOS,
-    COMMAND_QOS,
-    FRAME_QOS,
-    LATCHED_QOS,
+from aec_wire.params import declare_config, param
+from aec_wire.spin import init_stoppable, spin_events
+from aec_wire.messages import (
     JointCommandError,
     MessageFormatError,
     camera_info_msg,
@@ -68,6 +65,7 @@ from aec_nodes.ros_io import (
     parse_joint_state,
     stamp_to_frame,
 )
+from aec_wire.qos import CLOCK_QOS, COMMAND_QOS, FRAME_QOS, LATCHED_QOS
 from sim_head.head import RENDERERS, HeadConfig, HeadSimulator
 from sim_head.kinematics import JOINT_NAMES, HeadPose
 from sim_head.textures import SPLITS

@@ -68,6 +68,7 @@ __all__ = [
     "low_texture",
     "photo_crop",
     "pink_noise",
+    "window_entropy",
 ]
 
 SPLITS = ("train", "test")
@@ -81,6 +82,22 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".pgm", ".pp
 SOURCES = ("procedural", "skimage", "folder", "photo_crops", "dead_leaves", "low_texture")
 # generated at any asked-for shape (TextureBank.get); the others have the size they have
 GENERATED = ("procedural", "dead_leaves", "low_texture")
+
+
+def window_entropy(image: np.ndarray, size: int = 55) -> float:
+    """Entropy (Eq. 22, bits) of the grey levels in the central ``size`` x ``size`` window.
+
+    Parameters
+    ----------
+    image : (H, W) uint8 with H, W >= size.
+    """
+    img = np.asarray(image)
+    if img.ndim != 2 or img.dtype != np.uint8 or min(img.shape) < size:
+        raise ValueError(f"expected a uint8 (H, W) image of at least {size} px, got {img.dtype} {img.shape}")
+    r0, c0 = (img.shape[0] - size) // 2, (img.shape[1] - size) // 2
+    counts = np.bincount(img[r0 : r0 + size, c0 : c0 + size].ravel(), minlength=256)
+    p = counts[counts > 0] / float(size * size)
+    return float(-(p * np.log2(p)).sum())
 
 
 def pink_noise(shape: tuple[int, int], rng: np.random.Generator, alpha: float = 1.0) -> np.ndarray:

@@ -6,7 +6,7 @@
 
 ``entropy_median_bits``, ``entropy_iqr_bits``, ``entropy_share_below_5_bits``
     The grey-level entropy (256-bin histogram, bits; Fig. 7's measure,
-    ``aec_nodes.evaluation.offline.window_entropy``) of the 55x55 fine window at the fixation
+    ``sim_head.textures.window_entropy``) of the 55x55 fine window at the fixation
     of the left image.
 ``one_surface_share``
     Windows that hold one surface: the ground-truth inverse depth over the window is one
@@ -206,7 +206,7 @@ def sample_fixations(
 
 def summarize(samples: list[FixationSample], env: str) -> dict[str, float | int | str]:
     """The report's ``name: value`` pairs (module docstring) of ``samples``."""
-    from aec_nodes.evaluation.offline import window_entropy
+    from sim_head.textures import window_entropy
 
     ent = np.array([window_entropy(s.window, WINDOW) for s in samples])
     disp = np.array([s.disparity for s in samples])
@@ -238,7 +238,7 @@ def write_examples(path: Path, world: str, samples: list[FixationSample]) -> Pat
     import matplotlib.pyplot as plt
     from matplotlib.patches import Rectangle
 
-    from aec_nodes.evaluation.offline import window_entropy
+    from sim_head.textures import window_entropy
 
     shown = [s for s in samples if s.view is not None][:N_EXAMPLES]
     cols = min(4, len(shown))

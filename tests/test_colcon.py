@@ -33,7 +33,7 @@ def install(tmp_path_factory) -> Path:
         cwd=base, capture_output=True, text=True, timeout=120,
     )
     assert result.returncode == 0, result.stdout + result.stderr
-    assert "2 packages finished" in result.stdout, result.stdout
+    assert "3 packages finished" in result.stdout, result.stdout
     return base / "install"
 
 
@@ -50,12 +50,37 @@ def test_build_installs_every_executable_and_the_manifests(install):
     assert os.access(install / "sim_head/lib/sim_head/sim_head_node", os.X_OK)
     for name in AEC_EXECUTABLES:
         assert os.access(install / "aec_nodes/lib/aec_nodes" / name, os.X_OK), name
-    for pkg in ("sim_head", "aec_nodes"):
+    for pkg in ("aec_wire", "sim_head", "aec_nodes"):
         assert (install / pkg / "share/ament_index/resource_index/packages" / pkg).exists()
         assert (install / pkg / "share" / pkg / "package.xml").exists()
     # The source packages are symlinks to the top-level packages: no second copy in git.
     assert (ROOT / "ros_ws/src/sim_head/sim_head").resolve() == ROOT / "sim_head"
     assert (ROOT / "ros_ws/src/aec_nodes/aec_nodes").resolve() == ROOT / "aec_nodes"
+    assert (ROOT / "ros_ws/src/aec_wire/aec_wire").resolve() == ROOT / "aec_wire"
+
+
+def test_the_package_graph_is_acyclic_and_declares_every_imported_package():
+    """aec_wire <- sim_head <- aec_nodes: each package.xml declares the repository packages its
+    modules import, and none declares one above it."""
+    import ast
+    import xml.etree.ElementTree as ET
+
+    ours = ("aec_wire", "sim_head", "aec_nodes")
+    declared = {}
+    for pkg in ours:
+        tree = ET.parse(ROOT / "ros_ws/src" / pkg / "package.xml")
+        declared[pkg] = {e.text for e in tree.iter("exec_depend")} & set(ours)
+    assert declared == {"aec_wire": set(), "sim_head": {"aec_wire"},
+                        "aec_nodes": {"aec_wire", "sim_head"}}
+    for pkg in ours:
+        imported = set()
+        for path in (ROOT / pkg).rglob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                    imported.add(node.module.split(".")[0])
+                elif isinstance(node, ast.Import):
+                    imported.update(a.name.split(".")[0] for a in node.names)
+        assert (imported & set(ours)) - {pkg} <= declared[pkg], pkg
 
 
 def test_installed_head_node_prints_help(install):

@@ -18,7 +18,8 @@ rclpy = pytest.importorskip("rclpy")
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import Image, JointState  # noqa: E402
 
-from aec_nodes.ros_io import FRAME_QOS, array_to_image, frame_stamp, joint_state_msg  # noqa: E402
+from aec_wire.messages import array_to_image, frame_stamp, joint_state_msg  # noqa: E402
+from aec_wire.qos import FRAME_QOS  # noqa: E402
 from aec_nodes.tools.foxglove_bridge import FoxgloveBridge, FoxgloveBridgeNode  # noqa: E402
 
 

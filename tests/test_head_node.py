@@ -26,7 +26,7 @@ from sensor_msgs.msg import Image, JointState  # noqa: E402
 from std_msgs.msg import Header  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
-from aec_nodes import ros_io  # noqa: E402
+from aec_wire import messages, qos  # noqa: E402
 from sim_head.head_node import HeadNode, HeadNodeConfig, main  # noqa: E402
 from sim_head.kinematics import DEFAULT_LIMITS  # noqa: E402
 
@@ -49,11 +49,11 @@ class Client(Node):
             ("/head/left/depth", Image),
         ):
             self.frames[topic] = queue.Queue()
-            self.create_subscription(kind, topic, self.frames[topic].put, ros_io.FRAME_QOS)
+            self.create_subscription(kind, topic, self.frames[topic].put, qos.FRAME_QOS)
         self.scenes: queue.Queue = queue.Queue()
-        self.create_subscription(Header, "/head/scene", self.scenes.put, ros_io.LATCHED_QOS)
+        self.create_subscription(Header, "/head/scene", self.scenes.put, qos.LATCHED_QOS)
         self.commands = (
-            self.create_publisher(JointState, "/head/command", ros_io.COMMAND_QOS)
+            self.create_publisher(JointState, "/head/command", qos.COMMAND_QOS)
             if command
             else None
         )
@@ -69,17 +69,17 @@ class Client(Node):
             left = self.next("/head/left/image_raw", timeout)
             right = self.next("/head/right/image_raw", timeout)
             joints = self.next("/head/joint_states", timeout)
-            frame = ros_io.stamp_to_frame(left.header.stamp)
+            frame = messages.stamp_to_frame(left.header.stamp)
             if frame > self.last_frame:
                 break
         self.last_frame = frame
-        assert ros_io.stamp_to_frame(right.header.stamp) == frame
-        assert ros_io.stamp_to_frame(joints.header.stamp) == frame
+        assert messages.stamp_to_frame(right.header.stamp) == frame
+        assert messages.stamp_to_frame(joints.header.stamp) == frame
         shape = (240, 320)
         return (
             frame,
-            ros_io.image_to_array(left, encoding="mono8", shape=shape).copy(),
-            ros_io.image_to_array(right, encoding="mono8", shape=shape).copy(),
+            messages.image_to_array(left, encoding="mono8", shape=shape).copy(),
+            messages.image_to_array(right, encoding="mono8", shape=shape).copy(),
             joints,
         )
 
@@ -92,7 +92,7 @@ class Client(Node):
         images = self.frames["/head/left/image_raw"]
         while not images.empty():
             msg = images.queue[0]
-            if ros_io.stamp_to_frame(msg.header.stamp) > after:
+            if messages.stamp_to_frame(msg.header.stamp) > after:
                 return False
             for topic in ("/head/left/image_raw", "/head/right/image_raw", "/head/joint_states"):
                 self.frames[topic].get(timeout=TIMEOUT)
@@ -103,7 +103,7 @@ class Client(Node):
 
     def send(self, frame: int, names, positions, stamp=None) -> None:
         msg = JointState(name=list(names), position=[float(p) for p in positions])
-        msg.header.stamp = stamp if stamp is not None else ros_io.frame_stamp(frame)
+        msg.header.stamp = stamp if stamp is not None else messages.frame_stamp(frame)
         self.commands.publish(msg)
 
 
@@ -156,7 +156,7 @@ def test_vergence_command_changes_the_stamped_images(ros_graph):
     frame, left0, right0, joints0 = client.next_frame()
     assert frame == 0
     clock = client.next("/clock")
-    assert ros_io.stamp_to_frame(clock.clock) == 0
+    assert messages.stamp_to_frame(clock.clock) == 0
     target = _vergence(joints0) + math.radians(3.0)
     client.command(0, eyes_vergence=target)
     frame, left1, right1, joints1 = client.next_frame()
@@ -199,7 +199,7 @@ def test_ground_truth_is_computed_once_per_frame_even_when_the_frame_is_resent(r
     time.sleep(0.5)  # stalled: frame 0 is re-published a few times
     client.command(0, eyes_vergence=0.05)
     assert client.next_frame()[0] == 1
-    truth = [ros_io.stamp_to_frame(m.header.stamp) for m in iter_queue(client, "/head/ground_truth/joint_states")]
+    truth = [messages.stamp_to_frame(m.header.stamp) for m in iter_queue(client, "/head/ground_truth/joint_states")]
     assert 1 in truth and truth.count(0) >= 2, truth  # re-sent with the frame
     assert computed and computed == sorted(set(computed)) and computed[-1] == 1
 
@@ -257,8 +257,8 @@ BAD_COMMANDS = [
     (["eyes_vergence"], [math.inf], None, "expected finite positions, got {'eyes_vergence': inf}"),
     (["neck_pan"], [0.1], None, "unknown ['neck_pan']"),
     (["eyes_vergence", "eyes_tilt"], [0.1], None, "2 names and 1 positions"),
-    (["eyes_vergence"], [0.1], ros_io.Time(sec=0, nanosec=1), "frame grid"),
-    (["eyes_vergence"], [0.1], ros_io.frame_stamp(5), "for frame 5"),
+    (["eyes_vergence"], [0.1], messages.Time(sec=0, nanosec=1), "frame grid"),
+    (["eyes_vergence"], [0.1], messages.frame_stamp(5), "for frame 5"),
 ]
 
 
@@ -325,7 +325,7 @@ def test_randomize_scene_changes_the_view_and_announces_the_scene(ros_graph):
     _, client = ros_graph(VERGENCE_ONLY)
     _, left0, _, joints0 = client.next_frame()
     first_scene = client.scenes.get(timeout=TIMEOUT)
-    assert first_scene.frame_id == "train/0" and ros_io.stamp_to_frame(first_scene.stamp) == 0
+    assert first_scene.frame_id == "train/0" and messages.stamp_to_frame(first_scene.stamp) == 0
     assert client.randomize.wait_for_service(timeout_sec=TIMEOUT)
     response = client.randomize.call(Trigger.Request(), timeout_sec=TIMEOUT)
     assert response.success and "train/1" in response.message
@@ -337,7 +337,7 @@ def test_randomize_scene_changes_the_view_and_announces_the_scene(ros_graph):
     assert frame == 1
     assert np.abs(left1.astype(int) - left0).mean() > 5.0
     scene = client.scenes.get(timeout=TIMEOUT)
-    assert scene.frame_id == "train/1" and ros_io.stamp_to_frame(scene.stamp) == 1
+    assert scene.frame_id == "train/1" and messages.stamp_to_frame(scene.stamp) == 1
     # Once a frame shows it, the next call changes the scene again.
     response = client.randomize.call(Trigger.Request(), timeout_sec=TIMEOUT)
     assert response.success and "train/2" in response.message
@@ -347,14 +347,14 @@ def test_realtime_mode_free_runs_at_25_hz_with_the_latest_command(ros_graph):
     _, client = ros_graph({"mode": "realtime", "publish_depth": True})
     start_frame = client.next_frame()[0]
     t0 = time.monotonic()
-    client.send(0, ["eyes_vergence"], [0.07], stamp=ros_io.Time(sec=0, nanosec=7))  # not read
+    client.send(0, ["eyes_vergence"], [0.07], stamp=messages.Time(sec=0, nanosec=7))  # not read
     for _ in range(10):
         frame, _, _, joints = client.next_frame()
     elapsed = time.monotonic() - t0
     assert frame == start_frame + 10
     assert 0.2 < elapsed < 1.5  # 10 frames at 25 Hz = 0.4 s, loosely (shared machine)
     assert _vergence(joints) == pytest.approx(0.07)
-    depth = ros_io.image_to_array(client.next("/head/left/depth"), encoding="32FC1")
+    depth = messages.image_to_array(client.next("/head/left/depth"), encoding="32FC1")
     assert depth.shape == (240, 320) and not np.isnan(depth).any() and depth.min() > 0.1
 
 

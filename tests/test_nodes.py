@@ -14,10 +14,8 @@ from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import CameraInfo, Image, JointState  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
-from aec_nodes.nodes.common import StampJoiner  # noqa: E402
-from aec_nodes.ros_io import (  # noqa: E402
-    COMMAND_QOS,
-    FRAME_QOS,
+from aec_wire.stamp_joiner import StampJoiner  # noqa: E402
+from aec_wire.messages import (  # noqa: E402
     array_to_image,
     camera_info_msg,
     frame_stamp,
@@ -25,6 +23,7 @@ from aec_nodes.ros_io import (  # noqa: E402
     joint_state_msg,
     stamp_to_frame,
 )
+from aec_wire.qos import COMMAND_QOS, FRAME_QOS  # noqa: E402
 from sim_head.kinematics import R_LINK_TO_OPTICAL, eye_rotation, gimbal_angles  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -536,7 +535,7 @@ def test_a_callback_publishing_into_the_shutdown_ends_the_spin_cleanly(ros_domai
     (seen in a clean-clone run of the real-time head): the node must stop, not crash."""
     from std_msgs.msg import Empty
 
-    from aec_nodes.nodes.common import spin_events
+    from aec_wire.spin import spin_events
 
     context = rclpy.context.Context()
     rclpy.init(context=context)
@@ -561,7 +560,7 @@ STOP_INSIDE_A_CALLBACK = """
 import os, signal, sys, time
 import rclpy.node
 from std_msgs.msg import Empty
-from aec_nodes.nodes.common import init_stoppable, spin_events
+from aec_wire.spin import init_stoppable, spin_events
 
 stop = init_stoppable(sys.argv)
 node = rclpy.node.Node("stop_inside_a_callback")

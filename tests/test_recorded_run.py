@@ -17,7 +17,7 @@ import pytest
 
 from aec_nodes.bagio import BagReader
 from aec_nodes.evaluation.offline import FigureData
-from aec_nodes.ros_io import FRAME_PERIOD_NS
+from aec_wire.messages import FRAME_PERIOD_NS
 
 pytestmark = pytest.mark.slow
 

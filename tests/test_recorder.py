@@ -194,7 +194,7 @@ def test_latched_value_published_before_the_recorder_is_recorded_and_destroy_clo
     from rclpy.parameter import Parameter
     from std_msgs.msg import Header
 
-    from aec_nodes.ros_io import LATCHED_QOS
+    from aec_wire.qos import LATCHED_QOS
     from aec_nodes.tools.recorder import Recorder
 
     ctx = Context()

@@ -25,7 +25,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import Image  # noqa: E402
 
 from aec_nodes.bagio import BagReader  # noqa: E402
-from aec_nodes.ros_io import FRAME_PERIOD_NS, stamp_to_ns  # noqa: E402
+from aec_wire.messages import FRAME_PERIOD_NS, stamp_to_ns  # noqa: E402
 from test_graph import FPF, FRAMES, GraphRun  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]

@@ -9,7 +9,7 @@ from builtin_interfaces.msg import Time
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Image, JointState
 
-from aec_nodes import ros_io
+from aec_wire import messages
 
 JOINTS = ("eyes_tilt", "eyes_version", "eyes_vergence")
 
@@ -23,28 +23,28 @@ def _wire(msg):
 def test_image_round_trip_through_cdr(dtype):
     rng = np.random.default_rng(0)
     pixels = (rng.random((24, 32)) * 255).astype(dtype)
-    msg = ros_io.array_to_image(pixels, stamp=ros_io.frame_stamp(7), frame_id="left_eye")
+    msg = messages.array_to_image(pixels, stamp=messages.frame_stamp(7), frame_id="left_eye")
     got = _wire(msg)
     assert got.encoding == ("mono8" if dtype == np.uint8 else "32FC1")
     assert got.step == 32 * np.dtype(dtype).itemsize
-    back = ros_io.image_to_array(got, shape=(24, 32))
+    back = messages.image_to_array(got, shape=(24, 32))
     assert back.dtype == dtype
     np.testing.assert_array_equal(back, pixels)
-    assert ros_io.stamp_to_frame(got.header.stamp) == 7
+    assert messages.stamp_to_frame(got.header.stamp) == 7
 
 
 def test_array_to_image_reuses_buffer_and_overwrites_pixels():
     first = np.zeros((4, 6), np.uint8)
-    msg = ros_io.array_to_image(first, stamp=ros_io.frame_stamp(0))
+    msg = messages.array_to_image(first, stamp=messages.frame_stamp(0))
     buffer = msg.data
     second = np.arange(24, dtype=np.uint8).reshape(4, 6)
-    again = ros_io.array_to_image(second, stamp=ros_io.frame_stamp(1), out=msg)
+    again = messages.array_to_image(second, stamp=messages.frame_stamp(1), out=msg)
     assert again is msg and again.data is buffer
-    np.testing.assert_array_equal(ros_io.image_to_array(_wire(again)), second)
+    np.testing.assert_array_equal(messages.image_to_array(_wire(again)), second)
     # A different geometry cannot reuse the buffer and must not keep stale size fields.
-    bigger = ros_io.array_to_image(np.ones((5, 6), np.float32), stamp=Time(), out=msg)
+    bigger = messages.array_to_image(np.ones((5, 6), np.float32), stamp=Time(), out=msg)
     assert (bigger.height, bigger.width, bigger.encoding, bigger.step) == (5, 6, "32FC1", 24)
-    np.testing.assert_array_equal(ros_io.image_to_array(bigger), np.ones((5, 6), np.float32))
+    np.testing.assert_array_equal(messages.image_to_array(bigger), np.ones((5, 6), np.float32))
 
 
 def test_padded_rows_and_foreign_byte_order_are_read_correctly():
@@ -53,7 +53,7 @@ def test_padded_rows_and_foreign_byte_order_are_read_correctly():
     padded[:, :4] = pixels
     msg = Image(height=3, width=4, encoding="32FC1", is_bigendian=1, step=20)
     msg.data = padded.tobytes()
-    back = ros_io.image_to_array(msg)
+    back = messages.image_to_array(msg)
     assert back.dtype == np.float32
     np.testing.assert_array_equal(back, pixels)
 
@@ -68,49 +68,49 @@ def test_padded_rows_and_foreign_byte_order_are_read_correctly():
 def test_hand_serialized_images_match_rclpy(pixels, frame_id):
     """``image_cdr`` / ``parse_image`` (the nodes' fast path) against rclpy's own serializer:
     every string length changes the padding the fields after it need."""
-    stamp = ros_io.frame_stamp(123)
-    expected = ros_io.array_to_image(pixels, stamp=stamp, frame_id=frame_id)
-    assert deserialize_message(ros_io.image_cdr(pixels, stamp=stamp, frame_id=frame_id), Image) == expected
-    raw = ros_io.parse_image(serialize_message(expected))
+    stamp = messages.frame_stamp(123)
+    expected = messages.array_to_image(pixels, stamp=stamp, frame_id=frame_id)
+    assert deserialize_message(messages.image_cdr(pixels, stamp=stamp, frame_id=frame_id), Image) == expected
+    raw = messages.parse_image(serialize_message(expected))
     assert raw.header == (stamp, frame_id)
     assert (raw.height, raw.width, raw.encoding, raw.step) == (
         expected.height, expected.width, expected.encoding, expected.step)
-    np.testing.assert_array_equal(ros_io.image_to_array(raw), pixels)
+    np.testing.assert_array_equal(messages.image_to_array(raw), pixels)
 
 
 def test_truncated_serialized_images_are_rejected_and_end_padding_ignored():
     pixels = np.arange(24, dtype=np.uint8).reshape(4, 6)
-    data = ros_io.image_cdr(pixels, stamp=ros_io.frame_stamp(1), frame_id="eye")
+    data = messages.image_cdr(pixels, stamp=messages.frame_stamp(1), frame_id="eye")
     n = len(data)
     for bad, reason in [(data[:30], "do not parse"), (data[:-1], f"of {n} bytes, got {n - 1}"),
                         (b"", "got 0 bytes")]:
-        with pytest.raises(ros_io.MessageFormatError, match=reason):
-            ros_io.parse_image(bad)
-    np.testing.assert_array_equal(ros_io.image_to_array(ros_io.parse_image(data + bytes(3))), pixels)
+        with pytest.raises(messages.MessageFormatError, match=reason):
+            messages.parse_image(bad)
+    np.testing.assert_array_equal(messages.image_to_array(messages.parse_image(data + bytes(3))), pixels)
 
 
 @pytest.mark.parametrize("frame_id", ["", "head", "abcde"])
 @pytest.mark.parametrize("names", [[], ["eyes_vergence"], ["eyes_tilt", "eyes_version"], ["a", "bb", "ccc", "dddd"]])
 @pytest.mark.parametrize("with_velocity", [False, True])
 def test_serialized_joint_states_parse_like_rclpy(frame_id, names, with_velocity):
-    msg = ros_io.joint_state_msg({n: 0.25 + i for i, n in enumerate(names)},
-                                 stamp=ros_io.frame_stamp(77), frame_id=frame_id)  # fmt: skip
+    msg = messages.joint_state_msg({n: 0.25 + i for i, n in enumerate(names)},
+                                 stamp=messages.frame_stamp(77), frame_id=frame_id)  # fmt: skip
     msg.velocity = [1.5] * len(names) if with_velocity else []
     msg.effort = [-2.0] * len(names)
-    raw = ros_io.parse_joint_state(serialize_message(msg))
+    raw = messages.parse_joint_state(serialize_message(msg))
     assert raw.header == (msg.header.stamp, frame_id) and raw.name == names
     assert (list(raw.position), list(raw.velocity), list(raw.effort)) == (
         list(msg.position), list(msg.velocity), list(msg.effort))
     if names:
-        assert ros_io.parse_joint_command(raw, names) == ros_io.parse_joint_command(msg, names)
+        assert messages.parse_joint_command(raw, names) == messages.parse_joint_command(msg, names)
 
 
 def test_truncated_serialized_joint_states_are_rejected():
-    msg = ros_io.joint_state_msg({"eyes_tilt": 0.1}, stamp=ros_io.frame_stamp(3))
+    msg = messages.joint_state_msg({"eyes_tilt": 0.1}, stamp=messages.frame_stamp(3))
     data = serialize_message(msg)
     for cut in (0, 10, 30, 40):
-        with pytest.raises(ros_io.MessageFormatError, match="JointState"):
-            ros_io.parse_joint_state(data[:cut])
+        with pytest.raises(messages.MessageFormatError, match="JointState"):
+            messages.parse_joint_state(data[:cut])
 
 
 def _image(**fields):
@@ -135,8 +135,8 @@ def _image(**fields):
     ],
 )
 def test_malformed_images_are_rejected_with_reason(fields, kwargs, reason):
-    with pytest.raises(ros_io.MessageFormatError) as err:
-        ros_io.image_to_array(_image(**fields), **kwargs)
+    with pytest.raises(messages.MessageFormatError) as err:
+        messages.image_to_array(_image(**fields), **kwargs)
     assert reason in str(err.value)
 
 
@@ -146,22 +146,22 @@ def test_malformed_images_are_rejected_with_reason(fields, kwargs, reason):
 )
 def test_unsupported_arrays_are_rejected(pixels, reason):
     with pytest.raises(ValueError, match=reason):
-        ros_io.array_to_image(pixels, stamp=Time())
+        messages.array_to_image(pixels, stamp=Time())
 
 
 @pytest.mark.parametrize("frame", [0, 1, 24, 25, 26, 123_456_789])
 def test_frame_stamps_are_exact(frame):
-    stamp = ros_io.frame_stamp(frame)
+    stamp = messages.frame_stamp(frame)
     assert stamp.nanosec < 1_000_000_000
-    assert ros_io.stamp_to_ns(stamp) == frame * 40_000_000
-    assert ros_io.stamp_to_frame(stamp) == frame
+    assert messages.stamp_to_ns(stamp) == frame * 40_000_000
+    assert messages.stamp_to_frame(stamp) == frame
 
 
 def test_off_grid_and_negative_frames_are_rejected():
-    with pytest.raises(ros_io.MessageFormatError, match="40 ms frame grid"):
-        ros_io.stamp_to_frame(Time(sec=0, nanosec=40_000_001))
+    with pytest.raises(messages.MessageFormatError, match="40 ms frame grid"):
+        messages.stamp_to_frame(Time(sec=0, nanosec=40_000_001))
     with pytest.raises(ValueError, match=">= 0"):
-        ros_io.frame_stamp(-1)
+        messages.frame_stamp(-1)
 
 
 def _command(names, positions):
@@ -169,9 +169,9 @@ def _command(names, positions):
 
 
 def test_joint_command_parses_subsets():
-    got = ros_io.parse_joint_command(_command(["eyes_vergence"], [0.1]), JOINTS)
+    got = messages.parse_joint_command(_command(["eyes_vergence"], [0.1]), JOINTS)
     assert got == {"eyes_vergence": pytest.approx(0.1)}
-    full = ros_io.parse_joint_command(_command(JOINTS[::-1], [3.0, 2.0, 1.0]), JOINTS)
+    full = messages.parse_joint_command(_command(JOINTS[::-1], [3.0, 2.0, 1.0]), JOINTS)
     assert full == {"eyes_vergence": 3.0, "eyes_version": 2.0, "eyes_tilt": 1.0}
 
 
@@ -188,26 +188,26 @@ def test_joint_command_parses_subsets():
     ],
 )
 def test_bad_joint_commands_are_rejected_with_reason(names, positions, reason):
-    with pytest.raises(ros_io.JointCommandError) as err:
-        ros_io.parse_joint_command(_command(names, positions), JOINTS)
+    with pytest.raises(messages.JointCommandError) as err:
+        messages.parse_joint_command(_command(names, positions), JOINTS)
     assert reason in str(err.value)
 
 
 def test_joint_state_msg_round_trip():
     out = JointState()
-    msg = ros_io.joint_state_msg(
-        {"eyes_tilt": 0.1, "eyes_vergence": -0.2}, stamp=ros_io.frame_stamp(3), out=out
+    msg = messages.joint_state_msg(
+        {"eyes_tilt": 0.1, "eyes_vergence": -0.2}, stamp=messages.frame_stamp(3), out=out
     )
     assert msg is out
     got = _wire(msg)
     assert list(got.name) == ["eyes_tilt", "eyes_vergence"]
     np.testing.assert_allclose(got.position, [0.1, -0.2])
-    assert ros_io.stamp_to_frame(got.header.stamp) == 3
+    assert messages.stamp_to_frame(got.header.stamp) == 3
 
 
 def test_camera_info_projects_like_k():
     K = np.array([[250.0, 0, 159.5], [0, 257.0, 119.5], [0, 0, 1]])
-    info = _wire(ros_io.camera_info_msg(K, width=320, height=240, frame_id="left_eye"))
+    info = _wire(messages.camera_info_msg(K, width=320, height=240, frame_id="left_eye"))
     P = np.asarray(info.p).reshape(3, 4)
     point = np.array([0.1, -0.05, 1.5])
     expected = K @ point
@@ -215,18 +215,18 @@ def test_camera_info_projects_like_k():
     np.testing.assert_allclose(projected[:2] / projected[2], expected[:2] / expected[2])
     assert (info.width, info.height, info.header.frame_id) == (320, 240, "left_eye")
     with pytest.raises(ValueError, match="3x3"):
-        ros_io.camera_info_msg(np.eye(4), width=1, height=1, frame_id="")
+        messages.camera_info_msg(np.eye(4), width=1, height=1, frame_id="")
 
 
 def test_header_stamp_reads_any_stamped_message():
     from geometry_msgs.msg import PointStamped
 
-    stamp = ros_io.frame_stamp(4321)
+    stamp = messages.frame_stamp(4321)
     point = PointStamped()
     point.header.stamp, point.header.frame_id = stamp, "left_eye"
-    joints = ros_io.joint_state_msg({"eyes_tilt": 0.5}, stamp=stamp)
-    image = ros_io.image_cdr(np.zeros((2, 2), np.uint8), stamp=stamp)
+    joints = messages.joint_state_msg({"eyes_tilt": 0.5}, stamp=stamp)
+    image = messages.image_cdr(np.zeros((2, 2), np.uint8), stamp=stamp)
     for data in (serialize_message(point), serialize_message(joints), image):
-        assert ros_io.header_stamp(data) == stamp
-    with pytest.raises(ros_io.MessageFormatError, match="with a header"):
-        ros_io.header_stamp(image[:9])
+        assert messages.header_stamp(data) == stamp
+    with pytest.raises(messages.MessageFormatError, match="with a header"):
+        messages.header_stamp(image[:9])

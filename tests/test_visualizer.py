@@ -49,7 +49,8 @@ from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import Image  # noqa: E402
 
 from aec_nodes.nodes.visualizer_node import VisualizerNode  # noqa: E402
-from aec_nodes.ros_io import FRAME_QOS, array_to_image, frame_stamp, stamp_to_frame  # noqa: E402
+from aec_wire.messages import array_to_image, frame_stamp, stamp_to_frame  # noqa: E402
+from aec_wire.qos import FRAME_QOS  # noqa: E402
 
 
 def _visualizer(executor, **params) -> VisualizerNode:

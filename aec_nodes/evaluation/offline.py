@@ -44,6 +44,7 @@ import numpy as np
 
 from aec_nodes.bagio import BagError, BagReader
 from aec_nodes.vergence_eval import EVAL_SEED
+from sim_head.textures import window_entropy
 
 __all__ = [
     "Checkpoint",
@@ -229,22 +230,6 @@ class Streams:
     last_saliency: tuple[int, np.ndarray] | None
     last_pair: tuple[int, np.ndarray, np.ndarray] | None
     topics: dict[str, int]
-
-
-def window_entropy(image: np.ndarray, size: int = 55) -> float:
-    """Entropy (Eq. 22, bits) of the grey levels in the central ``size`` x ``size`` window.
-
-    Parameters
-    ----------
-    image : (H, W) uint8 with H, W >= size.
-    """
-    img = np.asarray(image)
-    if img.ndim != 2 or img.dtype != np.uint8 or min(img.shape) < size:
-        raise ValueError(f"expected a uint8 (H, W) image of at least {size} px, got {img.dtype} {img.shape}")
-    r0, c0 = (img.shape[0] - size) // 2, (img.shape[1] - size) // 2
-    counts = np.bincount(img[r0 : r0 + size, c0 : c0 + size].ravel(), minlength=256)
-    p = counts[counts > 0] / float(size * size)
-    return float(-(p * np.log2(p)).sum())
 
 
 def vergence_demand(

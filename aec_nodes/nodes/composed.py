@@ -24,7 +24,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from aec_nodes.nodes.common import init_stoppable, spin_events
+from aec_wire.spin import init_stoppable, spin_events
 from aec_nodes.tools.launch import GraphError, GraphSpec, load_graph
 
 __all__ = ["build_nodes", "main"]

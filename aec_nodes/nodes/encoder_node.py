@@ -26,23 +26,18 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image
 
 from aec_nodes.agent import AecEncoder, AgentConfig
-from aec_nodes.nodes.common import (
-    spin_node,
-    Checkpointer,
-    LearnerConfig,
-    StampJoiner,
-    declare_config,
-    load_initial,
-    param,
-)
-from aec_nodes.ros_io import (
-    FRAME_QOS,
+from aec_nodes.nodes.common import Checkpointer, LearnerConfig, load_initial
+from aec_wire.params import declare_config, param
+from aec_wire.spin import spin_node
+from aec_wire.stamp_joiner import StampJoiner
+from aec_wire.messages import (
     MessageFormatError,
     image_cdr,
     image_to_array,
     parse_image,
     stamp_to_frame,
 )
+from aec_wire.qos import FRAME_QOS
 from aec_nodes.saliency import VARIANTS, feature_subset, response_maps
 from aec_nodes.state import rng_state, set_rng_state
 

@@ -42,10 +42,10 @@ from rclpy.task import Future
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_srvs.srv import Trigger
 
-from aec_nodes.nodes.common import StampJoiner, declare_config, param, spin_node
-from aec_nodes.ros_io import (
-    COMMAND_QOS,
-    FRAME_QOS,
+from aec_wire.params import declare_config, param
+from aec_wire.spin import spin_node
+from aec_wire.stamp_joiner import StampJoiner
+from aec_wire.messages import (
     MessageFormatError,
     image_to_array,
     joint_state_msg,
@@ -53,6 +53,7 @@ from aec_nodes.ros_io import (
     parse_joint_state,
     stamp_to_frame,
 )
+from aec_wire.qos import COMMAND_QOS, FRAME_QOS
 from aec_nodes.saccades import (
     GazeLimits,
     InhibitionOfReturn,

@@ -21,9 +21,9 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import Image
 
-from aec_nodes.nodes.common import declare_config, param, spin_node
-from aec_nodes.ros_io import (
-    FRAME_QOS,
+from aec_wire.params import declare_config, param
+from aec_wire.spin import spin_node
+from aec_wire.messages import (
     MessageFormatError,
     RawImage,
     image_cdr,
@@ -31,6 +31,7 @@ from aec_nodes.ros_io import (
     parse_image,
     stamp_to_frame,
 )
+from aec_wire.qos import FRAME_QOS
 from aec_nodes.saliency import KINDS, VARIANTS, SaliencyConfig, make_saliency
 
 __all__ = ["SaliencyNodeConfig", "SaliencyNode", "main"]

@@ -20,19 +20,12 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState
 
 from aec_nodes.agent import AgentConfig, VergencePolicy
-from aec_nodes.nodes.common import (
-    spin_node,
-    Checkpointer,
-    LearnerConfig,
-    StampJoiner,
-    declare_config,
-    load_initial,
-    param,
-)
+from aec_nodes.nodes.common import Checkpointer, LearnerConfig, load_initial
+from aec_wire.params import declare_config, param
+from aec_wire.spin import spin_node
+from aec_wire.stamp_joiner import StampJoiner
 from aec_nodes.training import HEAD_VERGENCE_LIMITS_DEG
-from aec_nodes.ros_io import (
-    COMMAND_QOS,
-    FRAME_QOS,
+from aec_wire.messages import (
     MessageFormatError,
     image_cdr,
     image_to_array,
@@ -41,6 +34,7 @@ from aec_nodes.ros_io import (
     parse_joint_state,
     stamp_to_frame,
 )
+from aec_wire.qos import COMMAND_QOS, FRAME_QOS
 
 __all__ = ["VergencePolicyConfig", "VergencePolicyNode", "main"]
 

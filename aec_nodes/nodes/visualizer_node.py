@@ -25,8 +25,11 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image
 
 from aec_nodes.evaluation.visual import anaglyph, saliency_image
-from aec_nodes.nodes.common import StampJoiner, declare_config, param, spin_node
-from aec_nodes.ros_io import FRAME_QOS, MessageFormatError, image_to_array, stamp_to_frame
+from aec_wire.params import declare_config, param
+from aec_wire.spin import spin_node
+from aec_wire.stamp_joiner import StampJoiner
+from aec_wire.messages import MessageFormatError, image_to_array, stamp_to_frame
+from aec_wire.qos import FRAME_QOS
 
 __all__ = ["VisualizerConfig", "VisualizerNode", "main", "rgb_image"]
 

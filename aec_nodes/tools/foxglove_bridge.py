@@ -32,15 +32,17 @@ from foxglove.messages import RawImage, Timestamp
 from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState
 
-from aec_nodes.nodes.common import StampJoiner, declare_config, param, spin_node
-from aec_nodes.ros_io import (
+from aec_wire.params import declare_config, param
+from aec_wire.spin import spin_node
+from aec_wire.stamp_joiner import StampJoiner
+from aec_wire.messages import (
     FRAME_PERIOD_NS,
-    FRAME_QOS,
     MessageFormatError,
     image_to_array,
     stamp_to_frame,
     stamp_to_ns,
 )
+from aec_wire.qos import FRAME_QOS
 
 __all__ = [
     "DEFAULT_IMAGE_TOPICS",

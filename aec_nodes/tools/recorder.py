@@ -52,7 +52,7 @@ from rosbags.interfaces import (
 )
 
 from aec_nodes.bagio import BagError, BagWriter
-from aec_nodes.nodes.common import init_stoppable, spin_events
+from aec_wire.spin import init_stoppable, spin_events
 
 __all__ = [
     "Recorder",

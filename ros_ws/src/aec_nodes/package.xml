@@ -19,6 +19,11 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <!-- the wire layer (messages, QoS, parameters, spinning) and the simulator the in-process
+       driver, the rigs and the offline evaluation use -->
+  <exec_depend>aec_wire</exec_depend>
+  <exec_depend>sim_head</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

@@ -18,8 +18,8 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
-  <!-- aec_nodes provides aec_nodes.ros_io, the message conversions the head node uses. -->
-  <exec_depend>aec_nodes</exec_depend>
+  <!-- aec_wire: the message conversions, QoS, parameter and spin helpers the head node uses. -->
+  <exec_depend>aec_wire</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

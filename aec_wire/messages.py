@@ -1,7 +1,8 @@
-"""Message <-> ndarray conversions and QoS profiles shared by every node of the graph.
+"""Message <-> ndarray conversions shared by every node of the graph (no rclpy: only the message
+types; the QoS profiles are in :mod:`aec_wire.qos`).
 
 Nodes never share memory, so every array crosses the graph as a standard message; this module
-is the one place that knows how (SPEC 8, README topic table). Conversions validate what they
+is the one place that knows how (see the README topic table). Conversions validate what they
 receive (encoding, size, row step, joint names, finite values) and raise ``ValueError``
 subclasses with "expected ..., got ..." messages, so a callback can log the reason and drop the
 message instead of crashing. Received images are returned as zero-copy views of the message
@@ -27,15 +28,10 @@ from typing import NamedTuple
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image, JointState
 
 __all__ = [
-    "CLOCK_QOS",
-    "COMMAND_QOS",
     "FRAME_PERIOD_NS",
-    "FRAME_QOS",
-    "LATCHED_QOS",
     "JointCommandError",
     "MessageFormatError",
     "RawImage",
@@ -57,27 +53,6 @@ __all__ = [
 FRAME_PERIOD_NS = 40_000_000
 """One frame of simulated time (40 ms, 25 fps) in integer nanoseconds, so stamps are exact."""
 
-
-def _reliable(depth: int, durability: DurabilityPolicy = DurabilityPolicy.VOLATILE) -> QoSProfile:
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=durability,
-    )
-
-
-# Per-frame data (images, joint states, ground truth, derived arrays): reliable, because a lost
-# frame stalls lock-step training; keep-last 5 so that in real-time mode a briefly slow
-# subscriber lags a few frames instead of blocking the publisher (lock-step has one in flight).
-FRAME_QOS = _reliable(5)
-# Commands: reliable with room for every commander's answer to a few frames, so none is lost.
-COMMAND_QOS = _reliable(10)
-# /clock: reliable publisher (compatible with rclpy's best-effort time-source subscription and
-# with reliable recorders).
-CLOCK_QOS = _reliable(10)
-# State that changes rarely (/head/scene): late joiners get the current value.
-LATCHED_QOS = _reliable(1, DurabilityPolicy.TRANSIENT_LOCAL)
 
 _ENCODINGS: dict[str, np.dtype] = {"mono8": np.dtype(np.uint8), "32FC1": np.dtype(np.float32)}
 _HOST_BIG_ENDIAN = sys.byteorder == "big"

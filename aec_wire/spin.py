@@ -1,0 +1,79 @@
+"""Process start-up and spinning for every node process: signals, rclpy init, the events executor."""
+
+from __future__ import annotations
+
+import signal
+import threading
+from collections.abc import Callable
+from typing import Any
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental.events_executor import EventsExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+__all__ = ["init_stoppable", "spin_events", "spin_node"]
+
+
+def init_stoppable(args: list[str] | None = None) -> threading.Event:
+    """``rclpy.init`` for a node process whose Ctrl-C and SIGTERM set the returned event.
+
+    rclpy's own handler raises KeyboardInterrupt inside whatever callback runs (in lock-step
+    nearly always one), which the executor logs as a FATAL callback error with a traceback on
+    every stop; :func:`spin_events` checks the event between callbacks instead. The first signal
+    restores the default handlers, so a second Ctrl-C ends a process stuck in start-up or
+    shutdown. Call it from the main thread (Python installs signal handlers only there).
+    """
+    stop = threading.Event()
+
+    def on_signal(*_: Any) -> None:
+        stop.set()
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, on_signal)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    return stop
+
+
+def spin_events(*nodes: Node, stop: threading.Event | None = None) -> None:
+    """Spin ``nodes`` on one rclpy C++ ``EventsExecutor`` until their context shuts down or
+    ``stop`` is set.
+
+    The Python ``SingleThreadedExecutor`` rebuilds its wait set on every spin: measured in the
+    lock-step graph, the events executor halves the policy, scheduler and saliency processes'
+    CPU per frame (3.6 -> 1.7, 2.6 -> 1.2, 1.2 -> 0.7 ms). ``spin_once`` in a loop, because
+    ``EventsExecutor.spin()`` of this rclpy build dispatches nothing and ignores shutdown.
+    """
+    context = nodes[0].context
+    executor = EventsExecutor(context=context)
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        while context.ok() and not (stop is not None and stop.is_set()):
+            try:
+                executor.spin_once(timeout_sec=0.1)
+            except RuntimeError:  # rclpy's RCLError, e.g. "publisher's context is invalid"
+                if context.ok():
+                    raise
+                # the context was shut down while a callback was publishing: a clean stop
+    finally:
+        for node in nodes:
+            executor.remove_node(node)
+
+
+def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> None:
+    """The standard node ``main``: init, spin until Ctrl-C/SIGTERM, destroy, shut down."""
+    stop = init_stoppable(args)
+    node = None
+    try:
+        node = factory()
+        spin_events(node, stop=stop)
+    except ExternalShutdownException:
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
