@@ -6,7 +6,7 @@ Prints ``name: value`` lines:
   feature scaler and one NAC step (update + action), patches given (issue target <= 3 ms);
 - ``patches_ms_median``: the three-scale patch extraction of one 320x240 pair;
 - ``frame_ms_median``: both together (``AecAgent.step``);
-- ``saliency_ms_median`` and ``fig4_cc_25_features`` from ``aec_nodes.bench_saliency.figures()``
+- ``saliency_ms_median`` and ``fig4_cc_25_features`` from ``aec_nodes.evaluation.fig4.figures()``
   when that module exists.
 
 BLAS runs single-threaded (set before numpy loads): these matrices are small and the machine's
@@ -21,7 +21,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
-import importlib.util  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -41,7 +40,7 @@ def _median_ms(fn, n: int) -> float:
 def timings(n_frames: int = 200, seed: int = 0) -> dict[str, float]:
     """Median per-frame times (ms) on a synthetic 1/f stereo stream, after a warm-up."""
     from aec_nodes.agent import AecAgent
-    from aec_nodes.bench_learning import SyntheticPlaneRig
+    from aec_nodes.rigs import SyntheticPlaneRig
     from aec_nodes.patches import vergence_patches
 
     rig = SyntheticPlaneRig(seed=seed, n_train=4, n_test=1)
@@ -88,11 +87,10 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     for k, v in timings(args.frames, args.seed).items():
         print(f"{k}: {v:.3f}")
-    if importlib.util.find_spec("aec_nodes.bench_saliency") is not None:
-        from aec_nodes.bench_saliency import figures
+    from aec_nodes.evaluation.fig4 import figures
 
-        for k, v in figures(seed=args.seed).items():
-            print(f"{k}: {v:.3f}")
+    for k, v in figures(seed=args.seed).items():
+        print(f"{k}: {v:.3f}")
     return 0
 
 

@@ -157,7 +157,9 @@ def bench_graph(graph: GraphSpec, *, composed: bool, warmup: int, frames: int
 
 def bench_in_process(saccades: str, seed: int, *, warmup: int, frames: int) -> float:
     """Frames/s of the in-process driver on the same schedule (no ROS)."""
-    from aec_nodes.training import SaccadeChooser, Trainer, TrainingConfig, default_agent, make_rig
+    from aec_nodes.rigs import make_rig
+    from aec_nodes.saccade_policy import SaccadeChooser
+    from aec_nodes.training import Trainer, TrainingConfig, default_agent
 
     rig = make_rig("head", seed=seed)
     trainer = Trainer(

@@ -112,7 +112,7 @@ def evaluate_checkpoint(
     """Vergence RMSE (and its unit) of an encoder + policy checkpoint pair, in-process sim."""
     from aec_nodes.agent import AecAgent
     from aec_nodes.state import load_state
-    from aec_nodes.training import make_rig
+    from aec_nodes.rigs import make_rig
     from aec_nodes.vergence_eval import evaluate_vergence
 
     agent = AecAgent(seed=seed)

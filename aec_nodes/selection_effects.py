@@ -78,7 +78,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _policies(text: str) -> list[str]:
-    from aec_nodes.training import SACCADE_KINDS
+    from aec_nodes.saccade_policy import SACCADE_KINDS
 
     kinds = [k.strip() for k in text.split(",") if k.strip()]
     bad = [k for k in kinds if k not in SACCADE_KINDS]
@@ -92,7 +92,7 @@ def _rig(env: str, seed: int, world: str | None) -> Any:
     it yet, the named world's rig keywords from ``sim_head.worlds``)."""
     import inspect
 
-    from aec_nodes.training import make_rig
+    from aec_nodes.rigs import make_rig
 
     if world is None:
         return make_rig(env, seed)
@@ -108,7 +108,8 @@ def _rig(env: str, seed: int, world: str | None) -> Any:
 def _train(rig: Any, a: argparse.Namespace) -> Any:
     """An agent trained ``a.frames`` frames on ``rig`` (no Fig. 5 evaluation)."""
     from aec_nodes.agent import AecAgent, AgentConfig
-    from aec_nodes.training import SaccadeChooser, Trainer, TrainingConfig
+    from aec_nodes.saccade_policy import SaccadeChooser
+    from aec_nodes.training import Trainer, TrainingConfig
 
     agent = AecAgent(AgentConfig(), seed=a.seed)
     chooser = SaccadeChooser(a.train_saccades, np.random.default_rng([a.seed, 1]), rig=rig)

@@ -21,6 +21,8 @@ from typing import Any, TextIO
 import numpy as np
 
 from aec_nodes.agent import AecAgent, AgentConfig
+from aec_nodes.saccade_policy import SACCADE_KINDS, SaccadeChooser
+from aec_nodes.stereo_rig import StereoRig
 from aec_nodes.vergence_eval import EVAL_SEED, VergenceEvaluation, evaluate_vergence
 
 __all__ = [
@@ -30,20 +32,9 @@ __all__ = [
     "Checkpoint",
     "FrameRecord",
     "Trainer",
-    "make_rig",
+    "default_agent",
 ]
 
-SACCADE_KINDS = ("random", "itti", "aim", "gbaim", "lbaim")
-# The generated pairs' true disparities are 14 px (background, 2.5 m) to ~70 px (planes at
-# 0.5 m); the Fig. 5 test starts +-20 px from them. A margin of ~20 px on either side, like
-# the head's range, keeps an untrained policy near inputs that carry a disparity signal.
-PAIRS_SHIFT_LIMITS = (-8, 90)
-# The scenes' depths (0.4-2 m) need 1.95-9.7 deg of vergence and the Fig. 5 test starts at
-# 0-10 deg. The iCub joint allows 0-50 deg, but an untrained policy random-walks ~1.6 deg per
-# frame and within 1000 frames spent 85 % of them beyond 8 deg of error, past the coarse
-# scale's capture range (~6 deg), where no input carries a disparity signal (measured). The
-# learning rigs therefore verge within this range (an eye "near point" of 0.24 m).
-HEAD_VERGENCE_LIMITS_DEG = (0.0, 16.0)
 
 
 @dataclass(frozen=True)
@@ -107,107 +98,6 @@ class TrainingConfig:
                        for k in range(self.n_checkpoints + 1)})
 
 
-class SaccadeChooser:
-    """Next fixation from a saccade policy: saliency (``aec_nodes.saliency``) x IOR, sampled
-    among the pixels the rig can reach (:func:`aec_nodes.saccades.saccade_step`, the step the
-    saccade scheduler node takes too).
-
-    Parameters
-    ----------
-    kind : "random" (uniform target over the reachable image) or a
-        :data:`aec_nodes.saliency.KINDS` kind.
-    rng : generator for feature subsets and target sampling.
-    saliency_config : ``aec_nodes.saliency.SaliencyConfig`` (variant, n_features, ...).
-    rig : the rig the targets are for, read at every choice for where a saccade can land:
-        a head (``pose``, ``camera.K``, ``config.limits``: the joint limits), a stereo-pair rig
-        (``pair``, ``fixation``, ``shift``: where its windows fit) or None / any other rig (no
-        restriction, as before). Without it targets beyond the limits are clamped by the rig
-        and land elsewhere than the saliency chose.
-
-    Attributes
-    ----------
-    saccades_, clamps_ : saccades chosen, and how many of them the rig will clamp (a target
-        beyond its limits; 0 with a known rig unless nothing was reachable).
-    last_map_, last_weights_ : (H, W) the last saliency map and the distribution the target
-        was drawn from (Eq. 19 on the reachable pixels).
-    last_reachable_ : (H, W) bool, the reachable pixels of the last choice (None: all).
-    """
-
-    def __init__(self, kind: str, rng: np.random.Generator, saliency_config: Any = None, *,
-                 rig: Any = None) -> None:
-        if kind not in SACCADE_KINDS:
-            raise ValueError(f"expected a saccade policy in {SACCADE_KINDS}, got {kind!r}")
-        from aec_nodes.saccades import InhibitionOfReturn
-        from aec_nodes.saliency import SaliencyConfig, make_saliency
-
-        self.kind = kind
-        self.rng = rng
-        self.config = saliency_config or SaliencyConfig()
-        self.saliency = make_saliency(kind, self.config)
-        self.ior = InhibitionOfReturn()
-        self.rig = rig
-        self.saccades_ = 0
-        self.clamps_ = 0
-        self.last_map_: np.ndarray | None = None
-        self.last_weights_: np.ndarray | None = None
-        self.last_reachable_: np.ndarray | None = None
-
-    @property
-    def needs_images(self) -> bool:
-        """Whether :meth:`choose` looks at the images at all (random does not)."""
-        return self.kind != "random"
-
-    def reset(self) -> None:
-        """New scene: forget the inhibited fixations."""
-        self.ior.reset()
-
-    def reachable(self, shape: tuple[int, int]) -> np.ndarray | None:
-        """(H, W) bool: the pixels of the current left image a saccade of ``rig`` reaches
-        without clamping; None without a rig of a known kind."""
-        from aec_nodes.saccades import GazeLimits, box_mask, reachable_mask
-
-        rig = self.rig
-        if hasattr(rig, "camera") and hasattr(rig, "pose"):  # sim_head.head.HeadSimulator
-            p, lim = rig.pose, rig.config.limits
-            return reachable_mask(shape, rig.camera.K, (p.tilt, p.version, p.vergence),
-                                  GazeLimits(tilt=lim.tilt, version=lim.version))
-        if hasattr(rig, "pair") and hasattr(rig, "fixation"):  # sim_head.stereo_pairs
-            # saccade_to_pixel moves the fixation by (u - W // 2, v - H // 2) and clamps it
-            # into this box, where both eyes' coarse windows fit at the current shift
-            x_lo, x_hi, y_lo, y_hi = rig._fixation_box(rig.pair, rig.shift, rig.shift)
-            fx, fy = rig.fixation
-            h, w = shape
-            return box_mask(shape, (y_lo - fy + h // 2, y_hi - fy + h // 2),
-                            (x_lo - fx + w // 2, x_hi - fx + w // 2))
-        return None
-
-    def choose(self, left: np.ndarray, right: np.ndarray,
-               coarse_bases: np.ndarray) -> tuple[float, float]:
-        """Target pixel (u, v) in the current left image; updates the IOR memory.
-
-        Parameters
-        ----------
-        left, right : (H, W) current eye images (fixation at the centre).
-        coarse_bases : (N, 200, 2) the encoder's coarse bases (BAIM response maps).
-        """
-        from aec_nodes.saccades import saccade_step
-        from aec_nodes.saliency import feature_subset, response_maps
-
-        h, w = left.shape
-        centre = (h // 2, w // 2)
-        maps = None
-        if self.kind in ("gbaim", "lbaim"):
-            subset = feature_subset(coarse_bases.shape[0], self.config.n_features, self.rng)
-            maps = response_maps(left, right, coarse_bases[subset], self.config.variant)
-        sal = self.saliency(left=left, right=right, maps=maps, fixation=centre, rng=self.rng)
-        reach = self.reachable(sal.shape)
-        target = saccade_step(sal, self.ior, self.rng, centre=centre, reachable=reach)
-        self.saccades_ += 1
-        self.clamps_ += bool(reach is not None and not reach[target.row, target.col])
-        self.last_map_, self.last_weights_, self.last_reachable_ = sal, target.weights, reach
-        return float(target.col), float(target.row)
-
-
 class FrameRecord:
     """One training frame, for logs and curves (slots to stay cheap)."""
 
@@ -244,7 +134,7 @@ class Trainer:
     log : stream for progress lines (None = silent).
     """
 
-    rig: Any
+    rig: StereoRig
     agent: AecAgent
     config: TrainingConfig = field(default_factory=TrainingConfig)
     saccades: SaccadeChooser | None = None
@@ -352,54 +242,6 @@ class Trainer:
         print(f"frames {self.frame_} fps {fps:.0f} reward {np.mean(rewards):.4f} "
               f"train_rmse_100fix {train_rmse:.3f} last_rmse {last:.3f}",
               file=self.log, flush=True)
-
-
-def make_rig(env: str, seed: int = 0, *, world: str | None = None,
-             test_max_disparity_spread: float | None = None, **kwargs: Any) -> Any:
-    """A ``StereoRig`` by name: "head" (``sim_head.head.HeadSimulator``), "pairs"
-    (``StereoPairSimulator`` over rendered Tsukuba-like pairs) or "synthetic"
-    (:class:`aec_nodes.bench_learning.SyntheticPlaneRig`, no simulator needed).
-
-    ``world`` (head and pairs): a world of ``sim_head.worlds`` (e.g. "head_natural"), whose
-    keywords are added to ``kwargs`` (a keyword of both is an error); None = the rig's
-    defaults, which are the control worlds. ``test_max_disparity_spread`` (pairs only): test
-    fixations only where the fixated surface fills the fine window
-    (``StereoPairConfig.test_max_disparity_spread``); None = the paper's protocol. ``kwargs`` go
-    to the rig (synthetic), the pair source (pairs) or ``HeadConfig``.
-    """
-    if test_max_disparity_spread is not None and env != "pairs":
-        raise ValueError(f"expected test_max_disparity_spread only for env 'pairs', got env {env!r}")
-    if world is not None:
-        from sim_head.worlds import get_world
-
-        world_kwargs = get_world(world, env).rig_kwargs()
-        both = sorted(set(world_kwargs) & set(kwargs))
-        if both:
-            raise ValueError(f"expected either world {world!r} or the keywords {both}, got both")
-        kwargs = {**world_kwargs, **kwargs}
-    if env == "synthetic":
-        from aec_nodes.bench_learning import SyntheticPlaneRig
-
-        return SyntheticPlaneRig(seed=seed, **kwargs)
-    if env == "pairs":
-        from sim_head.pairs_dataset import TsukubaLikePairs
-        from sim_head.stereo_pairs import StereoPairConfig, StereoPairSimulator
-
-        # A vergence range like the head's (PAIRS_SHIFT_LIMITS): with the rig's wide default a
-        # random initial policy spends most frames with the right window off the pair, where no
-        # input carries a disparity signal.
-        rig_cfg = StereoPairConfig(shift_limits=PAIRS_SHIFT_LIMITS,
-                                   test_max_disparity_spread=test_max_disparity_spread)
-        return StereoPairSimulator(TsukubaLikePairs(seed=seed, **kwargs), rig_cfg, seed=seed)
-    if env == "head":
-        from sim_head.head import HeadConfig, HeadSimulator
-        from sim_head.kinematics import JointLimits
-
-        if "limits" not in kwargs:
-            lo, hi = (math.radians(v) for v in HEAD_VERGENCE_LIMITS_DEG)
-            kwargs["limits"] = JointLimits(vergence=(lo, hi))
-        return HeadSimulator(HeadConfig(**kwargs), seed=seed)
-    raise ValueError(f"expected env 'head', 'pairs' or 'synthetic', got {env!r}")
 
 
 def default_agent(seed: int = 0, **config: Any) -> AecAgent:

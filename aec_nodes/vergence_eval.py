@@ -233,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"expected distinct --eval-seeds, got {a.eval_seeds}")
     from aec_nodes.agent import AecAgent
     from aec_nodes.state import StateFormatError, load_state
-    from aec_nodes.training import make_rig
+    from aec_nodes.rigs import make_rig
 
     try:
         agent = AecAgent.from_state(load_state(a.agent))

@@ -33,6 +33,7 @@ __all__ = [
     "HeadPose",
     "JointLimits",
     "DEFAULT_LIMITS",
+    "HEAD_VERGENCE_LIMITS_DEG",
     "eye_yaws",
     "clamp_pose",
     "eye_rotation",
@@ -128,6 +129,13 @@ class JointLimits:
 
 
 DEFAULT_LIMITS = JointLimits()
+# The scenes' depths (0.4-2 m) need 1.95-9.7 deg of vergence and the Fig. 5 test starts at
+# 0-10 deg. The iCub joint allows 0-50 deg, but an untrained policy random-walks ~1.6 deg per
+# frame and within 1000 frames spent 85 % of them beyond 8 deg of error, past the coarse
+# scale's capture range (~6 deg), where no input carries a disparity signal (measured). The
+# learning rigs (aec_nodes.rigs, the vergence policy node) therefore verge within this range
+# (an eye "near point" of 0.24 m).
+HEAD_VERGENCE_LIMITS_DEG = (0.0, 16.0)
 
 
 def eye_yaws(version: float, vergence: float) -> tuple[float, float]:

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from aec_nodes.agent import REWARDS, AecAgent, AgentConfig, VergencePolicy
-from aec_nodes.bench_learning import SyntheticPlaneRig
+from aec_nodes.rigs import SyntheticPlaneRig
 from aec_nodes.gassom import GassomConfig
 from aec_nodes.nac import NacConfig
 from aec_nodes.state import StateFormatError, load_state, save_state

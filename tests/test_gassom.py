@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from aec_nodes.bench_learning import pink_texture
+from aec_nodes.rigs import pink_texture
 from aec_nodes.gassom import Gassom, GassomConfig
 from aec_nodes.patches import image_patches, normalise_patches
 

@@ -22,7 +22,7 @@ from aec_nodes.saccades import (
     saccade_step,
     sampling_entropy_ratio,
 )
-from aec_nodes.training import SaccadeChooser
+from aec_nodes.saccade_policy import SaccadeChooser
 from sim_head.head import HeadConfig, HeadSimulator
 from sim_head.kinematics import HeadPose, gimbal_angles
 

@@ -7,18 +7,14 @@ import numpy as np
 import pytest
 
 from aec_nodes.agent import AecAgent, AgentConfig
-from aec_nodes.bench_learning import (
-    SyntheticPlaneRig,
-    compare,
-    group_by_seed,
-    main,
-    read_curve,
-    summarize,
-)
+from aec_nodes.bench_learning import main
 from aec_nodes.gassom import GassomConfig
+from aec_nodes.learning_curves import compare, group_by_seed, read_curve, summarize
 from aec_nodes.nac import NacConfig
 from aec_nodes.state import load_state
-from aec_nodes.training import SaccadeChooser, Trainer, TrainingConfig
+from aec_nodes.rigs import SyntheticPlaneRig
+from aec_nodes.saccade_policy import SaccadeChooser
+from aec_nodes.training import Trainer, TrainingConfig
 from aec_nodes.vergence_eval import evaluate_vergence
 
 SMALL = AgentConfig(gassom=GassomConfig(n_subspaces=16, map_shape=(4, 4)),
@@ -319,7 +315,7 @@ def test_synthetic_rig_and_stereo_pairs_agree_on_the_disparity_sign(r):
     from sim_head.pairs_dataset import InMemoryPairs, StereoPair
     from sim_head.stereo_pairs import StereoPairConfig, StereoPairSimulator
 
-    from aec_nodes.bench_learning import pink_texture
+    from aec_nodes.rigs import pink_texture
 
     d = 12  # the pair's constant true disparity: right image column x - d shows left column x
     tex = pink_texture((480, 700), np.random.default_rng(0))
@@ -339,7 +335,8 @@ def test_synthetic_rig_and_stereo_pairs_agree_on_the_disparity_sign(r):
 def test_head_learning_rig_verges_within_the_training_range():
     import math
 
-    from aec_nodes.training import HEAD_VERGENCE_LIMITS_DEG, make_rig
+    from aec_nodes.rigs import make_rig
+    from sim_head.kinematics import HEAD_VERGENCE_LIMITS_DEG
 
     rig = make_rig("head", seed=0)
     try:
@@ -360,7 +357,7 @@ def test_head_learning_rig_verges_within_the_training_range():
 
 
 def test_pairs_learning_rig_keeps_test_conditions_unclamped():
-    from aec_nodes.training import PAIRS_SHIFT_LIMITS, make_rig
+    from aec_nodes.rigs import PAIRS_SHIFT_LIMITS, make_rig
 
     rig = make_rig("pairs", seed=0, n_train=2, n_test=2)
     assert rig.config.shift_limits == PAIRS_SHIFT_LIMITS
@@ -381,7 +378,7 @@ def test_pairs_learning_rig_keeps_test_conditions_unclamped():
 
 
 def test_make_rig_one_surface_test_only_for_pairs():
-    from aec_nodes.training import make_rig
+    from aec_nodes.rigs import make_rig
 
     with pytest.raises(ValueError, match="only for env 'pairs'"):
         make_rig("synthetic", test_max_disparity_spread=1.0)
@@ -393,8 +390,8 @@ def test_bench_learning_pairs_planes_sets_the_clutter_of_the_generated_pairs(tmp
                                                                           monkeypatch):
     """``--pairs-planes 0`` leaves only the background (one disparity in every pixel), for the
     training rig and the one-surface test rig alike."""
-    import aec_nodes.training as training
-    from aec_nodes.bench_learning import pairs_rig_kwargs
+    import aec_nodes.rigs as rigs
+    from aec_nodes.rigs import pairs_rig_kwargs
     from sim_head.pairs_dataset import TsukubaLikePairs
 
     pairs = {n: TsukubaLikePairs(n_train=1, n_test=0, **pairs_rig_kwargs(n)) for n in (0, 16)}
@@ -408,8 +405,8 @@ def test_bench_learning_pairs_planes_sets_the_clutter_of_the_generated_pairs(tmp
         made.append(kwargs["config"].scene.n_planes)
         return make_rig(env, seed, n_train=2, n_test=2, **kwargs)
 
-    make_rig = training.make_rig
-    monkeypatch.setattr(training, "make_rig", small_pairs_rig)
+    make_rig = rigs.make_rig
+    monkeypatch.setattr(rigs, "make_rig", small_pairs_rig)
     main(["--env", "pairs", "--pairs-planes", "0", "--frames", "10", "--checkpoints", "1",
           "--eval-conditions", "2", "--final-eval-conditions", "2", "--progress-every", "0",
           "--out", str(tmp_path)])

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from aec_nodes.agent import AecAgent, AgentConfig
-from aec_nodes.bench_learning import SyntheticPlaneRig
+from aec_nodes.rigs import SyntheticPlaneRig
 from aec_nodes.gassom import GassomConfig
 from aec_nodes.nac import NacConfig
 from aec_nodes.vergence_eval import evaluate_vergence

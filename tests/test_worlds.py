@@ -156,7 +156,7 @@ def test_natural_worlds_spread_the_window_entropy(natural, control):
 
 
 def test_head_natural_fixations_within_the_learning_vergence_range():
-    from aec_nodes.training import HEAD_VERGENCE_LIMITS_DEG
+    from sim_head.kinematics import HEAD_VERGENCE_LIMITS_DEG
 
     samples = sample_fixations("head_natural", 30, seed=2, per_scene=5)
     disp = np.array([s.disparity for s in samples])
@@ -188,7 +188,7 @@ def test_world_stats_cli_bad_input(tmp_path, args):
 
 
 def test_make_rig_world():
-    from aec_nodes.training import make_rig
+    from aec_nodes.rigs import make_rig
 
     rig = make_rig("pairs", seed=0, world="pairs_natural", n_train=1, n_test=1)
     assert isinstance(rig.source.config.scene, RoomConfig)

@@ -23,7 +23,7 @@ Where each figure's numbers come from (README topic table for the layouts):
   the same expectation under the uniform map, i.e. the random policy on the same images.
 - Fig. 12: per fixation, (E_start - E_end) / E_start from ``/aec/reward`` at its first and last
   frame, and the trailing running mean over ``running_window`` fixations (paper: 3000).
-- Fig. 4: :func:`aec_nodes.bench_saliency.fig4_curve` with the final encoder checkpoint's coarse
+- Fig. 4: :func:`aec_nodes.evaluation.fig4.fig4_curve` with the final encoder checkpoint's coarse
   bases, on the centre windows of the rendered Tsukuba-like test pairs (as the benchmark).
 - Fig. 5: :mod:`aec_nodes.vergence_eval` on every checkpoint pair (encoder + vergence policy).
 - Fig. 6: the final checkpoint's greedy action probabilities vs. input disparity on the test
@@ -839,7 +839,7 @@ def fig4_cc(paths: RunPaths, cfg: EvalConfig) -> FigureData:
         "fig4_cc", "Saliency from feature subsets (Fig. 4)",
         "Mean correlation coefficient (95% CI) between the LBAIM saliency map from k random coarse "
         "features and the map from all of them, with the final encoder checkpoint's bases, on "
-        "the Tsukuba-like test pairs (aec_nodes.bench_saliency).",
+        "the Tsukuba-like test pairs (aec_nodes.evaluation.fig4).",
     )  # fmt: skip
     for cp in reversed(paths.checkpoints):
         parts = cp.parts()
@@ -848,7 +848,7 @@ def fig4_cc(paths: RunPaths, cfg: EvalConfig) -> FigureData:
     else:
         fig.skipped = "no checkpoint with an encoder state in the run"
         return fig
-    from aec_nodes.bench_saliency import fig4_curve
+    from aec_nodes.evaluation.fig4 import fig4_curve
 
     bases = _agent({"encoder": parts["encoder"]}).encoder.coarse_bases
     ks = np.union1d(np.round(np.geomspace(1, len(bases), 12)).astype(int), [min(25, len(bases))])
@@ -1073,7 +1073,7 @@ def evaluate_run(
             if rig_factory is not None:
                 rig.append(rig_factory())
             else:
-                from aec_nodes.training import make_rig
+                from aec_nodes.rigs import make_rig
 
                 rig.append(make_rig(env, seed=cfg.eval_seed))
         return rig[0]

@@ -183,7 +183,7 @@ def measure_policy(
     kind : one of ``aec_nodes.training.SACCADE_KINDS``.
     bases : (N, 200, 2) coarse GASSOM bases (fixed).
     """
-    from aec_nodes.training import SaccadeChooser
+    from aec_nodes.saccade_policy import SaccadeChooser
 
     cfg = cfg or SelectionConfig()
     sal_cfg = saliency_config or SaliencyConfig()

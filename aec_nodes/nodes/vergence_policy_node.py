@@ -24,7 +24,7 @@ from aec_nodes.nodes.common import Checkpointer, LearnerConfig, load_initial
 from aec_wire.params import declare_config, param
 from aec_wire.spin import spin_node
 from aec_wire.stamp_joiner import StampJoiner
-from aec_nodes.training import HEAD_VERGENCE_LIMITS_DEG
+from sim_head.kinematics import HEAD_VERGENCE_LIMITS_DEG
 from aec_wire.messages import (
     MessageFormatError,
     image_cdr,
@@ -57,7 +57,7 @@ class VergencePolicyConfig(LearnerConfig):
     vergence_range_deg: tuple[float, ...] = param(
         list(HEAD_VERGENCE_LIMITS_DEG),
         "[min, max] degrees the vergence commands are kept in: the learning range, narrower "
-        "than the joint's (the in-process driver's rig uses the same, aec_nodes.training)",
+        "than the joint's (the in-process driver's rig uses the same, aec_nodes.rigs)",
     )
 
 
