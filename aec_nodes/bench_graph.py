@@ -41,15 +41,14 @@ import yaml
 from geometry_msgs.msg import PointStamped
 
 from aec_nodes.experiment import GRAPH, ROOT, FrameMonitor, default_ros_env
-from aec_nodes.tools.launch import (
+from aec_nodes.graph_spec import (
     GraphSpec,
     apply_overrides,
-    child_env,
-    die_with_parent,
     graph_document,
     load_graph,
     ros_params_document,
 )
+from aec_nodes.tools.launch import child_env, descendants, die_with_parent
 
 __all__ = ["benchmark_graph", "bench_graph", "bench_in_process", "profile_composed", "main"]
 
@@ -61,24 +60,6 @@ def benchmark_graph(saccades: str, seed: int) -> GraphSpec:
     sets = [f"saliency.kind={saccades}", "sim_head.stall_timeout=1.0", "sim_head.start_after_node="]
     sets += [f"{n}.seed={seed}" for n in ("sim_head", "encoder", "vergence_policy", "saccade_scheduler")]
     return apply_overrides(graph, sets)
-
-
-def _descendants(pid: int) -> list[int]:
-    """Pids of every live process below ``pid`` (the launcher's node processes)."""
-    children: dict[int, list[int]] = {}
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            except (OSError, IndexError, ValueError):
-                continue
-            children.setdefault(ppid, []).append(int(entry.name))
-    out, todo = [], [pid]
-    while todo:
-        kids = children.get(todo.pop(), [])
-        out += kids
-        todo += kids
-    return out
 
 
 def _cpu_seconds(pids: Sequence[int]) -> dict[int, float]:
@@ -116,7 +97,7 @@ def _timed(monitor: FrameMonitor, warmup: int, frames: int, launcher: subprocess
     while monitor.frame < warmup + frames:
         monitor.spin_for(0.05)
         if cpu0 is None and monitor.frame >= warmup:
-            pids = _descendants(launcher.pid)
+            pids = descendants(launcher.pid)
             cpu0, c0 = _cpu_seconds(pids), monitor.frame
         if launcher.poll() is not None or time.monotonic() > deadline:
             msg = f"the graph stopped or stalled at frame {monitor.frame}"

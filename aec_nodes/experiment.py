@@ -27,7 +27,6 @@ import json
 import math
 import os
 import random
-import re
 import signal
 import subprocess
 import sys
@@ -162,12 +161,14 @@ def _evaluate_all(
 
 def _pairs(ckpt_dir: Path) -> dict[int, tuple[Path, Path]]:
     """Frames -> (encoder, policy) checkpoint files present for both learners."""
+    from aec_nodes.checkpoints import checkpoint_name, find_checkpoints
+
     out = {}
-    for enc in sorted(ckpt_dir.glob("encoder_*.npz")):
-        match = re.fullmatch(r"encoder_(\d{8})\.npz", enc.name)  # not half-written .tmp files
-        pol = ckpt_dir / f"vergence_policy_{match.group(1)}.npz" if match else None
-        if pol is not None and pol.exists():
-            out[int(match.group(1))] = (enc, pol)
+    for cp in find_checkpoints([ckpt_dir], recursive=False):
+        enc, pol = (ckpt_dir / checkpoint_name(node, cp.frames)
+                    for node in ("encoder", "vergence_policy"))
+        if enc in cp.files and pol in cp.files:
+            out[cp.frames] = (enc, pol)
     return out
 
 

@@ -23,9 +23,9 @@ import yaml
 pytest.importorskip("rclpy")
 pytest.importorskip("sim_head.head")
 
-from aec_nodes.bench_graph import _descendants  # noqa: E402  (pids below a process)
 from aec_nodes.state import load_state  # noqa: E402
-from aec_nodes.tools.launch import apply_overrides, graph_document, load_graph  # noqa: E402
+from aec_nodes.graph_spec import apply_overrides, graph_document, load_graph  # noqa: E402
+from aec_nodes.tools.launch import descendants  # noqa: E402  (pids below a process)
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -288,7 +288,7 @@ def test_killing_the_main_job_stops_its_graph_and_keeps_the_bag(tmp_path, ros_do
             log = (tmp_path / "out.txt").read_text()
             assert job.poll() is None and time.monotonic() < deadline, log
             time.sleep(0.2)
-        graph = _descendants(job.pid)
+        graph = descendants(job.pid)
         job.kill()
         job.wait(timeout=10)
         deadline = time.monotonic() + 60

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from aec_nodes.tools.launch import (
+from aec_nodes.graph_spec import (
     GraphError,
     apply_initial_state,
     apply_overrides,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from aec_nodes.evaluation.visual import anaglyph, saliency_image
+from aec_nodes.visual import anaglyph, saliency_image
 
 
 def test_anaglyph_puts_left_in_red_and_right_in_cyan() -> None:

@@ -35,7 +35,7 @@ from __future__ import annotations
 import json
 import math
 import re
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from aec_nodes.bagio import BagError, BagReader
+from aec_nodes.checkpoints import Checkpoint, agent_from_parts, find_checkpoints
 from aec_nodes.vergence_eval import EVAL_SEED
 from sim_head.textures import window_entropy
 
@@ -743,24 +744,6 @@ def training_curve(streams: Streams) -> FigureData:
 
 
 @dataclass(frozen=True)
-class Checkpoint:
-    """The state files saved after ``frames`` frames (``<node>_<frames:08d>.npz``, any node)."""
-
-    frames: int
-    files: tuple[Path, ...]
-
-    def parts(self) -> dict[str, Any]:
-        """The merged ``encoder`` / ``policy`` parts of the files (others ignored)."""
-        from aec_nodes.state import load_state
-
-        merged: dict[str, Any] = {}
-        for path in self.files:
-            state = load_state(path)
-            merged.update({k: v for k, v in state.items() if k in ("encoder", "policy")})
-        return merged
-
-
-@dataclass(frozen=True)
 class RunPaths:
     """Where a run's bag and checkpoints are."""
 
@@ -770,24 +753,10 @@ class RunPaths:
     checkpoints: list[Checkpoint] = field(default_factory=list)
 
 
-_CKPT_RE = re.compile(r"^(?P<node>.+)_(?P<frames>\d+)\.npz$")
-
-
 def _is_bag(path: Path) -> bool:
     return (path.is_file() and path.suffix == ".mcap") or (
         path.is_dir() and ((path / "metadata.yaml").exists() or any(path.glob("*.mcap")))
     )
-
-
-def find_checkpoints(folders: Iterable[Path]) -> list[Checkpoint]:
-    """``<node>_<frames>.npz`` state files in ``folders`` (recursively), grouped by frame count."""
-    found: dict[int, list[Path]] = {}
-    for folder in dict.fromkeys(folders):
-        for p in sorted(folder.rglob("*.npz")) if folder.is_dir() else []:
-            m = _CKPT_RE.match(p.name)
-            if m and not p.name.endswith(".tmp.npz"):
-                found.setdefault(int(m.group("frames")), []).append(p)
-    return [Checkpoint(frames, tuple(files)) for frames, files in sorted(found.items())]
 
 
 def resolve_run(path: Path | str) -> RunPaths:
@@ -826,13 +795,6 @@ def resolve_run(path: Path | str) -> RunPaths:
 # ----------------------------------------------------------------------------- Figs. 4-6
 
 
-def _agent(parts: dict[str, Any]) -> Any:
-    """``AecAgent.from_state(parts)``, imported only by the figures that need an agent."""
-    from aec_nodes.agent import AecAgent
-
-    return AecAgent.from_state(parts)
-
-
 def fig4_cc(paths: RunPaths, cfg: EvalConfig) -> FigureData:
     """Fig. 4: CC of saliency from k random coarse features vs from all of them (final bases)."""
     fig = FigureData(
@@ -850,7 +812,7 @@ def fig4_cc(paths: RunPaths, cfg: EvalConfig) -> FigureData:
         return fig
     from aec_nodes.evaluation.fig4 import fig4_curve
 
-    bases = _agent({"encoder": parts["encoder"]}).encoder.coarse_bases
+    bases = agent_from_parts({"encoder": parts["encoder"]}).encoder.coarse_bases
     ks = np.union1d(np.round(np.geomspace(1, len(bases), 12)).astype(int), [min(25, len(bases))])
     curve = fig4_curve(ks, bases=bases, n_scenes=cfg.fig4_scenes, n_draws=cfg.fig4_draws,
                        seed=cfg.eval_seed)  # fmt: skip
@@ -875,7 +837,7 @@ def fig5_rmse(paths: RunPaths, rig: Any, cfg: EvalConfig) -> FigureData:
     for cp in paths.checkpoints:
         parts = cp.parts()
         if "encoder" in parts and "policy" in parts:
-            ev = evaluate_vergence(_agent(parts), rig, np.random.default_rng(cfg.eval_seed),
+            ev = evaluate_vergence(agent_from_parts(parts), rig, np.random.default_rng(cfg.eval_seed),
                                    max_conditions=cfg.fig5_conditions)  # fmt: skip
             frames.append(cp.frames)
             rmse.append(ev.rmse)
@@ -934,7 +896,7 @@ def fig6_policy(paths: RunPaths, rig: Any, cfg: EvalConfig) -> FigureData:
     else:
         fig.skipped = "no checkpoint with both encoder and vergence policy states in the run"
         return fig
-    d, p = policy_samples(_agent(parts), rig, np.random.default_rng(cfg.eval_seed),
+    d, p = policy_samples(agent_from_parts(parts), rig, np.random.default_rng(cfg.eval_seed),
                           max_conditions=cfg.fig5_conditions)  # fmt: skip
     width = 1.0 if unit == "px" else (cfg.bin_width or 0.5)
     edges = np.arange(math.floor(d.min() / width) - 0.5, math.ceil(d.max() / width) + 1.0) * width
@@ -980,7 +942,7 @@ def fig11_in_process(paths: RunPaths, rig: Any, kind: str, cfg: EvalConfig) -> F
     else:
         fig.skipped = "no recorded depth and no encoder checkpoint to recompute it with"
         return fig
-    bases = _agent({"encoder": parts["encoder"]}).encoder.coarse_bases
+    bases = agent_from_parts({"encoder": parts["encoder"]}).encoder.coarse_bases
     sal = make_saliency(kind)
     rng = np.random.default_rng(cfg.eval_seed)
     pol, rnd = [], []

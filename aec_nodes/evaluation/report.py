@@ -78,7 +78,7 @@ def _write_pictures(ev: RunEvaluation, out: Path) -> list[str]:
     """anaglyph.png and saliency.png of the last recorded frame; their Markdown lines."""
     import cv2
 
-    from aec_nodes.evaluation.visual import anaglyph, saliency_image
+    from aec_nodes.visual import anaglyph, saliency_image
 
     lines = []
     if ev.streams.last_pair is not None:

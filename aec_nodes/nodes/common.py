@@ -15,6 +15,7 @@ from typing import Any
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
+from aec_nodes.checkpoints import checkpoint_name
 from aec_nodes.state import load_state, save_state
 from aec_wire.params import param
 
@@ -54,7 +55,7 @@ class Checkpointer:
 
     def path(self, frames: int) -> Path:
         assert self._dir is not None
-        return self._dir / f"{self._node.get_name()}_{frames:08d}.npz"
+        return self._dir / checkpoint_name(self._node.get_name(), frames)
 
     def save(self) -> Path:
         """Write the current state now; returns the file written."""

@@ -25,7 +25,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from aec_wire.spin import init_stoppable, spin_events
-from aec_nodes.tools.launch import GraphError, GraphSpec, load_graph
+from aec_nodes.graph_spec import GraphError, GraphSpec, load_graph
 
 __all__ = ["build_nodes", "main"]
 

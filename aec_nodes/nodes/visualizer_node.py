@@ -11,7 +11,7 @@ Publishes, stamped like their inputs (frame id ``left_eye``):
   map is published as soon as it arrives, without the next target.
 
 Switched off for speed by ``enabled:=false`` (no subscriptions at all) or per picture by
-``anaglyph:=false`` / ``saliency:=false``. Drawing is :mod:`aec_nodes.evaluation.visual`.
+``anaglyph:=false`` / ``saliency:=false``. Drawing is :mod:`aec_nodes.visual`.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 from sensor_msgs.msg import Image
 
-from aec_nodes.evaluation.visual import anaglyph, saliency_image
+from aec_nodes.visual import anaglyph, saliency_image
 from aec_wire.params import declare_config, param
 from aec_wire.spin import spin_node
 from aec_wire.stamp_joiner import StampJoiner

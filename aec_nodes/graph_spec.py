@@ -1,0 +1,185 @@
+"""Graph descriptions (``ros_ws/graphs/*.yaml``): parsing, parameter overrides, the documents
+the launcher writes. No processes and no rclpy: the launcher (:mod:`aec_nodes.tools.launch`)
+and the composed entry point (:mod:`aec_nodes.nodes.composed`) both read graphs through it; the
+file format is described in the launcher's docstring.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from aec_nodes.checkpoints import newest_checkpoint
+
+__all__ = [
+    "GraphError",
+    "GraphSpec",
+    "NodeSpec",
+    "apply_initial_state",
+    "apply_overrides",
+    "graph_document",
+    "load_graph",
+    "ros_params_document",
+]
+
+
+class GraphError(ValueError):
+    """A graph description or a command-line override is malformed."""
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of a graph: how to start it and with which ROS parameters."""
+
+    name: str
+    module: str
+    cls: str | None = None
+    params: dict[str, Any] = field(default_factory=dict)
+    composable: bool = True
+
+
+@dataclass(frozen=True)
+class GraphSpec:
+    """A whole graph: its name and its nodes in start order."""
+
+    name: str
+    nodes: tuple[NodeSpec, ...]
+
+    def node(self, name: str) -> NodeSpec:
+        """Return the node called ``name`` or raise GraphError naming the known nodes."""
+        for spec in self.nodes:
+            if spec.name == name:
+                return spec
+        msg = f"expected a node of graph {self.name!r} ({', '.join(self.names)}), got {name!r}"
+        raise GraphError(msg)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(spec.name for spec in self.nodes)
+
+
+def _read_params_file(path: Path) -> dict[str, dict[str, Any]]:
+    """``{node: {param: value}}`` of a ROS 2 params file (``node: {ros__parameters: ...}``)."""
+    if not path.is_file():
+        raise GraphError(f"params_file {path} does not exist")
+    with path.open() as fh:
+        doc = yaml.safe_load(fh) or {}
+    out = {}
+    for node, section in doc.items():
+        if not isinstance(section, Mapping) or not isinstance(
+            section.get("ros__parameters"), Mapping
+        ):
+            msg = f"{path}: expected '{node}: {{ros__parameters: {{...}}}}', got {section!r}"
+            raise GraphError(msg)
+        out[str(node)] = dict(section["ros__parameters"])
+    return out
+
+
+def _parse_graph(doc: Any, source: str) -> GraphSpec:
+    if not isinstance(doc, Mapping) or not isinstance(doc.get("nodes"), Mapping):
+        msg = f"{source}: expected a mapping with a 'nodes' mapping, got {type(doc).__name__}"
+        raise GraphError(msg)
+    from_file = {}
+    if doc.get("params_file"):
+        from_file = _read_params_file(Path(source).parent / doc["params_file"])
+    nodes = []
+    for name, entry in doc["nodes"].items():
+        if not isinstance(entry, Mapping) or not isinstance(entry.get("module"), str):
+            msg = f"{source}: node {name!r}: expected a mapping with a 'module' string"
+            raise GraphError(msg)
+        unknown = set(entry) - {"module", "class", "params", "composable"}
+        if unknown:
+            msg = f"{source}: node {name!r}: unknown keys {sorted(unknown)}"
+            raise GraphError(msg)
+        params = entry.get("params") or {}
+        if not isinstance(params, Mapping):
+            msg = f"{source}: node {name!r}: expected 'params' to be a mapping, got {params!r}"
+            raise GraphError(msg)
+        params = {**from_file.get(str(name), {}), **params}
+        nodes.append(
+            NodeSpec(
+                name=str(name),
+                module=entry["module"],
+                cls=entry.get("class"),
+                params=dict(params),
+                composable=bool(entry.get("composable", True)),
+            )
+        )
+    if not nodes:
+        raise GraphError(f"{source}: expected at least one node, got none")
+    return GraphSpec(name=str(doc.get("graph", Path(source).stem)), nodes=tuple(nodes))
+
+
+def load_graph(path: str | os.PathLike[str]) -> GraphSpec:
+    """Read a graph description (see the module docstring) from a YAML file."""
+    path = Path(path)
+    if not path.is_file():
+        raise GraphError(f"graph file {path} does not exist")
+    with path.open() as fh:
+        return _parse_graph(yaml.safe_load(fh), str(path))
+
+
+def apply_overrides(graph: GraphSpec, overrides: Sequence[str]) -> GraphSpec:
+    """Return a copy of ``graph`` with ``node.param=value`` overrides (value parsed as YAML)."""
+    nodes = {spec.name: copy.deepcopy(spec.params) for spec in graph.nodes}
+    for item in overrides:
+        match = re.fullmatch(r"([A-Za-z_][\w]*)\.([A-Za-z_][\w.]*)=(.*)", item)
+        if match is None:
+            raise GraphError(f"expected --set node.param=value, got {item!r}")
+        node, param, raw = match.groups()
+        graph.node(node)  # raises with the known names
+        nodes[node][param] = yaml.safe_load(raw) if raw != "" else ""
+    return GraphSpec(
+        graph.name,
+        tuple(
+            NodeSpec(s.name, s.module, s.cls, nodes[s.name], s.composable) for s in graph.nodes
+        ),
+    )
+
+
+def apply_initial_state(graph: GraphSpec, state_dir: str | os.PathLike[str]) -> GraphSpec:
+    """Point each node's ``initial_state`` at its newest ``<node>_<frame>.npz`` in ``state_dir``.
+
+    Nodes without a checkpoint in the folder are left alone; a folder holding no checkpoint for
+    any node of the graph is an error (almost certainly the wrong folder).
+    """
+    state_dir = Path(state_dir)
+    if not state_dir.is_dir():
+        raise GraphError(f"--initial-state: expected a folder of checkpoints, got {state_dir}")
+    overrides = []
+    for spec in graph.nodes:
+        found = newest_checkpoint(state_dir, spec.name)
+        if found is not None:
+            overrides.append(f"{spec.name}.initial_state={found.resolve()}")
+    if not overrides:
+        msg = f"--initial-state: no <node>_<frame>.npz for nodes {graph.names} in {state_dir}"
+        raise GraphError(msg)
+    return apply_overrides(graph, overrides)
+
+
+def ros_params_document(nodes: Sequence[NodeSpec]) -> dict[str, Any]:
+    """The ROS 2 ``--params-file`` document for ``nodes``; sim time unless a node's params set
+    ``use_sim_time`` (the training graph's: only the recorder reads a clock)."""
+    return {
+        spec.name: {"ros__parameters": {"use_sim_time": True, **spec.params}} for spec in nodes
+    }
+
+
+def graph_document(graph: GraphSpec, nodes: Sequence[NodeSpec] | None = None) -> dict[str, Any]:
+    """The YAML document of ``graph`` (or of its ``nodes`` only), parameters inline."""
+    nodes = graph.nodes if nodes is None else nodes
+    return {
+        "graph": graph.name,
+        "nodes": {
+            s.name: {"module": s.module, "class": s.cls, "params": s.params,
+                     "composable": s.composable}
+            for s in nodes
+        },
+    }
