@@ -49,6 +49,7 @@ from aec_nodes.graph_spec import (
     ros_params_document,
 )
 from aec_nodes.tools.launch import child_env, descendants, die_with_parent
+from aec_wire import topics
 
 __all__ = ["benchmark_graph", "bench_graph", "bench_in_process", "profile_composed", "main"]
 
@@ -121,7 +122,7 @@ def bench_graph(graph: GraphSpec, *, composed: bool, warmup: int, frames: int
         launcher = subprocess.Popen(argv + (["--composed"] if composed else []), stdout=log,
                                     stderr=subprocess.STDOUT, cwd=ROOT,
                                     preexec_fn=die_with_parent)  # fmt: skip
-        monitor = FrameMonitor("/aec/fixation", PointStamped)  # tiny, every 10 frames
+        monitor = FrameMonitor(topics.FIXATION, PointStamped)  # tiny, every 10 frames
         try:
             fps, cpu = _timed(monitor, warmup, frames, launcher, 300.0)
             named = {_process_name(pid, graph): ms for pid, ms in cpu.items()}

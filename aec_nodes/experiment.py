@@ -39,6 +39,7 @@ import numpy as np
 
 from aec_wire.messages import header_stamp, image_to_array, parse_image, stamp_to_frame
 from aec_nodes.vergence_eval import EVAL_SEED
+from aec_wire import topics
 
 __all__ = ["ExperimentConfig", "FrameMonitor", "RewardMonitor", "default_ros_env", "evaluate_checkpoint", "run_experiment", "main"]
 
@@ -265,7 +266,7 @@ class RewardMonitor(FrameMonitor):
         from sensor_msgs.msg import Image
 
         self._rewards: list[float] = []
-        super().__init__("/aec/reward", Image)
+        super().__init__(topics.REWARD, Image)
 
     def _on_message(self, data: bytes) -> None:
         super()._on_message(data)

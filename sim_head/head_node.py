@@ -69,6 +69,7 @@ from aec_wire.qos import CLOCK_QOS, COMMAND_QOS, FRAME_QOS, LATCHED_QOS
 from sim_head.head import RENDERERS, HeadConfig, HeadSimulator
 from sim_head.kinematics import JOINT_NAMES, HeadPose
 from sim_head.textures import SPLITS
+from aec_wire import topics
 
 __all__ = ["HeadNode", "HeadNodeConfig", "main"]
 
@@ -78,8 +79,8 @@ HEAD_FRAME = "head"
 EYE_FRAMES = {"left": "left_camera_optical_frame", "right": "right_camera_optical_frame"}
 _POSE_FIELDS = dict(zip(JOINT_NAMES, ("tilt", "version", "vergence")))
 GAZE_JOINTS = ("eyes_tilt", "eyes_version")  # moved by saccades only
-TRUTH_TOPIC = "/head/ground_truth/joint_states"
-FIXATION_TOPIC = "/head/ground_truth/fixation_point"
+TRUTH_TOPIC = topics.GROUND_TRUTH_JOINT_STATES
+FIXATION_TOPIC = topics.GROUND_TRUTH_FIXATION_POINT
 _START_POLL_S = 0.02
 _CLAMP_WARNING_PERIOD_S = 1.0
 MODES = ("lockstep", "realtime")
@@ -126,7 +127,7 @@ class HeadNodeConfig:
         "start_after_topics ('recorder': the bag then holds every frame from 0; '' = no wait)",
     )
     start_after_topics: tuple[str, ...] = param(
-        ("/head/left/image_raw", "/head/command"),
+        (topics.image_raw("left"), topics.HEAD_COMMAND),
         "lock-step, with start_after_node: the topics it must subscribe to before frame 0 (a "
         "recorder subscribes to /head/command only once a commander publishes it, so waiting "
         "for that keeps the first frames' commands in the bag)",
@@ -172,12 +173,12 @@ class HeadNodeConfig:
             )
             raise ValueError(msg)
         object.__setattr__(self, "lockstep_joints", joints)
-        topics = tuple(self.start_after_topics)
-        if not all(isinstance(t, str) and t.startswith("/") for t in topics):
+        names = tuple(self.start_after_topics)
+        if not all(isinstance(t, str) and t.startswith("/") for t in names):
             msg = ("The 'start_after_topics' parameter must list absolute topic names. "
-                   f"Got {list(topics)}.")
+                   f"Got {list(names)}.")
             raise ValueError(msg)
-        object.__setattr__(self, "start_after_topics", topics)
+        object.__setattr__(self, "start_after_topics", names)
 
 
 def parameters_help() -> str:
@@ -221,27 +222,27 @@ class HeadNode(Node):
             self.sim.randomize_scene(split=cfg.scene_split)
         self._scene_pending = True  # announce the start scene with frame 0
 
-        self._clock_pub = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
+        self._clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, CLOCK_QOS)
         self._image_pubs = {
-            eye: self.create_publisher(Image, f"/head/{eye}/image_raw", FRAME_QOS)
+            eye: self.create_publisher(Image, topics.image_raw(eye), FRAME_QOS)
             for eye in EYE_FRAMES
         }
         self._info_pubs = {
-            eye: self.create_publisher(CameraInfo, f"/head/{eye}/camera_info", FRAME_QOS)
+            eye: self.create_publisher(CameraInfo, topics.camera_info(eye), FRAME_QOS)
             for eye in EYE_FRAMES
         }
-        self._joint_pub = self.create_publisher(JointState, "/head/joint_states", FRAME_QOS)
+        self._joint_pub = self.create_publisher(JointState, topics.JOINT_STATES, FRAME_QOS)
         # Ground truth and depth: sent (and computed) only while subscribed, see _send_rest.
         extras = [(JointState, TRUTH_TOPIC), (PointStamped, FIXATION_TOPIC)]
         if cfg.publish_depth:
-            extras += [(Image, f"/head/{eye}/depth") for eye in EYE_FRAMES]
+            extras += [(Image, topics.depth(eye)) for eye in EYE_FRAMES]
         self._extra_pubs = [(self.create_publisher(kind, t, FRAME_QOS), t) for kind, t in extras]
         self._extras: dict[str, Any] = {}  # topic -> the message of frame _extras_frame
-        self._scene_pub = self.create_publisher(Header, "/head/scene", LATCHED_QOS)
+        self._scene_pub = self.create_publisher(Header, topics.SCENE, LATCHED_QOS)
         self._command_sub = self.create_subscription(
-            JointState, "/head/command", self._on_command, COMMAND_QOS, raw=True
+            JointState, topics.HEAD_COMMAND, self._on_command, COMMAND_QOS, raw=True
         )
-        self.create_service(Trigger, "/head/randomize_scene", self._on_randomize_scene)
+        self.create_service(Trigger, topics.RANDOMIZE_SCENE, self._on_randomize_scene)
 
         # Messages are allocated once and refilled each frame; images go out serialized.
         cam = self.sim.camera
@@ -349,7 +350,7 @@ class HeadNode(Node):
         }
         if self.config.publish_depth:
             for eye, depth in zip(EYE_FRAMES, self.sim.depth_images()):
-                self._extras[f"/head/{eye}/depth"] = image_cdr(
+                self._extras[topics.depth(eye)] = image_cdr(
                     depth, stamp=stamp, frame_id=EYE_FRAMES[eye]
                 )
 

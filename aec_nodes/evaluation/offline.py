@@ -46,6 +46,7 @@ from aec_nodes.bagio import BagError, BagReader
 from aec_nodes.checkpoints import Checkpoint, agent_from_parts, find_checkpoints
 from aec_nodes.vergence_eval import EVAL_SEED
 from sim_head.textures import window_entropy
+from aec_wire import topics
 
 __all__ = [
     "Checkpoint",
@@ -84,10 +85,10 @@ __all__ = [
 ]
 
 FRAME_PERIOD_NS = 40_000_000
-T_LEFT, T_RIGHT = "/head/left/image_raw", "/head/right/image_raw"
-T_JOINTS, T_TRUTH = "/head/joint_states", "/head/ground_truth/joint_states"
-T_REWARD, T_FIXATION, T_SALIENCY = "/aec/reward", "/aec/fixation", "/aec/saliency_map"
-T_DEPTH, T_INFO, T_SCENE = "/head/left/depth", "/head/left/camera_info", "/head/scene"
+T_LEFT, T_RIGHT = topics.image_raw("left"), topics.image_raw("right")
+T_JOINTS, T_TRUTH = topics.JOINT_STATES, topics.GROUND_TRUTH_JOINT_STATES
+T_REWARD, T_FIXATION, T_SALIENCY = topics.REWARD, topics.FIXATION, topics.SALIENCY_MAP
+T_DEPTH, T_INFO, T_SCENE = topics.depth("left"), topics.camera_info("left"), topics.SCENE
 TOPICS = (T_LEFT, T_RIGHT, T_JOINTS, T_TRUTH, T_REWARD, T_FIXATION, T_SALIENCY, T_DEPTH, T_INFO,
           T_SCENE)  # fmt: skip
 

@@ -40,6 +40,7 @@ from aec_wire.messages import (
 from aec_wire.qos import FRAME_QOS
 from aec_nodes.saliency import VARIANTS, feature_subset, response_maps
 from aec_nodes.state import rng_state, set_rng_state
+from aec_wire import topics
 
 __all__ = ["EncoderConfig", "EncoderNode", "main"]
 
@@ -83,9 +84,9 @@ class EncoderNode(Node):
         self.checkpoints.start()
         self._last_frame = self.checkpoints.frames - 1  # the frame before the first one expected
 
-        self._features_pub = self.create_publisher(Image, "/aec/vergence_features", FRAME_QOS)
-        self._reward_pub = self.create_publisher(Image, "/aec/reward", FRAME_QOS)
-        self._responses_pub = self.create_publisher(Image, "/aec/saliency_responses", FRAME_QOS)
+        self._features_pub = self.create_publisher(Image, topics.VERGENCE_FEATURES, FRAME_QOS)
+        self._reward_pub = self.create_publisher(Image, topics.REWARD, FRAME_QOS)
+        self._responses_pub = self.create_publisher(Image, topics.SALIENCY_RESPONSES, FRAME_QOS)
         self._sent: dict[str, bytes] = {}  # the last serialized message of each output
         self._joiner = StampJoiner(("left", "right"), self._on_pair, self._on_repeat)
         for side in ("left", "right"):

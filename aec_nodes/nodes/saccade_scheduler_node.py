@@ -61,6 +61,7 @@ from aec_nodes.saccades import (
     reachable_mask,
     saccade_step,
 )
+from aec_wire import topics
 
 __all__ = ["SaccadeSchedulerConfig", "SaccadeSchedulerNode", "main"]
 
@@ -87,7 +88,7 @@ class SaccadeSchedulerConfig:
     )
     ior_sigma1: float = param(20.0, "IOR width around the last fixation, px (Eq. 20)", low=0.1)
     ior_sigma2: float = param(10.0, "IOR width around the one before, px (Eq. 21)", low=0.1)
-    randomize_service: str = param("/head/randomize_scene", "std_srvs/Trigger scene change")
+    randomize_service: str = param(topics.RANDOMIZE_SCENE, "std_srvs/Trigger scene change")
     scene_service_timeout: float = param(
         4.0,
         "seconds without an answer to a scene change before it is requested again, at the "
@@ -141,19 +142,19 @@ class SaccadeSchedulerNode(Node):
         self._waiting: Callable[[], None] | None = None
         self._waiting_for: tuple[int, str] | None = None  # (frame, peer) last warned about
         self._command = JointState()
-        self._command_pub = self.create_publisher(JointState, "/head/command", COMMAND_QOS)
-        self._fixation_pub = self.create_publisher(PointStamped, "/aec/fixation", FRAME_QOS)
+        self._command_pub = self.create_publisher(JointState, topics.HEAD_COMMAND, COMMAND_QOS)
+        self._fixation_pub = self.create_publisher(PointStamped, topics.FIXATION, FRAME_QOS)
         self._scene_client = self.create_client(Trigger, self.cfg.randomize_service)
         self._last_frame = -1  # last frame answered (or being answered)
         self._scene_call: SceneCall | None = None  # the scene change in flight
         self._joiner = StampJoiner(("joints", "saliency"), self._on_saccade_frame, self._resend)
         self.create_subscription(
-            JointState, "/head/joint_states", self._on_joints, FRAME_QOS, raw=True
+            JointState, topics.JOINT_STATES, self._on_joints, FRAME_QOS, raw=True
         )
         self.create_subscription(
-            CameraInfo, "/head/left/camera_info", self._on_info, FRAME_QOS, raw=True
+            CameraInfo, topics.camera_info("left"), self._on_info, FRAME_QOS, raw=True
         )
-        self.create_subscription(Image, "/aec/saliency_map", self._on_saliency, FRAME_QOS, raw=True)
+        self.create_subscription(Image, topics.SALIENCY_MAP, self._on_saliency, FRAME_QOS, raw=True)
 
     def _last_of_fixation(self, frame: int) -> bool:
         return frame % self.cfg.frames_per_fixation == self.cfg.frames_per_fixation - 1

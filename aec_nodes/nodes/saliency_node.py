@@ -33,6 +33,7 @@ from aec_wire.messages import (
 )
 from aec_wire.qos import FRAME_QOS
 from aec_nodes.saliency import KINDS, VARIANTS, SaliencyConfig, make_saliency
+from aec_wire import topics
 
 __all__ = ["SaliencyNodeConfig", "SaliencyNode", "main"]
 
@@ -66,16 +67,16 @@ class SaliencyNode(Node):
         )
         self._shape = (self.cfg.image_height, self.cfg.image_width)
         self._centre = (self.cfg.image_height // 2, self.cfg.image_width // 2)
-        self._pub = self.create_publisher(Image, "/aec/saliency_map", FRAME_QOS)
+        self._pub = self.create_publisher(Image, topics.SALIENCY_MAP, FRAME_QOS)
         self._out: bytes | None = None  # the last map sent, serialized
         self._last_frame = -1
         if self.cfg.kind in BINOCULAR:
             self.create_subscription(
-                Image, "/aec/saliency_responses", self._on_responses, FRAME_QOS, raw=True
+                Image, topics.SALIENCY_RESPONSES, self._on_responses, FRAME_QOS, raw=True
             )
         else:
             self.create_subscription(
-                Image, "/head/left/image_raw", self._on_left, FRAME_QOS, raw=True
+                Image, topics.image_raw("left"), self._on_left, FRAME_QOS, raw=True
             )
 
     def _on_responses(self, data: bytes) -> None:

@@ -35,6 +35,7 @@ from aec_wire.messages import (
     stamp_to_frame,
 )
 from aec_wire.qos import COMMAND_QOS, FRAME_QOS
+from aec_wire import topics
 
 __all__ = ["VergencePolicyConfig", "VergencePolicyNode", "main"]
 
@@ -90,18 +91,18 @@ class VergencePolicyNode(Node):
             self.checkpoints.frames = int(initial["node"]["frames"])
         self.checkpoints.start()
 
-        self._command_pub = self.create_publisher(JointState, "/head/command", COMMAND_QOS)
-        self._policy_pub = self.create_publisher(Image, "/aec/vergence_policy", FRAME_QOS)
+        self._command_pub = self.create_publisher(JointState, topics.HEAD_COMMAND, COMMAND_QOS)
+        self._policy_pub = self.create_publisher(Image, topics.VERGENCE_POLICY, FRAME_QOS)
         self._command, self._policy_msg = JointState(), b""
         self._joiner = StampJoiner(
             ("features", "reward", "joints"), self._on_frame, self._on_repeat
         )
         self.create_subscription(
-            Image, "/aec/vergence_features", self._on_features, FRAME_QOS, raw=True
+            Image, topics.VERGENCE_FEATURES, self._on_features, FRAME_QOS, raw=True
         )
-        self.create_subscription(Image, "/aec/reward", self._on_reward, FRAME_QOS, raw=True)
+        self.create_subscription(Image, topics.REWARD, self._on_reward, FRAME_QOS, raw=True)
         self.create_subscription(
-            JointState, "/head/joint_states", self._on_joints, FRAME_QOS, raw=True
+            JointState, topics.JOINT_STATES, self._on_joints, FRAME_QOS, raw=True
         )
 
     def _state_parts(self) -> dict:
@@ -121,12 +122,12 @@ class VergencePolicyNode(Node):
         return frame, row[0]
 
     def _on_features(self, data: bytes) -> None:
-        got = self._row("/aec/vergence_features", data, N_FEATURES)
+        got = self._row(topics.VERGENCE_FEATURES, data, N_FEATURES)
         if got is not None:
             self._joiner.put(got[0], "features", got[1])
 
     def _on_reward(self, data: bytes) -> None:
-        got = self._row("/aec/reward", data, 4)
+        got = self._row(topics.REWARD, data, 4)
         if got is not None:
             self._joiner.put(got[0], "reward", float(got[1][0]))
 

@@ -30,6 +30,7 @@ from aec_wire.spin import spin_node
 from aec_wire.stamp_joiner import StampJoiner
 from aec_wire.messages import MessageFormatError, image_to_array, stamp_to_frame
 from aec_wire.qos import FRAME_QOS
+from aec_wire import topics
 
 __all__ = ["VisualizerConfig", "VisualizerNode", "main", "rgb_image"]
 
@@ -76,7 +77,7 @@ class VisualizerNode(Node):
             self.get_logger().info("disabled (enabled:=false): publishing nothing")
             return
         if self.cfg.anaglyph:
-            self._anaglyph_pub = self.create_publisher(Image, "/aec/viz/anaglyph", FRAME_QOS)
+            self._anaglyph_pub = self.create_publisher(Image, topics.ANAGLYPH, FRAME_QOS)
             self._eyes = StampJoiner(("left", "right"), self._on_eyes)
             for side in ("left", "right"):
                 self.create_subscription(
@@ -84,11 +85,13 @@ class VisualizerNode(Node):
                     lambda msg, side=side: self._on_eye(side, msg), FRAME_QOS,
                 )  # fmt: skip
         if self.cfg.saliency:
-            self._saliency_pub = self.create_publisher(Image, "/aec/viz/saliency", FRAME_QOS)
+            self._saliency_pub = self.create_publisher(Image, topics.SALIENCY_IMAGE, FRAME_QOS)
             self._saccade = StampJoiner(("saliency", "fixation"), self._on_saccade)
-            self.create_subscription(Image, "/aec/saliency_map", self._on_saliency, FRAME_QOS)
+            self.create_subscription(Image, topics.SALIENCY_MAP, self._on_saliency, FRAME_QOS)
             if self.cfg.wait_for_fixation:
-                self.create_subscription(PointStamped, "/aec/fixation", self._on_fixation, FRAME_QOS)
+                self.create_subscription(
+                    PointStamped, topics.FIXATION, self._on_fixation, FRAME_QOS
+                )
 
     def _frame(self, topic: str, msg: Any) -> int | None:
         try:
@@ -119,7 +122,7 @@ class VisualizerNode(Node):
         self.published["anaglyph"] += 1
 
     def _on_saliency(self, msg: Image) -> None:
-        frame = self._frame("/aec/saliency_map", msg)
+        frame = self._frame(topics.SALIENCY_MAP, msg)
         if frame is None:
             return
         try:
@@ -136,7 +139,7 @@ class VisualizerNode(Node):
             self._publish_saliency(sal, msg.header.stamp, None)
 
     def _on_fixation(self, msg: PointStamped) -> None:
-        frame = self._frame("/aec/fixation", msg)
+        frame = self._frame(topics.FIXATION, msg)
         if frame is not None:
             self._saccade.put(frame, "fixation", (float(msg.point.y), float(msg.point.x)))
 

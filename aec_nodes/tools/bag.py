@@ -15,6 +15,7 @@ from datetime import datetime, timezone
 from typing import Any
 
 from aec_nodes.bagio import BagError, BagReader, BagSummary, reindex
+from aec_wire.topics import CLOCK
 
 __all__ = ["format_info", "main"]
 
@@ -126,7 +127,7 @@ def _play(ns: argparse.Namespace) -> int:
                                f"{', '.join(sorted(topics)) or 'nothing'})")
             topics = {name: topics[name] for name in ns.topics}
         if ns.clock is not None:
-            topics.pop("/clock", None)  # the player is the clock now
+            topics.pop(CLOCK, None)  # the player is the clock now
         return _Player(reader, topics, ns).run()
 
 
@@ -158,7 +159,7 @@ class _Player:
             if ns.clock is not None:
                 from rosgraph_msgs.msg import Clock
 
-                clock_pub = node.create_publisher(Clock, "/clock", 10)
+                clock_pub = node.create_publisher(Clock, CLOCK, 10)
             self._wait_for_subscribers(rclpy, node, list(pubs.values()))
             if ns.delay > 0:
                 time.sleep(ns.delay)

@@ -43,6 +43,7 @@ from aec_wire.messages import (
     stamp_to_ns,
 )
 from aec_wire.qos import FRAME_QOS
+from aec_wire import topics
 
 __all__ = [
     "DEFAULT_IMAGE_TOPICS",
@@ -53,12 +54,12 @@ __all__ = [
     "main",
 ]
 
-DEFAULT_IMAGE_TOPICS = ("/head/left/image_raw", "/head/right/image_raw", "/aec/viz/anaglyph",
-                        "/aec/viz/saliency")  # fmt: skip
+DEFAULT_IMAGE_TOPICS = (topics.image_raw("left"), topics.image_raw("right"), topics.ANAGLYPH,
+                        topics.SALIENCY_IMAGE)  # fmt: skip
 SCALAR_TOPICS: dict[str, tuple[str, ...]] = {
-    "/aec/scalars/reward": ("reward", "e_avg", "e_coarse", "e_medium", "e_fine"),
-    "/aec/scalars/vergence_error": ("vergence_error_deg",),
-    "/aec/scalars/fps": ("frames_per_s", "frame"),
+    topics.SCALAR_REWARD: ("reward", "e_avg", "e_coarse", "e_medium", "e_fine"),
+    topics.SCALAR_VERGENCE_ERROR: ("vergence_error_deg",),
+    topics.SCALAR_FPS: ("frames_per_s", "frame"),
 }
 """Scalar channels and their fields (JSON numbers)."""
 _IMAGE_ENCODINGS = ("mono8", "rgb8", "bgr8", "32FC1", "16UC1")
@@ -174,14 +175,16 @@ class FoxgloveBridgeNode(Node):
         self._last_frame: int | None = None
         self._fps_from: tuple[float, int | None] = (time.monotonic(), None)
         if self.cfg.scalars:
-            self.create_subscription(Image, "/aec/reward", self._on_reward, FRAME_QOS)
+            self.create_subscription(Image, topics.REWARD, self._on_reward, FRAME_QOS)
             self._verg = StampJoiner(("current", "ideal"), self._on_vergence)
-            self.create_subscription(JointState, "/head/joint_states",
+            self.create_subscription(JointState, topics.JOINT_STATES,
                                      lambda m: self._on_joints("current", m), FRAME_QOS)  # fmt: skip
-            self.create_subscription(JointState, "/head/ground_truth/joint_states",
+            self.create_subscription(JointState, topics.GROUND_TRUTH_JOINT_STATES,
                                      lambda m: self._on_joints("ideal", m), FRAME_QOS)  # fmt: skip
-            if "/head/left/image_raw" not in self.cfg.image_topics:
-                self.create_subscription(Image, "/head/left/image_raw", self._count_frame, FRAME_QOS)
+            if topics.image_raw("left") not in self.cfg.image_topics:
+                self.create_subscription(
+                    Image, topics.image_raw("left"), self._count_frame, FRAME_QOS
+                )
             self._fps_timer = self.create_timer(self.cfg.fps_period, self._on_fps_timer)
 
     def _on_image(self, topic: str, msg: Image) -> None:
@@ -192,7 +195,7 @@ class FoxgloveBridgeNode(Node):
                                   frame_id=msg.header.frame_id)  # fmt: skip
         except ValueError as exc:
             self.get_logger().warning(f"not serving {topic}: {exc}", throttle_duration_sec=5.0)
-        if topic == "/head/left/image_raw":
+        if topic == topics.image_raw("left"):
             self._count_frame(msg)
 
     def _count_frame(self, msg: Image) -> None:
@@ -210,7 +213,7 @@ class FoxgloveBridgeNode(Node):
             return
         fps = (count - before) / max(now - since, 1e-9)
         stamp = self._last_frame * FRAME_PERIOD_NS
-        self.bridge.log_scalars("/aec/scalars/fps", {"frames_per_s": fps, "frame": self._last_frame},
+        self.bridge.log_scalars(topics.SCALAR_FPS, {"frames_per_s": fps, "frame": self._last_frame},
                                 stamp)  # fmt: skip
 
     def _on_reward(self, msg: Image) -> None:
@@ -225,7 +228,7 @@ class FoxgloveBridgeNode(Node):
             return
         values = {"reward": row[0], "e_avg": -row[0], "e_coarse": row[1], "e_medium": row[2],
                   "e_fine": row[3]}  # fmt: skip
-        self.bridge.log_scalars("/aec/scalars/reward", values, stamp_to_ns(msg.header.stamp))
+        self.bridge.log_scalars(topics.SCALAR_REWARD, values, stamp_to_ns(msg.header.stamp))
 
     def _on_joints(self, slot: str, msg: JointState) -> None:
         verg = _joint(msg, "eyes_vergence")
@@ -238,7 +241,7 @@ class FoxgloveBridgeNode(Node):
 
     def _on_vergence(self, frame: int, got: dict) -> None:
         (current, stamp), (ideal, _) = got["current"], got["ideal"]
-        self.bridge.log_scalars("/aec/scalars/vergence_error",
+        self.bridge.log_scalars(topics.SCALAR_VERGENCE_ERROR,
                                 {"vergence_error_deg": math.degrees(current - ideal)}, stamp)  # fmt: skip
 
     def destroy_node(self) -> None:
