@@ -37,15 +37,15 @@ from pathlib import Path
 
 import numpy as np
 
-from aec_wire.messages import header_stamp, image_to_array, parse_image, stamp_to_frame
+from aec_nodes.saccade_policy import SACCADE_KINDS
 from aec_nodes.vergence_eval import EVAL_SEED
 from aec_wire import topics
+from aec_wire.messages import header_stamp, image_to_array, parse_image, stamp_to_frame
 
 __all__ = ["ExperimentConfig", "FrameMonitor", "RewardMonitor", "default_ros_env", "evaluate_checkpoint", "run_experiment", "main"]
 
 ROOT = Path(__file__).resolve().parents[1]
 GRAPH = ROOT / "ros_ws" / "graphs" / "train_head.yaml"
-SACCADE_KINDS = ("random", "itti", "aim", "gbaim", "lbaim")
 DEFAULT_FRAMES = 20_000  # about 10 minutes here (see README: graph throughput)
 QUICK_CONDITIONS = 20
 # Bag size: every frame's eyes (2 x 77 kB) and every fixation's maps (0.7 MB) would be ~3 GB

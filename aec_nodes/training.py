@@ -26,7 +26,6 @@ from aec_nodes.stereo_rig import StereoRig
 from aec_nodes.vergence_eval import EVAL_SEED, VergenceEvaluation, evaluate_vergence
 
 __all__ = [
-    "SACCADE_KINDS",
     "TrainingConfig",
     "SaccadeChooser",
     "Checkpoint",

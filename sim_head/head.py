@@ -27,6 +27,7 @@ import numpy as np
 
 from sim_head.camera import CameraModel, CameraPose
 from sim_head.kinematics import (
+    VERGENCE_ACTIONS_DEG,
     BASELINE_M,
     HeadPose,
     JointLimits,
@@ -42,7 +43,6 @@ from sim_head.textures import SPLITS, TextureBank
 
 __all__ = ["HeadConfig", "HeadSimulator", "VERGENCE_ACTIONS_DEG", "RENDERERS", "anaglyph"]
 
-VERGENCE_ACTIONS_DEG: tuple[float, ...] = (-3.2, -1.6, -0.8, -0.4, -0.2, 0.0, 0.2, 0.4, 0.8, 1.6, 3.2)
 RENDERERS = ("fast", "bullet")
 
 

@@ -34,6 +34,7 @@ __all__ = [
     "JointLimits",
     "DEFAULT_LIMITS",
     "HEAD_VERGENCE_LIMITS_DEG",
+    "VERGENCE_ACTIONS_DEG",
     "eye_yaws",
     "clamp_pose",
     "eye_rotation",
@@ -136,6 +137,8 @@ DEFAULT_LIMITS = JointLimits()
 # learning rigs (aec_nodes.rigs, the vergence policy node) therefore verge within this range
 # (an eye "near point" of 0.24 m).
 HEAD_VERGENCE_LIMITS_DEG = (0.0, 16.0)
+# The vergence changes the policy's 11 actions stand for (the head rig and the vergence node).
+VERGENCE_ACTIONS_DEG: tuple[float, ...] = (-3.2, -1.6, -0.8, -0.4, -0.2, 0.0, 0.2, 0.4, 0.8, 1.6, 3.2)
 
 
 def eye_yaws(version: float, vergence: float) -> tuple[float, float]:

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from aec_nodes.evaluation.offline import EvalConfig, EvaluationError, evaluate_run
 from aec_nodes.evaluation.report import compare_runs, default_out, headline, write_run_report
+from aec_nodes.saccade_policy import SACCADE_KINDS
 from aec_nodes.vergence_eval import EVAL_SEED
 
 __all__ = ["main"]
@@ -34,7 +35,7 @@ def _config_args(ap: argparse.ArgumentParser) -> None:
                     help="fixations in Fig. 12's running mean (paper: 3000)")
     ap.add_argument("--fig5-conditions", type=int, default=None,
                     help="Fig. 5 test conditions per checkpoint (default: the full protocol)")
-    ap.add_argument("--saccades", choices=("random", "itti", "aim", "gbaim", "lbaim"),
+    ap.add_argument("--saccades", choices=SACCADE_KINDS,
                     help="the run's saliency kind for an in-process Fig. 11 when no depth was "
                     "recorded (default: from the run's summary.json, else lbaim)")
     ap.add_argument("--seed", type=int, default=EVAL_SEED,

@@ -180,7 +180,7 @@ def measure_policy(
     ----------
     rig : a ``StereoRig`` with ground truth (``sim_head.head.HeadSimulator`` or
         ``sim_head.stereo_pairs.StereoPairSimulator``); it is re-seeded with ``cfg.seed``.
-    kind : one of ``aec_nodes.training.SACCADE_KINDS``.
+    kind : one of ``aec_nodes.saccade_policy.SACCADE_KINDS``.
     bases : (N, 200, 2) coarse GASSOM bases (fixed).
     """
     from aec_nodes.saccade_policy import SaccadeChooser

@@ -24,7 +24,7 @@ from aec_nodes.nodes.common import Checkpointer, LearnerConfig, load_initial
 from aec_wire.params import declare_config, param
 from aec_wire.spin import spin_node
 from aec_wire.stamp_joiner import StampJoiner
-from sim_head.kinematics import HEAD_VERGENCE_LIMITS_DEG
+from sim_head.kinematics import HEAD_VERGENCE_LIMITS_DEG, VERGENCE_ACTIONS_DEG
 from aec_wire.messages import (
     MessageFormatError,
     image_cdr,
@@ -51,7 +51,7 @@ class VergencePolicyConfig(LearnerConfig):
         10, "frames per fixation; learning never crosses a fixation boundary", low=1, high=10000
     )
     vergence_actions_deg: tuple[float, ...] = param(
-        [-3.2, -1.6, -0.8, -0.4, -0.2, 0.0, 0.2, 0.4, 0.8, 1.6, 3.2],
+        list(VERGENCE_ACTIONS_DEG),
         "vergence changes the 11 actions stand for, degrees (the head rig's actions)",
     )
     greedy: bool = param(False, "take the most probable action instead of sampling")
