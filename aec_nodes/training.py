@@ -21,7 +21,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from aec_nodes.agent import AecAgent, AgentConfig
-from aec_nodes.saccade_policy import SACCADE_KINDS, SaccadeChooser
+from aec_nodes.saccade_policy import SaccadeChooser
 from aec_nodes.stereo_rig import StereoRig
 from aec_nodes.vergence_eval import EVAL_SEED, VergenceEvaluation, evaluate_vergence
 

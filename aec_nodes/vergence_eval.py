@@ -20,6 +20,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from aec_nodes.stereo_rig import StereoRig
+
 __all__ = ["EVAL_SEED", "VergenceEvaluation", "evaluate_vergence", "EvalAgent", "RewardEncoder",
            "RewardOptimum", "reward_optimum"]
 
@@ -69,7 +71,7 @@ class VergenceEvaluation:
 
 def evaluate_vergence(
     agent: EvalAgent,
-    rig: Any,
+    rig: StereoRig,
     rng: np.random.Generator,
     *,
     iterations: int = 10,
@@ -140,7 +142,7 @@ class RewardOptimum:
 
 def reward_optimum(
     encoder: RewardEncoder,
-    rig: Any,
+    rig: StereoRig,
     rng: np.random.Generator,
     offsets: np.ndarray,
     *,
@@ -182,7 +184,7 @@ def _rmse(errors: np.ndarray) -> float:
     return float(np.sqrt(np.mean(errors * errors)))
 
 
-def _test_setups(rig: Any, rng: np.random.Generator, max_conditions: int | None,
+def _test_setups(rig: StereoRig, rng: np.random.Generator, max_conditions: int | None,
                  draws: int = 1) -> list[Callable[[], None]]:
     """The rig's test set-ups (``draws`` draws in turn), or an evenly spaced subset of
     ``max_conditions`` of each draw."""
@@ -194,7 +196,7 @@ def _test_setups(rig: Any, rng: np.random.Generator, max_conditions: int | None,
     return setups
 
 
-def _one_draw(rig: Any, rng: np.random.Generator,
+def _one_draw(rig: StereoRig, rng: np.random.Generator,
               max_conditions: int | None) -> list[Callable[[], None]]:
     setups = list(rig.test_conditions(rng))
     if not setups:

@@ -44,6 +44,7 @@ import numpy as np
 
 from aec_nodes.bagio import BagError, BagReader
 from aec_nodes.checkpoints import Checkpoint, agent_from_parts, find_checkpoints
+from aec_nodes.stereo_rig import StereoRig
 from aec_nodes.vergence_eval import EVAL_SEED
 from sim_head.textures import window_entropy
 from aec_wire import topics
@@ -825,7 +826,7 @@ def fig4_cc(paths: RunPaths, cfg: EvalConfig) -> FigureData:
     return fig
 
 
-def fig5_rmse(paths: RunPaths, rig: Any, cfg: EvalConfig) -> FigureData:
+def fig5_rmse(paths: RunPaths, rig: StereoRig, cfg: EvalConfig) -> FigureData:
     """Fig. 5: vergence RMSE (paper protocol, greedy, 10 iterations) at every checkpoint."""
     from aec_nodes.vergence_eval import evaluate_vergence
 
@@ -855,7 +856,7 @@ def fig5_rmse(paths: RunPaths, rig: Any, cfg: EvalConfig) -> FigureData:
 
 
 def policy_samples(
-    agent: Any, rig: Any, rng: np.random.Generator, *, iterations: int = 10,
+    agent: Any, rig: StereoRig, rng: np.random.Generator, *, iterations: int = 10,
     max_conditions: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """Input disparity and greedy policy probabilities at every step of the Fig. 5 protocol.
@@ -882,7 +883,7 @@ def policy_samples(
     return np.asarray(disparity), np.asarray(probs).reshape(len(disparity), len(actions))
 
 
-def fig6_policy(paths: RunPaths, rig: Any, cfg: EvalConfig) -> FigureData:
+def fig6_policy(paths: RunPaths, rig: StereoRig, cfg: EvalConfig) -> FigureData:
     """Fig. 6: the final policy's action probabilities vs input disparity (binned)."""
     unit = str(rig.vergence_unit)
     fig = FigureData(
@@ -916,7 +917,7 @@ def fig6_policy(paths: RunPaths, rig: Any, cfg: EvalConfig) -> FigureData:
     return fig
 
 
-def fig11_in_process(paths: RunPaths, rig: Any, kind: str, cfg: EvalConfig) -> FigureData:
+def fig11_in_process(paths: RunPaths, rig: StereoRig, kind: str, cfg: EvalConfig) -> FigureData:
     """Fig. 11 recomputed in-process when the run recorded no depth (the paper's own protocol).
 
     With the final encoder checkpoint's coarse bases and the run's saliency ``kind``, on
@@ -1031,7 +1032,7 @@ def evaluate_run(
                          lambda: fig4_cc(paths, cfg)))  # fmt: skip
     rig: list[Any] = []
 
-    def get_rig() -> Any:
+    def get_rig() -> StereoRig:
         if not rig:
             if rig_factory is not None:
                 rig.append(rig_factory())

@@ -32,6 +32,7 @@ import numpy as np
 from aec_nodes.evaluation.offline import disparity_difference, window_entropy
 from aec_nodes.saccades import sampling_entropy_ratio
 from aec_nodes.saliency import SaliencyConfig, saliency_support
+from aec_nodes.stereo_rig import StereoRig
 
 __all__ = [
     "PolicyEffects",
@@ -113,7 +114,7 @@ class PolicyEffects:
         }
 
 
-def disparity_view(rig: Any) -> np.ndarray:
+def disparity_view(rig: StereoRig) -> np.ndarray:
     """Ground-truth disparity (px, NaN where unknown) of each pixel of the rig's left view.
 
     A head (``disparity_image()``): retinal disparity. A stereo-pair rig (``pair``,
@@ -160,7 +161,7 @@ def fig11_terms(
     return policy, random_all, random_support
 
 
-def _verge(rig: Any) -> None:
+def _verge(rig: StereoRig) -> None:
     """Vergence error to zero (ground truth), where the fixated point has a disparity."""
     error = float(rig.vergence_error())
     if math.isfinite(error):
@@ -168,7 +169,7 @@ def _verge(rig: Any) -> None:
 
 
 def measure_policy(
-    rig: Any,
+    rig: StereoRig,
     kind: str,
     bases: np.ndarray,
     cfg: SelectionConfig | None = None,
@@ -220,7 +221,7 @@ def measure_policy(
 
 
 def measure_selection(
-    rig: Any,
+    rig: StereoRig,
     bases: np.ndarray,
     kinds: Sequence[str],
     cfg: SelectionConfig | None = None,
