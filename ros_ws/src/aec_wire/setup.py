@@ -1,22 +1,15 @@
-"""ament_python package ``aec_wire``; the python package is a symlink to the repository's
-top-level ``aec_wire/`` so colcon builds the same code the venv runs (nothing is copied in git)."""
+"""ament_python package ``aec_wire`` (messages, QoS, parameters, spinning, topic names).
 
-from setuptools import find_packages, setup
+Its python package is a symlink to the repository's ``aec_wire/``; it has no executables.
+"""
 
-package_name = "aec_wire"
+from setuptools import setup
 
+PKG = "aec_wire"
 setup(
-    name=package_name,
-    version="0.1.0",
-    packages=find_packages(include=[package_name, f"{package_name}.*"]),
-    data_files=[
-        ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
-        (f"share/{package_name}", ["package.xml"]),
-    ],
-    install_requires=["setuptools"],
-    zip_safe=False,
-    maintainer="aec-head maintainers",
-    maintainer_email="aec-head@example.org",
-    description="The ROS wire layer shared by sim_head and aec_nodes",
-    license="Apache-2.0",
+    name=PKG, version="0.1.0", packages=[PKG], zip_safe=False, install_requires=["setuptools"],
+    data_files=[("share/ament_index/resource_index/packages", [f"resource/{PKG}"]),
+                (f"share/{PKG}", ["package.xml"])],
+    maintainer="aec-head maintainers", maintainer_email="aec-head@example.org",
+    description="The ROS wire layer shared by sim_head and aec_nodes", license="Apache-2.0",
 )
