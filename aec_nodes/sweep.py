@@ -1,4 +1,10 @@
-"""Sweep: saccade policies x seeds x environments, each run a recorded, evaluated graph.
+"""Sweep: saccade policies x seeds x environments (or worlds), each run trained and evaluated.
+
+Two runners train each run. ``--runner graph`` (the default) starts the recorded node graph
+(``python -m aec_nodes.experiment``, head only). ``--runner in-process`` trains with the same
+cores and schedule without ROS (``python -m aec_nodes.inprocess_run``, one core per run), on
+the head or the stereo pairs, in any world of ``sim_head.worlds`` (``--worlds``); its runs
+carry per-fixation records for Figs. 7, 11 and 12 instead of a bag.
 
 Runs are dispatched through Dask distributed: by default a local cluster with one worker process
 per core; ``--scheduler tcp://host:8786`` sends them to an existing cluster spanning several
@@ -10,10 +16,12 @@ The sweep is resumable: a run whose folder holds ``summary.json`` is not redone.
 reported (its log is kept in ``<sweep>/failed/<run>.log``) and does not stop the others. At the
 end the comparison report across all finished runs is written to ``<sweep>/comparison/``.
 
-Example::
+Examples::
 
     python -m aec_nodes.sweep --out runs/sweep-head --policies random lbaim --seeds 0 1 2 \\
         --env head --frames 30000
+    python -m aec_nodes.sweep --runner in-process --out runs/headline --seeds 0 1 2 3 4 5 6 7 \\
+        --worlds head_natural pairs_natural --frames 100000
 """
 
 from __future__ import annotations
@@ -31,9 +39,10 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 POLICIES = ("random", "itti", "aim", "gbaim", "lbaim")
+RUNNERS = ("graph", "in-process")
 # The graph runs the simulated head only: the head node has no stereo-pair mode yet (the pairs
-# environment trains in-process, `python -m aec_nodes.bench_learning --env pairs`).
-ENVIRONMENTS = ("head",)
+# environment trains in-process).
+ENVIRONMENTS = {"graph": ("head",), "in-process": ("head", "pairs", "synthetic")}
 
 
 @dataclass(frozen=True)
@@ -46,10 +55,28 @@ class RunSpec:
     frames: int
     domain_id: int
     extra_args: tuple[str, ...] = ()
+    runner: str = "graph"
+    world: str | None = None
 
     @property
     def name(self) -> str:
-        return f"{self.env}-{self.policy}-s{self.seed}"
+        return f"{self.world or self.env}-{self.policy}-s{self.seed}"
+
+    def command(self, out_root: str) -> list[str]:
+        """The run's command line; its folder is ``<out_root>/<name>``."""
+        if self.runner == "in-process":
+            return [
+                sys.executable, "-m", "aec_nodes.inprocess_run", "--env", self.env,
+                *(["--world", self.world] if self.world else []), "--saccades", self.policy,
+                "--seed", str(self.seed), "--frames", str(self.frames),
+                "--out", str(Path(out_root) / self.name), *self.extra_args,
+            ]  # fmt: skip
+        return [
+            sys.executable, "-m", "aec_nodes.experiment",
+            "--frames", str(self.frames), "--saccades", self.policy, "--env", self.env,
+            "--seed", str(self.seed), "--bags-dir", out_root, "--run-name", self.name,
+            *self.extra_args,
+        ]  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -65,7 +92,8 @@ def execute_run(spec: RunSpec) -> RunOutcome:
     """Run one experiment on the worker in a scratch folder and return its folder as tar.gz.
 
     Executed on a Dask worker, possibly on another machine: it only needs the project installed
-    there. The child gets its own ROS domain and localhost-only discovery.
+    there. The child gets its own ROS domain and localhost-only discovery; an in-process run
+    also one BLAS thread (one run per core).
     """
     start = time.monotonic()
     with tempfile.TemporaryDirectory(prefix=f"aec-{spec.name}-") as scratch:
@@ -73,12 +101,9 @@ def execute_run(spec: RunSpec) -> RunOutcome:
         log_path = Path(scratch) / f"{spec.name}.log"
         env = dict(os.environ, ROS_DOMAIN_ID=str(spec.domain_id))
         env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        cmd = [
-            sys.executable, "-m", "aec_nodes.experiment",
-            "--frames", str(spec.frames), "--saccades", spec.policy, "--env", spec.env,
-            "--seed", str(spec.seed), "--bags-dir", scratch, "--run-name", spec.name,
-            *spec.extra_args,
-        ]  # fmt: skip
+        if spec.runner == "in-process":
+            env.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+        cmd = spec.command(scratch)
         with open(log_path, "w") as log:
             log.write(" ".join(cmd) + "\n")
             log.flush()
@@ -97,16 +122,35 @@ def execute_run(spec: RunSpec) -> RunOutcome:
 
 def plan_runs(
     policies: list[str], seeds: list[int], envs: list[str], frames: int, domain_base: int,
-    extra_args: tuple[str, ...] = (),
+    extra_args: tuple[str, ...] = (), *, runner: str = "graph", worlds: list[str] | None = None,
 ) -> list[RunSpec]:  # fmt: skip
-    """All combinations, each with a distinct ROS domain id so concurrent runs never cross-talk."""
-    combos = [(e, p, s) for e in envs for p in policies for s in seeds]
+    """All combinations, each with a distinct ROS domain id so concurrent runs never cross-talk.
+
+    ``worlds`` (in-process only) replaces ``envs``: each world names its environment
+    (``sim_head.worlds``)."""
+    if runner not in RUNNERS:
+        raise ValueError(f"expected a runner in {RUNNERS}, got {runner!r}")
+    if worlds:
+        if runner != "in-process":
+            raise ValueError("expected --worlds only with --runner in-process")
+        from sim_head.worlds import WORLDS
+
+        unknown = [w for w in worlds if w not in WORLDS]
+        if unknown:
+            raise ValueError(f"expected worlds among {sorted(WORLDS)}, got {unknown}")
+        places = [(WORLDS[w].env, w) for w in worlds]
+    else:
+        bad = [e for e in envs if e not in ENVIRONMENTS[runner]]
+        if bad:
+            raise ValueError(f"expected environments among {ENVIRONMENTS[runner]} for the "
+                             f"{runner} runner, got {bad}")
+        places = [(e, None) for e in envs]
+    combos = [(e, w, p, s) for e, w in places for p in policies for s in seeds]
     if domain_base + len(combos) > 232:
         msg = f"domain ids {domain_base}..{domain_base + len(combos) - 1} exceed 232"
         raise ValueError(msg)
-    return [
-        RunSpec(p, s, e, frames, domain_base + i, extra_args) for i, (e, p, s) in enumerate(combos)
-    ]
+    return [RunSpec(p, s, e, frames, domain_base + i, extra_args, runner, w)
+            for i, (e, w, p, s) in enumerate(combos)]
 
 
 def is_finished(sweep_dir: Path, spec: RunSpec) -> bool:
@@ -290,11 +334,16 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--out", type=Path, required=True, help="sweep folder (resumable)")
     parser.add_argument("--policies", nargs="+", default=list(POLICIES), choices=POLICIES)
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    parser.add_argument("--env", nargs="+", default=["head"], choices=ENVIRONMENTS)
+    parser.add_argument("--runner", choices=RUNNERS, default="graph",
+                        help="graph: the recorded node graph (head only); in-process: the same "
+                             "cores and schedule without ROS, one core per run")
+    parser.add_argument("--env", nargs="+", default=["head"], choices=("head", "pairs", "synthetic"))
+    parser.add_argument("--worlds", nargs="+", metavar="WORLD",
+                        help="in-process: named worlds of sim_head.worlds instead of --env")
     parser.add_argument("--frames", type=int, default=30000, help="training budget per run")
-    parser.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 2) // 2),
-                        help="local worker processes (each run uses about 2 cores' worth "
-                             "of processes; default: cores / 2)")  # fmt: skip
+    parser.add_argument("--workers", type=int, default=None,
+                        help="local worker processes (default: cores / 2 for the graph, whose "
+                             "runs use about 2 cores each; cores for in-process runs)")
     parser.add_argument("--scheduler", help="address of an existing Dask scheduler instead of a "
                                             "local cluster, e.g. tcp://10.0.0.5:8786")  # fmt: skip
     parser.add_argument("--domain-base", type=int, default=120,
@@ -307,6 +356,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args = parser.parse_args(argv)
     if args.frames < 1:
         parser.error(f"--frames must be >= 1, got {args.frames}")
+    cores = os.cpu_count() or 2
+    if args.workers is None:
+        args.workers = cores if args.runner == "in-process" else max(1, cores // 2)
     if args.workers < 1:
         parser.error(f"--workers must be >= 1, got {args.workers}")
     args.experiment_args = tuple(a for a in args.experiment_args if a != "--")
@@ -317,7 +369,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     try:
         specs = plan_runs(args.policies, args.seeds, args.env, args.frames, args.domain_base,
-                          args.experiment_args)  # fmt: skip
+                          args.experiment_args, runner=args.runner, worlds=args.worlds)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
@@ -326,7 +378,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"[sweep] {len(specs)} runs into {args.out} ({args.workers} local workers"
           f"{'' if not args.scheduler else ', scheduler ' + args.scheduler})", flush=True)
     outcomes = run_sweep(args.out, specs, workers=args.workers, scheduler=args.scheduler)
-    report = write_comparison(args.out, fig5_conditions=args.fig5_conditions)
+    if args.runner == "in-process":
+        from aec_nodes.evaluation.sweep_report import write_report
+
+        report = write_report(args.out)
+    else:
+        report = write_comparison(args.out, fig5_conditions=args.fig5_conditions)
     failed = [o.name for o in outcomes if not o.ok]
     if report:
         print(f"[sweep] comparison report: {report}")

@@ -40,8 +40,9 @@ def test_bad_curves_are_rejected():
         curve_area([0, 10], [1.0])
     with pytest.raises(ValueError, match="finite"):
         frames_to_criterion([0, 10], [1.0, math.nan])
-    with pytest.raises(ValueError, match="trained checkpoints"):
-        curve_area([0, 10], [1.0, 2.0])
+    with pytest.raises(ValueError, match="a trained checkpoint"):
+        curve_area([-10, 0], [1.0, 2.0])
+    assert curve_area([0, 10], [1.0, 2.0]) == 2.0  # one trained checkpoint: its RMSE
 
 
 def test_run_figures_collects_the_three():

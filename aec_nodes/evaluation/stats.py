@@ -70,12 +70,15 @@ def frames_to_criterion(frames: Sequence[float], rmse: Sequence[float],
 
 def curve_area(frames: Sequence[float], rmse: Sequence[float]) -> float:
     """Trapezoidal area under the curve from the first trained checkpoint (frame > 0) on,
-    divided by the frames it spans: the curve's mean RMSE over training."""
+    divided by the frames it spans: the curve's mean RMSE over training (with one trained
+    checkpoint, its RMSE)."""
     f, r = _curve(frames, rmse)
     keep = f > 0
-    if keep.sum() < 2:
-        raise ValueError(f"expected at least 2 trained checkpoints (frame > 0), got {f.tolist()}")
+    if keep.sum() == 0:
+        raise ValueError(f"expected a trained checkpoint (frame > 0), got {f.tolist()}")
     f, r = f[keep], r[keep]
+    if f.size == 1:
+        return float(r[0])
     return float(np.trapezoid(r, f) / (f[-1] - f[0]))
 
 

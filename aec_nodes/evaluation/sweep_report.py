@@ -1,0 +1,351 @@
+"""The headline report of an in-process sweep: Figs. 5, 7, 11 and 12 per world with their spread
+over seeds, paired tests by seed, and the paper's claims against what was measured.
+
+``python -m aec_nodes.evaluation.sweep_report SWEEP_DIR`` (the sweep calls it at its end) reads
+every finished run (``SWEEP_DIR/runs/*/summary.json`` with ``runner: in-process``) and writes
+``SWEEP_DIR/report/``: ``report.md`` (tables), ``report.json`` (every number), and per world
+``fig5_<world>.png``, ``fig7_<world>.png``, ``fig11_<world>.png``, ``fig12_<world>.png``. It
+also prints one ``name: value`` line per headline number.
+
+Per run (:mod:`aec_nodes.evaluation.stats`): frames to criterion (the checkpoint from which the
+RMSE stays at most 1 rig unit), the area under the learning curve, the final RMSE; from
+``fixations.csv``: the median entropy at the fixations (Fig. 7), the mean |vergence error right
+after a saccade| (how far in depth the new target lies from the last fixation: Fig. 11's
+disparity difference), divided by the random run's of the same world and seed (Fig. 11's
+normalisation), and the mean normalised decrease of E_avg within a fixation over the run's
+second half (Fig. 12). Over seeds: the median and a bootstrap 95 % CI. Between policies:
+Wilcoxon signed-rank tests paired by seed (:data:`stats.PAIRED_COMPARISONS`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from aec_nodes.evaluation.stats import (
+    CENSORED,
+    CRITERION,
+    PAIRED_COMPARISONS,
+    describe,
+    paired_test,
+    run_figures,
+)
+
+__all__ = ["RunRecord", "load_runs", "summarise", "claims", "write_report", "main"]
+
+POLICY_ORDER = ("random", "aim", "itti", "gbaim", "lbaim")
+SIGNIFICANCE = 0.05
+FIG12_WINDOW = 3000  # fixations of the running mean (the paper's)
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """One finished run's numbers."""
+
+    name: str
+    world: str
+    policy: str
+    seed: int
+    frames: list[int]
+    rmse: list[float]
+    unit: str
+    entropy_median: float
+    saccade_error_mean: float
+    fig12_decrease: float
+    fig12_curve: list[float]
+
+
+def _read_fixations(path: Path) -> dict[str, np.ndarray]:
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    if not rows:
+        raise ValueError(f"expected fixation rows in {path}, got none")
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+
+
+def _running_mean(x: np.ndarray, window: int) -> np.ndarray:
+    window = max(1, min(window, len(x)))
+    c = np.cumsum(np.insert(x, 0, 0.0))
+    return (c[window:] - c[:-window]) / window
+
+
+def load_runs(sweep_dir: Path) -> list[RunRecord]:
+    """Every finished in-process run of ``sweep_dir/runs``."""
+    records = []
+    for summary_path in sorted((sweep_dir / "runs").glob("*/summary.json")):
+        s = json.loads(summary_path.read_text())
+        if s.get("runner") != "in-process":
+            continue
+        fx = _read_fixations(summary_path.parent / s["fixations"])
+        curve = sorted((int(k), float(v)) for k, v in s["rmse_curve"].items())
+        e_first, e_last = fx["e_first"], fx["e_last"]
+        decrease = (e_first - e_last) / e_first
+        half = decrease[len(decrease) // 2:]
+        records.append(RunRecord(
+            s["run"], s.get("world") or s["env"], s["saccades"], int(s["seed"]),
+            [f for f, _ in curve], [r for _, r in curve], s["rmse_unit"],
+            float(np.median(fx["entropy_bits"])), float(np.mean(np.abs(fx["saccade_error"]))),
+            float(np.mean(half)), _running_mean(decrease, FIG12_WINDOW)[::50].tolist(),
+        ))  # fmt: skip
+    return records
+
+
+def _by(records: list[RunRecord]) -> dict[str, dict[str, dict[int, RunRecord]]]:
+    out: dict[str, dict[str, dict[int, RunRecord]]] = {}
+    for r in records:
+        out.setdefault(r.world, {}).setdefault(r.policy, {})[r.seed] = r
+    return out
+
+
+def _metric_fns() -> dict[str, Callable[[RunRecord], float]]:
+    return {
+        "frames_to_criterion": lambda r: run_figures(r.frames, r.rmse).frames_to_criterion,
+        "area": lambda r: run_figures(r.frames, r.rmse).area,
+        "final_rmse": lambda r: r.rmse[-1],
+        "entropy_median_bits": lambda r: r.entropy_median,
+        "fig12_decrease": lambda r: r.fig12_decrease,
+    }
+
+
+def summarise(records: list[RunRecord]) -> dict:
+    """Per world: per policy the spread of every metric, Fig. 11 ratios, paired tests."""
+    result: dict = {}
+    fns = _metric_fns()
+    for world, policies in sorted(_by(records).items()):
+        w: dict = {"policies": {}, "tests": []}
+        random_runs = policies.get("random", {})
+        for policy in [p for p in POLICY_ORDER if p in policies]:
+            runs = policies[policy]
+            entry = {"seeds": sorted(runs), "unit": next(iter(runs.values())).unit,
+                     "never_reached": sum(not run_figures(r.frames, r.rmse).reached
+                                          for r in runs.values())}
+            for name, fn in fns.items():
+                entry[name] = asdict(describe([fn(r) for r in runs.values()]))
+            ratios = [r.saccade_error_mean / random_runs[s].saccade_error_mean
+                      for s, r in runs.items() if s in random_runs]
+            entry["fig11_ratio"] = asdict(describe(ratios)) if ratios else None
+            w["policies"][policy] = entry
+        for a, b in PAIRED_COMPARISONS:
+            if a not in policies or b not in policies:
+                continue
+            for name in ("final_rmse", "area", "frames_to_criterion", "entropy_median_bits",
+                         "fig12_decrease"):
+                fn = fns[name]
+                try:
+                    t = paired_test(a, b, {s: fn(r) for s, r in policies[a].items()},
+                                    {s: fn(r) for s, r in policies[b].items()})
+                except ValueError:
+                    continue
+                w["tests"].append({"metric": name, **asdict(t)})
+        result[world] = w
+    return result
+
+
+def _test(world: dict, a: str, b: str, metric: str) -> dict | None:
+    return next((t for t in world["tests"]
+                 if (t["a"], t["b"], t["metric"]) == (a, b, metric)), None)
+
+
+def _agrees(t: dict | None, lower_is_a: bool) -> str:
+    """'yes' if the test goes the claimed way at p < 0.05, 'no' if the other way significantly,
+    'not significant' otherwise."""
+    if t is None:
+        return "not measured"
+    p = t["p_value"]
+    if not np.isfinite(p) or p >= SIGNIFICANCE:
+        return "not significant"
+    a_lower = t["median_difference"] < 0
+    return "yes" if a_lower == lower_is_a else "no (opposite)"
+
+
+def claims(summary: dict) -> list[dict]:
+    """The paper's claims (Figs. 5, 7, 11, 12) per world, with what was measured."""
+    rows = []
+    for world, w in summary.items():
+        pol = w["policies"]
+
+        def med(p: str, key: str) -> str:
+            e = pol.get(p, {}).get(key)
+            return "-" if not e else f"{e['median']:.3g} [{e['low']:.3g}, {e['high']:.3g}]"
+
+        def add(claim: str, measured: str, t: dict | None, lower_is_a: bool) -> None:
+            p = "" if t is None else f"; p = {t['p_value']:.3g} (n = {t['n']})"
+            rows.append({"world": world, "claim": claim, "measured": measured + p,
+                         "agrees": _agrees(t, lower_is_a)})
+
+        add("Fig. 5: LBAIM ends with a lower RMSE than random",
+            f"final RMSE LBAIM {med('lbaim', 'final_rmse')}, random {med('random', 'final_rmse')}",
+            _test(w, "lbaim", "random", "final_rmse"), True)
+        add("Fig. 5: GBAIM ends with a lower RMSE than random",
+            f"final RMSE GBAIM {med('gbaim', 'final_rmse')}, random {med('random', 'final_rmse')}",
+            _test(w, "gbaim", "random", "final_rmse"), True)
+        add("Fig. 5: AIM ends with a lower RMSE than random",
+            f"final RMSE AIM {med('aim', 'final_rmse')}, random {med('random', 'final_rmse')}",
+            _test(w, "aim", "random", "final_rmse"), True)
+        add("Fig. 5: LBAIM learns faster than GBAIM (frames to criterion)",
+            f"LBAIM {med('lbaim', 'frames_to_criterion')}, GBAIM "
+            f"{med('gbaim', 'frames_to_criterion')}",
+            _test(w, "lbaim", "gbaim", "frames_to_criterion"), True)
+        add("Fig. 5: LBAIM learns faster than random (frames to criterion)",
+            f"LBAIM {med('lbaim', 'frames_to_criterion')}, random "
+            f"{med('random', 'frames_to_criterion')}",
+            _test(w, "lbaim", "random", "frames_to_criterion"), True)
+        add("Fig. 7: LBAIM fixates higher-entropy windows than random",
+            f"median entropy LBAIM {med('lbaim', 'entropy_median_bits')}, random "
+            f"{med('random', 'entropy_median_bits')} bits",
+            _test(w, "lbaim", "random", "entropy_median_bits"), False)
+        add("Fig. 7: GBAIM fixates higher-entropy windows than random",
+            f"median entropy GBAIM {med('gbaim', 'entropy_median_bits')}, random "
+            f"{med('random', 'entropy_median_bits')} bits",
+            _test(w, "gbaim", "random", "entropy_median_bits"), False)
+        lb = pol.get("lbaim", {}).get("fig11_ratio")
+        rows.append({"world": world,
+                     "claim": "Fig. 11: LBAIM's disparity difference over random is above 1",
+                     "measured": "-" if not lb else
+                     f"{lb['median']:.3g} [{lb['low']:.3g}, {lb['high']:.3g}] (n = {lb['n']})",
+                     "agrees": "not measured" if not lb else
+                     ("yes" if lb["low"] > 1 else "no" if lb["high"] < 1 else "not significant")})
+        add("Fig. 12: LBAIM's E_avg decreases more within a fixation than random's",
+            f"LBAIM {med('lbaim', 'fig12_decrease')}, random {med('random', 'fig12_decrease')}",
+            _test(w, "lbaim", "random", "fig12_decrease"), False)
+    return rows
+
+
+def _plots(records: list[RunRecord], out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    for world, policies in _by(records).items():
+        order = [p for p in POLICY_ORDER if p in policies]
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for p in order:
+            runs = list(policies[p].values())
+            frames = runs[0].frames
+            m = np.array([r.rmse for r in runs if r.frames == frames])
+            q1, med, q3 = np.percentile(m, [25, 50, 75], axis=0)
+            ax.plot(frames, med, marker="o", label=f"{p} (n={len(m)})")
+            ax.fill_between(frames, q1, q3, alpha=0.2)
+        ax.set_yscale("log")
+        ax.set_xlabel("training frames")
+        ax.set_ylabel(f"vergence RMSE ({runs[0].unit})")
+        ax.set_title(f"Fig. 5, {world}: median and IQR over seeds")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out / f"fig5_{world}.png", dpi=110)
+        plt.close(fig)
+        for key, label, fname in (("entropy_median", "median entropy at fixations (bits)", "fig7"),
+                                  ("fig11", "disparity difference / random", "fig11")):
+            fig, ax = plt.subplots(figsize=(5, 3.5))
+            data = []
+            for p in order:
+                if key == "fig11":
+                    rnd = policies.get("random", {})
+                    data.append([r.saccade_error_mean / rnd[s].saccade_error_mean
+                                 for s, r in policies[p].items() if s in rnd])
+                else:
+                    data.append([r.entropy_median for r in policies[p].values()])
+            ax.boxplot(data, tick_labels=order)
+            ax.set_ylabel(label)
+            ax.set_title(f"{fname.replace('fig', 'Fig. ')}, {world} (over seeds)")
+            fig.tight_layout()
+            fig.savefig(out / f"{fname}_{world}.png", dpi=110)
+            plt.close(fig)
+        fig, ax = plt.subplots(figsize=(6, 3.5))
+        for p in order:
+            curves = [r.fig12_curve for r in policies[p].values()]
+            n = min(len(c) for c in curves)
+            med = np.median([c[:n] for c in curves], axis=0)
+            ax.plot(np.arange(n) * 50 + FIG12_WINDOW, med, label=p)
+        ax.set_xlabel("fixations")
+        ax.set_ylabel("normalised E_avg decrease")
+        ax.set_title(f"Fig. 12A, {world}: running mean over {FIG12_WINDOW} fixations, "
+                     "median over seeds", fontsize=9)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out / f"fig12_{world}.png", dpi=110)
+        plt.close(fig)
+
+
+def _fmt(e: dict | None, digits: str = ".3g") -> str:
+    if not e:
+        return "-"
+    return f"{e['median']:{digits}} [{e['low']:{digits}}, {e['high']:{digits}}]"
+
+
+def write_report(sweep_dir: Path, *, out=None) -> Path | None:
+    """Write ``sweep_dir/report/`` from the finished in-process runs; None if there are none.
+    The headline numbers go to ``out`` (default: stdout) as ``name: value`` lines."""
+    out = out or sys.stdout
+    records = load_runs(sweep_dir)
+    if not records:
+        return None
+    report = sweep_dir / "report"
+    report.mkdir(parents=True, exist_ok=True)
+    summary = summarise(records)
+    table = claims(summary)
+    (report / "report.json").write_text(json.dumps({"worlds": summary, "claims": table},
+                                                   indent=1) + "\n")
+    _plots(records, report)
+    lines = [f"# Sweep report: {len(records)} runs", "",
+             f"Medians over seeds with bootstrap 95 % CIs. Frames to criterion: the checkpoint "
+             f"from which the RMSE stays at most {CRITERION:g}; a run that never settles counts "
+             f"as {CENSORED}. Paired tests: Wilcoxon signed-rank by seed.", ""]
+    for world, w in summary.items():
+        lines += [f"## {world}", "",
+                  "| policy | seeds | final RMSE | area under curve | frames to criterion "
+                  "(never) | entropy at fixations (bits) | Fig. 11 ratio | Fig. 12 decrease |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for p, e in w["policies"].items():
+            lines.append(f"| {p} | {len(e['seeds'])} | {_fmt(e['final_rmse'])} | "
+                         f"{_fmt(e['area'])} | {_fmt(e['frames_to_criterion'], '.0f')} "
+                         f"({e['never_reached']}) | {_fmt(e['entropy_median_bits'])} | "
+                         f"{_fmt(e['fig11_ratio'])} | {_fmt(e['fig12_decrease'])} |")
+        lines += ["", "| test | metric | n | median difference | wins a / b | p |",
+                  "|---|---|---|---|---|---|"]
+        for t in w["tests"]:
+            lines.append(f"| {t['a']} vs {t['b']} | {t['metric']} | {t['n']} | "
+                         f"{t['median_difference']:.3g} | {t['wins_a']} / {t['wins_b']} | "
+                         f"{t['p_value']:.3g} |")
+        lines += ["", *(f"![{f} {world}]({f}_{world}.png)" for f in
+                        ("fig5", "fig7", "fig11", "fig12")), ""]
+    lines += ["## The paper's claims", "", "| world | claim | measured here | agrees? |",
+              "|---|---|---|---|"]
+    lines += [f"| {c['world']} | {c['claim']} | {c['measured']} | {c['agrees']} |" for c in table]
+    (report / "report.md").write_text("\n".join(lines) + "\n")
+    for world, w in summary.items():
+        for p, e in w["policies"].items():
+            for key in ("final_rmse", "frames_to_criterion", "area"):
+                print(f"{world}_{p}_{key}_median: {e[key]['median']:.6g}", file=out)
+        for t in w["tests"]:
+            print(f"{world}_{t['a']}_vs_{t['b']}_{t['metric']}_p: {t['p_value']:.4g}", file=out)
+    return report / "report.md"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m aec_nodes.evaluation.sweep_report",
+                                description=__doc__.split("\n\n")[0])
+    p.add_argument("sweep", type=Path, help="a sweep folder (python -m aec_nodes.sweep --out)")
+    a = p.parse_args(argv)
+    if not (a.sweep / "runs").is_dir():
+        p.error(f"expected a sweep folder with runs/, got {a.sweep}")
+    try:
+        path = write_report(a.sweep)
+    except (OSError, ValueError, KeyError) as exc:
+        p.error(f"cannot read the runs of {a.sweep}: {exc}")
+    if path is None:
+        p.error(f"no finished in-process runs in {a.sweep / 'runs'}")
+    print(f"report: {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,250 @@
+"""One training run in-process (no ROS), written as a run folder the sweep collects.
+
+``python -m aec_nodes.inprocess_run --env head --world head_natural --saccades lbaim --seed 0
+--frames 100000 --out runs/x/head-lbaim-s0`` trains with the in-process driver
+(:class:`aec_nodes.training.Trainer`, the same cores and schedule as the node graph), evaluates
+the Fig. 5 protocol (all test conditions) at ``--checkpoints`` equally spaced checkpoints and
+writes to ``--out``:
+
+- ``summary.json``: the graph experiment's keys (``run``, ``env``, ``saccades``, ``seed``,
+  ``frames``, ``rmse_unit``, ``rmse_before``, ``rmse_after``, ``rmse_curve``) plus
+  ``runner: "in-process"``, ``world``, ``agent_config`` and per checkpoint ``median_abs`` and
+  ``within_1`` (the robust figures);
+- ``fixations.csv``: one row per training fixation, for Figs. 7, 11 and 12: its first frame,
+  the vergence error right after the saccade (``saccade_error``: how far the new target lies
+  in depth from the last fixation, the in-process reading of Fig. 11's disparity difference),
+  the error at its end, the grey-level entropy of the fine 55 x 55 window at its start
+  (Fig. 7) and E_avg at its first and last frame (Fig. 12);
+- ``agent.npz``: the trained agent; ``learning_curve.png``.
+
+``summary.json`` is written last, so a folder without it is an unfinished run. Progress lines
+go to stderr every ``--progress-every`` frames.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["FixationLog", "RecordingRig", "InProcessSpec", "run", "main"]
+
+FIXATION_COLUMNS = ("frame", "saccade_error", "final_error", "entropy_bits", "e_first", "e_last")
+
+
+class RecordingRig:
+    """A rig that notes, while ``recording``, each fixation's start: the vergence error right
+    after the saccade and the entropy of the first rendered view. Everything else is the rig's
+    own (attributes and methods are delegated), so the driver and the saccade chooser see the
+    rig itself."""
+
+    def __init__(self, rig: Any) -> None:
+        self._rig = rig
+        self.recording = False
+        self._pending: float | None = None
+        self.starts: list[tuple[float, float]] = []  # (saccade_error, entropy_bits)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._rig, name)
+
+    def saccade_to_pixel(self, u: float, v: float) -> None:
+        self._rig.saccade_to_pixel(u, v)
+        if self.recording:
+            self._pending = float(self._rig.vergence_error())
+
+    def render(self) -> tuple[np.ndarray, np.ndarray]:
+        left, right = self._rig.render()
+        if self.recording and self._pending is not None:
+            from sim_head.textures import window_entropy
+
+            self.starts.append((self._pending, window_entropy(np.asarray(left, np.uint8))))
+            self._pending = None
+        return left, right
+
+
+@dataclass
+class FixationLog:
+    """Rows of ``fixations.csv``, built from the frame records and the recording rig."""
+
+    rows: list[tuple[int, float, float, float, float, float]]
+
+    def write(self, path: Path) -> None:
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(FIXATION_COLUMNS)
+            for row in self.rows:
+                w.writerow([row[0], *(f"{x:.6g}" for x in row[1:])])
+
+
+@dataclass(frozen=True)
+class InProcessSpec:
+    """What one in-process run trains."""
+
+    env: str
+    policy: str
+    seed: int
+    frames: int
+    world: str | None = None
+    checkpoints: int = 10
+    eval_draws: int = 1
+    wide_scale: int = 0
+    greedy_average: float = 0.0
+    progress_every: int = 5000
+
+    @property
+    def name(self) -> str:
+        return f"{self.world or self.env}-{self.policy}-s{self.seed}"
+
+
+def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
+    """Train ``spec`` into the run folder ``out``; returns the summary."""
+    from aec_nodes.agent import AecAgent, AgentConfig
+    from aec_nodes.nac import NacConfig
+    from aec_nodes.rigs import make_rig
+    from aec_nodes.saccade_policy import SaccadeChooser
+    from aec_nodes.state import save_state
+    from aec_nodes.training import Trainer, TrainingConfig
+
+    agent_cfg = AgentConfig.with_policy(NacConfig(greedy_average=spec.greedy_average),
+                                        wide_scale=spec.wide_scale)
+    cfg = TrainingConfig(frames=spec.frames, n_checkpoints=spec.checkpoints,
+                         eval_conditions=None, final_eval_conditions=None, progress_every=0,
+                         eval_draws=spec.eval_draws)
+    rig = RecordingRig(make_rig(spec.env, seed=spec.seed, world=spec.world))
+    agent = AecAgent(agent_cfg, seed=spec.seed)
+    chooser = SaccadeChooser(spec.policy, np.random.default_rng([spec.seed, 1]), rig=rig)
+    trainer = Trainer(rig, agent, cfg, saccades=chooser, seed=spec.seed, log=None)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").unlink(missing_ok=True)
+
+    marks = cfg.checkpoint_frames()
+    fixations: list[tuple[int, float, float, float, float, float]] = []
+    e_first = e_last = math.nan
+    start_frame = 0
+    t0 = time.perf_counter()
+    for mark in marks:
+        rig.recording = True
+        while trainer.frame_ < mark:
+            rec = trainer.frame_step()
+            if rec.new_fixation:
+                start_frame, e_first = rec.frame, -rec.reward
+            e_last = -rec.reward
+            if trainer.frame_ % cfg.frames_per_fixation == 0 and rig.starts:
+                sacc, entropy = rig.starts.pop()
+                rig.starts.clear()
+                fixations.append((start_frame, sacc, float(rig.vergence_error()), entropy,
+                                  e_first, e_last))
+            if spec.progress_every and trainer.frame_ % spec.progress_every == 0:
+                fps = trainer.frame_ / max(time.perf_counter() - t0, 1e-9)
+                last = trainer.checkpoints_[-1].rmse if trainer.checkpoints_ else math.nan
+                print(f"[{spec.name}] frames {trainer.frame_}/{spec.frames} {fps:.0f} frames/s "
+                      f"last rmse {last:.3f}", file=log, flush=True)
+        rig.recording = False
+        rig.starts.clear()
+        cp = trainer.evaluate(None)
+        print(f"[{spec.name}] checkpoint {cp.frame}: rmse {cp.rmse:.4f} {rig.vergence_unit} "
+              f"median {cp.evaluation.median_abs_error:.3f} within1 "
+              f"{cp.evaluation.fraction_within_1:.3f}", file=log, flush=True)
+    wall = time.perf_counter() - t0
+
+    FixationLog(fixations).write(out / "fixations.csv")
+    save_state(out / "agent.npz", agent.state_dict())
+    curve = {cp.frame: cp.rmse for cp in trainer.checkpoints_}
+    unit = str(rig.vergence_unit)
+    _plot(out / "learning_curve.png", curve, unit, spec.name)
+    summary = {
+        "run": spec.name,
+        "runner": "in-process",
+        "frames": spec.frames,
+        "saccades": spec.policy,
+        "env": spec.env,
+        "world": spec.world,
+        "seed": spec.seed,
+        "wall_seconds": round(wall, 1),
+        "frames_per_second": round(spec.frames / wall, 1),
+        "rmse_unit": unit,
+        "rmse_before": curve[min(curve)],
+        "rmse_after": curve[spec.frames],
+        "rmse_curve": {str(k): v for k, v in curve.items()},
+        "median_abs": {str(cp.frame): cp.evaluation.median_abs_error
+                       for cp in trainer.checkpoints_},
+        "within_1": {str(cp.frame): cp.evaluation.fraction_within_1
+                     for cp in trainer.checkpoints_},
+        "eval_draws": spec.eval_draws,
+        "agent_config": json.loads(agent_cfg.to_json()),
+        "fixations": "fixations.csv",
+        "agent": "agent.npz",
+        "learning_curve": "learning_curve.png",
+    }
+    tmp = out / "summary.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=2))
+    tmp.replace(out / "summary.json")
+    return summary
+
+
+def _plot(path: Path, curve: dict[int, float], unit: str, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    ax.plot(list(curve), list(curve.values()), marker="o")
+    ax.set_xlabel("training frames")
+    ax.set_ylabel(f"vergence RMSE ({unit})")
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from aec_nodes.saccade_policy import SACCADE_KINDS
+
+    p = argparse.ArgumentParser(prog="python -m aec_nodes.inprocess_run",
+                                description=__doc__.split("\n\n")[0])
+    p.add_argument("--env", choices=("head", "pairs", "synthetic"), default="head",
+                   help="synthetic: shifted 1/f windows, no simulator (smoke tests)")
+    p.add_argument("--world", default=None, help="a world of sim_head.worlds (default: the "
+                                                 "rig's defaults, the control world)")
+    p.add_argument("--saccades", choices=SACCADE_KINDS, default="random")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--frames", type=int, default=100_000)
+    p.add_argument("--checkpoints", type=int, default=10)
+    p.add_argument("--eval-draws", type=int, default=1)
+    p.add_argument("--wide-scale", type=int, default=0,
+                   help="AgentConfig.wide_scale (0 = the paper's three scales)")
+    p.add_argument("--greedy-average", type=float, default=0.0,
+                   help="NacConfig.greedy_average (0 = greedy actions from the current weights)")
+    p.add_argument("--progress-every", type=int, default=5000)
+    p.add_argument("--out", type=Path, required=True, help="the run folder")
+    a = p.parse_args(argv)
+    if a.frames < a.checkpoints or a.checkpoints < 1:
+        p.error(f"expected 1 <= --checkpoints <= --frames, got {a.checkpoints} and {a.frames}")
+    if a.out.exists() and not a.out.is_dir():
+        p.error(f"--out {a.out} exists and is not a folder")
+    spec = InProcessSpec(a.env, a.saccades, a.seed, a.frames, a.world, a.checkpoints,
+                         a.eval_draws, a.wide_scale, a.greedy_average, a.progress_every)
+    try:
+        from sim_head.worlds import get_world
+
+        if a.world is not None:
+            get_world(a.world, a.env)
+        summary = run(spec, a.out)
+    except ValueError as exc:
+        p.error(str(exc))
+    print(f"rmse_final: {summary['rmse_after']:.4f}")
+    print(f"run: {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

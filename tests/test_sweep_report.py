@@ -1,0 +1,146 @@
+"""The in-process sweep's report on hand-made run folders (known curves and fixations), and the
+in-process runner end to end: run folders, resume, and the report."""
+
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+from aec_nodes.evaluation.sweep_report import claims, load_runs, summarise, write_report
+from aec_nodes.sweep import plan_runs
+
+FRAMES = [0, 10000, 20000, 30000]
+
+
+def _fake_run(root, policy, seed, rmse, saccade_error, entropy, e_first, e_last):
+    run = root / "runs" / f"head_natural-{policy}-s{seed}"
+    run.mkdir(parents=True)
+    with open(run / "fixations.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["frame", "saccade_error", "final_error", "entropy_bits", "e_first", "e_last"])
+        for i in range(4):
+            sign = 1 if i % 2 else -1
+            w.writerow([10 * (i + 1), sign * saccade_error, 0.1, entropy, e_first, e_last])
+    summary = {"run": run.name, "runner": "in-process", "env": "head", "world": "head_natural",
+               "saccades": policy, "seed": seed, "rmse_unit": "deg",
+               "rmse_curve": {str(f): r for f, r in zip(FRAMES, rmse)},
+               "fixations": "fixations.csv"}
+    (run / "summary.json").write_text(json.dumps(summary))
+
+
+@pytest.fixture
+def sweep(tmp_path):
+    for s in range(6):
+        # LBAIM better than random on every seed, by s + 1 tenths at the end
+        _fake_run(tmp_path, "random", s, [4.0, 2.0, 1.5, 1.0 + 0.1 * (s + 1)], 2.0, 6.0, 0.8, 0.72)
+        _fake_run(tmp_path, "lbaim", s, [4.0, 0.9, 0.5, 1.0], 3.0, 6.5 + 0.1 * s, 0.8, 0.6)
+    return tmp_path
+
+
+def test_the_report_reads_runs_and_computes_each_figure(sweep):
+    records = load_runs(sweep)
+    assert len(records) == 12
+    lb = next(r for r in records if r.policy == "lbaim" and r.seed == 0)
+    assert lb.saccade_error_mean == 3.0  # mean |error| over +-3
+    assert lb.entropy_median == 6.5
+    assert lb.fig12_decrease == pytest.approx((0.8 - 0.6) / 0.8)
+    w = summarise(records)["head_natural"]
+    lbaim, rnd = w["policies"]["lbaim"], w["policies"]["random"]
+    assert lbaim["final_rmse"]["median"] == 1.0
+    assert rnd["final_rmse"]["median"] == pytest.approx(1.35)  # of 1.1 .. 1.6
+    # LBAIM stays <= 1 from 10 000 frames; random only at its end for... never (> 1)
+    assert lbaim["frames_to_criterion"]["median"] == 10000
+    assert rnd["frames_to_criterion"]["median"] == 40000 and rnd["never_reached"] == 6
+    assert lbaim["fig11_ratio"]["median"] == pytest.approx(1.5)
+    t = next(t for t in w["tests"] if t["metric"] == "final_rmse")
+    assert (t["a"], t["b"], t["n"], t["wins_a"], t["wins_b"]) == ("lbaim", "random", 6, 6, 0)
+    assert t["p_value"] == pytest.approx(2 / 64)  # exact: all 6 differences one way
+
+
+def test_the_claim_table_says_which_claims_hold(sweep):
+    table = {c["claim"]: c["agrees"] for c in claims(summarise(load_runs(sweep)))}
+    assert table["Fig. 5: LBAIM ends with a lower RMSE than random"] == "yes"
+    assert table["Fig. 5: LBAIM learns faster than random (frames to criterion)"] == "yes"
+    assert table["Fig. 7: LBAIM fixates higher-entropy windows than random"] == "yes"
+    assert table["Fig. 11: LBAIM's disparity difference over random is above 1"] == "yes"  # 1.5
+    assert table["Fig. 12: LBAIM's E_avg decreases more within a fixation than random's"] == "yes"
+    assert table["Fig. 5: GBAIM ends with a lower RMSE than random"] == "not measured"
+
+
+def test_the_claim_table_reports_an_opposite_effect(tmp_path):
+    for s in range(6):
+        _fake_run(tmp_path, "random", s, [4.0, 0.9, 0.5, 0.2], 2.0, 7.0, 0.8, 0.6)
+        _fake_run(tmp_path, "lbaim", s, [4.0, 2.0, 1.5, 0.3 + 0.1 * s], 2.0, 6.0 - 0.1 * s,
+                  0.8, 0.6)
+    table = {c["claim"]: c["agrees"] for c in claims(summarise(load_runs(tmp_path)))}
+    assert table["Fig. 5: LBAIM ends with a lower RMSE than random"] == "no (opposite)"
+    assert table["Fig. 7: LBAIM fixates higher-entropy windows than random"] == "no (opposite)"
+    # the same E_avg decrease under both on every seed: no test possible
+    assert table["Fig. 12: LBAIM's E_avg decreases more within a fixation than random's"] == \
+        "not significant"
+
+
+def test_write_report_writes_tables_figures_and_numbers(sweep, capsys):
+    path = write_report(sweep)
+    text = path.read_text()
+    assert "| lbaim | 6 |" in text and "## The paper's claims" in text
+    for fig in ("fig5", "fig7", "fig11", "fig12"):
+        assert (sweep / "report" / f"{fig}_head_natural.png").stat().st_size > 1000
+    out = capsys.readouterr().out
+    assert "head_natural_lbaim_final_rmse_median: 1" in out
+
+
+def test_plan_runs_in_process_by_world_and_its_errors():
+    specs = plan_runs(["random", "lbaim"], [0, 1], ["head"], 500, 120, ("--wide-scale", "12"),
+                      runner="in-process", worlds=["head_natural", "pairs_natural"])
+    assert [s.name for s in specs][:3] == ["head_natural-random-s0", "head_natural-random-s1",
+                                           "head_natural-lbaim-s0"]
+    assert {s.env for s in specs if s.world == "pairs_natural"} == {"pairs"}
+    cmd = specs[0].command("/scratch")
+    assert cmd[1:3] == ["-m", "aec_nodes.inprocess_run"]
+    assert cmd[cmd.index("--world") + 1] == "head_natural"
+    assert cmd[cmd.index("--out") + 1] == "/scratch/head_natural-random-s0"
+    assert cmd[-2:] == ["--wide-scale", "12"]
+    with pytest.raises(ValueError, match="only with --runner in-process"):
+        plan_runs(["random"], [0], ["head"], 500, 120, worlds=["head_natural"])
+    with pytest.raises(ValueError, match="expected worlds among"):
+        plan_runs(["random"], [0], ["head"], 500, 120, runner="in-process", worlds=["moon"])
+    with pytest.raises(ValueError, match="for the graph runner"):
+        plan_runs(["random"], [0], ["pairs"], 500, 120)
+
+
+def test_report_cli_refuses_a_folder_without_runs(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "aec_nodes.evaluation.sweep_report", str(tmp_path)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "expected a sweep folder" in r.stderr
+
+
+@pytest.mark.slow
+def test_in_process_sweep_runs_resumes_and_reports(tmp_path):
+    out = tmp_path / "sweep"
+    cmd = [sys.executable, "-m", "aec_nodes.sweep", "--runner", "in-process", "--env", "head",
+           "--policies", "random", "lbaim", "--seeds", "0", "1", "--frames", "40", "--out",
+           str(out), "--", "--checkpoints", "1"]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stdout + r.stderr
+    runs = sorted(p.name for p in (out / "runs").iterdir())
+    assert runs == ["head-lbaim-s0", "head-lbaim-s1", "head-random-s0", "head-random-s1"]
+    for name in runs:
+        s = json.loads((out / "runs" / name / "summary.json").read_text())
+        assert s["runner"] == "in-process" and sorted(s["rmse_curve"]) == ["0", "40"]
+        with open(out / "runs" / name / "fixations.csv") as fh:
+            rows = list(csv.DictReader(fh))
+        assert [int(r["frame"]) for r in rows] == [10, 20, 30]  # fixations after a saccade
+        assert all(0 < float(r["entropy_bits"]) <= 8 for r in rows)
+    assert "## The paper's claims" in (out / "report" / "report.md").read_text()
+    # a finished sweep redoes nothing; a run without its summary is redone alone
+    before = {n: (out / "runs" / n / "summary.json").stat().st_mtime_ns for n in runs}
+    (out / "runs" / "head-lbaim-s1" / "summary.json").unlink()
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert r.stdout.count("finished before, skipped") == 3
+    assert "1/1 head-lbaim-s1: ok" in r.stdout
+    after = {n: (out / "runs" / n / "summary.json").stat().st_mtime_ns for n in runs}
+    assert all(after[n] == before[n] for n in runs if n != "head-lbaim-s1")
