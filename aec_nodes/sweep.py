@@ -145,7 +145,8 @@ def plan_runs(
             raise ValueError(f"expected environments among {ENVIRONMENTS[runner]} for the "
                              f"{runner} runner, got {bad}")
         places = [(e, None) for e in envs]
-    combos = [(e, w, p, s) for e, w in places for p in policies for s in seeds]
+    # seed by seed, so that a sweep stopped early holds whole pairs of policies to compare
+    combos = [(e, w, p, s) for e, w in places for s in seeds for p in policies]
     if domain_base + len(combos) > 232:
         msg = f"domain ids {domain_base}..{domain_base + len(combos) - 1} exceed 232"
         raise ValueError(msg)

@@ -95,8 +95,8 @@ def test_write_report_writes_tables_figures_and_numbers(sweep, capsys):
 def test_plan_runs_in_process_by_world_and_its_errors():
     specs = plan_runs(["random", "lbaim"], [0, 1], ["head"], 500, 120, ("--wide-scale", "12"),
                       runner="in-process", worlds=["head_natural", "pairs_natural"])
-    assert [s.name for s in specs][:3] == ["head_natural-random-s0", "head_natural-random-s1",
-                                           "head_natural-lbaim-s0"]
+    assert [s.name for s in specs][:3] == ["head_natural-random-s0", "head_natural-lbaim-s0",
+                                           "head_natural-random-s1"]  # seed by seed
     assert {s.env for s in specs if s.world == "pairs_natural"} == {"pairs"}
     cmd = specs[0].command("/scratch")
     assert cmd[1:3] == ["-m", "aec_nodes.inprocess_run"]
