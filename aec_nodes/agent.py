@@ -51,12 +51,13 @@ class AgentConfig:
         plus a positive multiple, so the best policy is the same (over an unending fixation);
         but the critic no longer has to predict how large E_avg is on a texture, which varies
         across fixations far more than vergence changes it.
-    wide_scale : 0 (the paper's three scales) or the down-sampling factor of a fourth, "wide"
-        scale (even, e.g. 12): a 20 x 20 input from a ``20 * wide_scale`` px window, 3 x 3
-        patches at the vergence stride, pooled and rewarded like the others. Its patches
-        span ``10 * wide_scale`` px, so it still sees the sign of disparities that have left
-        the coarse scale's patches (beyond about 4 deg on the head); its GASSOM, features and
-        error come after the fine scale's.
+    wide_scale : the down-sampling factor of a fourth, "wide" scale (even; default 12), or 0
+        for the paper's three scales. The wide scale is a 20 x 20 input from a
+        ``20 * wide_scale`` px window (240 px), 3 x 3 patches at the vergence stride, pooled
+        and rewarded like the others. Its patches span ``10 * wide_scale`` px, so it still
+        sees the sign of disparities that have left the coarse scale's patches (beyond about
+        4 deg on the head); its GASSOM, features and error come after the fine scale's. Not
+        in the paper: see docs/deviations.md.
     """
 
     gassom: GassomConfig = field(default_factory=GassomConfig)
@@ -67,7 +68,7 @@ class AgentConfig:
     scaler_cap: float = 1.0
     scaler_freeze_after: int = 0
     reward: str = "error"
-    wide_scale: int = 0
+    wide_scale: int = 12
 
     @property
     def scale_names(self) -> tuple[str, ...]:
@@ -96,7 +97,8 @@ class AgentConfig:
         """``AgentConfig(nac=nac, **fields)`` with ``nac.n_features`` set to match the scales
         and the GASSOM size (the one number both configs must agree on)."""
         gassom = fields.get("gassom", GassomConfig())
-        n_scales = len(SCALE_NAMES) + (1 if fields.get("wide_scale") else 0)
+        wide = fields.get("wide_scale", cls.__dataclass_fields__["wide_scale"].default)
+        n_scales = len(SCALE_NAMES) + (1 if wide else 0)
         nac = dataclasses.replace(nac, n_features=n_scales * gassom.n_subspaces)
         return cls(nac=nac, **fields)
 
@@ -108,6 +110,7 @@ class AgentConfig:
     def from_json(cls, text: str) -> AgentConfig:
         """Inverse of :meth:`to_json`."""
         d = json.loads(text)
+        d.setdefault("wide_scale", 0)  # files from before the option had the paper's scales
         g = dict(d["gassom"])
         g["map_shape"] = tuple(g["map_shape"])
         return cls(gassom=GassomConfig(**g), nac=NacConfig(**d["nac"]),
@@ -117,10 +120,12 @@ class AgentConfig:
 class FrameResult(NamedTuple):
     """What the encoder makes of one stereo frame.
 
-    pooled : (972,) float32 scaled features for the policy (Eq. 5-6, then SPEC 6 scaling).
-    errors : {"coarse", "medium", "fine"} -> E_s, mean reconstruction error per scale (Eq. 11).
+    pooled : (n_features,) float32 scaled features for the policy (Eq. 5-6, then the running
+        z-score): 324 per scale, 1 296 with the wide scale, 972 without.
+    errors : {"coarse", "medium", "fine"(, "wide")} -> E_s, mean reconstruction error per
+        scale (Eq. 11).
     reward : -mean(E_s) (Eq. 10).
-    raw : (972,) float32 pooled responses before scaling.
+    raw : (n_features,) float32 pooled responses before scaling.
     """
 
     pooled: np.ndarray
@@ -155,7 +160,8 @@ def _check_config_json(state: dict[str, Any], cfg: AgentConfig, what: str) -> No
 
 
 class AecEncoder:
-    """Patches, three GASSOMs (coarse, medium, fine), running feature scaler and the reward.
+    """Patches, one GASSOM per scale (coarse, medium, fine, wide), running feature scaler and
+    the reward.
 
     Parameters
     ----------
@@ -314,7 +320,7 @@ class VergencePolicy:
 
         Parameters
         ----------
-        features : (972,) scaled features of the current frame.
+        features : (n_features,) scaled features of the current frame.
         reward : reward of the current frame (the outcome of the previous action).
         new_fixation : the current frame follows a saccade: the previous action did not lead
             here, so no update.

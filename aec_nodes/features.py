@@ -1,4 +1,4 @@
-"""Scaling of the 972 pooled GASSOM responses before the vergence policy (SPEC 6).
+"""Scaling of the pooled GASSOM responses before the vergence policy (SPEC 6).
 
 The raw pooled energies share one large contrast component and differ with disparity only
 slightly, so a linear softmax on them learns slowly (the feasibility sketch: ~150k frames to
@@ -21,7 +21,7 @@ class RunningScaler:
 
     Parameters
     ----------
-    n_features : feature dimension (972 for three scales of 324 units).
+    n_features : feature dimension (1 296 for the four scales of 324 units, 972 for three).
     mode : "zscore" | "l2" | "none".
     rate : EMA rate of mean and variance once warmed up; before ``1 / rate`` samples it is
         ``1 / count`` (a plain running average), so the first frames are not dominated by

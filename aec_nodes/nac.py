@@ -23,7 +23,8 @@ class NacConfig:
 
     Attributes
     ----------
-    n_features, n_actions : 972 pooled responses, 11 vergence actions.
+    n_features, n_actions : pooled responses (1 296: four scales of 324, the default
+        ``AgentConfig``; 972 for the paper's three), 11 vergence actions.
     critic_rate : step of the critic weights ``v``.
     natural_rate : step of the advantage (natural-gradient) weights ``w``.
     actor_rate : step of the policy weights along ``w``.
@@ -38,7 +39,7 @@ class NacConfig:
         current weights (the paper).
     """
 
-    n_features: int = 972
+    n_features: int = 1296
     n_actions: int = 11
     critic_rate: float = 0.75
     natural_rate: float = 0.025

@@ -12,8 +12,9 @@ from aec_nodes.gassom import GassomConfig
 from aec_nodes.nac import NacConfig
 from aec_nodes.state import StateFormatError, load_state, save_state
 
+# the paper's three scales (the wide scale's state is tested in test_wide_scale.py)
 SMALL = AgentConfig(gassom=GassomConfig(n_subspaces=16, map_shape=(4, 4)),
-                    nac=NacConfig(n_features=48))
+                    nac=NacConfig(n_features=48), wide_scale=0)
 
 
 def _run(agent, rig, frames, start):
@@ -124,7 +125,7 @@ def test_partial_files_restore_one_part(tmp_path):
 def test_incompatible_files_are_rejected(tmp_path):
     agent = AecAgent(SMALL, seed=0)
     path = save_state(tmp_path / "a.npz", agent.state_dict())
-    other = AecAgent(AgentConfig(gassom=SMALL.gassom, nac=SMALL.nac, scaling="l2"), seed=0)
+    other = AecAgent(dataclasses.replace(SMALL, scaling="l2"), seed=0)
     with pytest.raises(StateFormatError, match="another configuration"):
         other.load_state_dict(load_state(path))
     bad = tmp_path / "old.npz"

@@ -62,7 +62,7 @@ def _small_encoder(seed: int):
     from aec_nodes.gassom import GassomConfig
     from aec_nodes.nac import NacConfig
 
-    cfg = AgentConfig(gassom=GassomConfig(n_subspaces=16, map_shape=(4, 4)), nac=NacConfig(n_features=48))
+    cfg = AgentConfig(gassom=GassomConfig(n_subspaces=16, map_shape=(4, 4)), nac=NacConfig(n_features=64))
     return AecEncoder(cfg, np.random.default_rng(seed))
 
 
@@ -82,11 +82,13 @@ def test_encoder_split_equals_observe_and_the_update_it_replaces() -> None:
         split.learn_frame(pending, new_fixation=fix)
         b = whole.observe(left, right, new_fixation=fix)
         # the reference: per-scale encode, reset + partial_fit, then the scaler (pre-split order)
-        from aec_nodes.patches import vergence_patches
+        from aec_nodes.patches import scale_patches, vergence_patches, wide_scale_spec
 
         raw = []
         errs = []
-        for name, x in vergence_patches(left, right).items():
+        patches = {**vergence_patches(left, right),
+                   "wide": scale_patches(left, right, wide_scale_spec(12))}
+        for name, x in patches.items():
             g = ref.gassoms[name]
             enc = g.encode(x)
             raw.append(enc.responses.mean(axis=0))
@@ -455,9 +457,9 @@ def test_encoder_publishes_stamped_features_rewards_maps_and_checkpoints(ros, ca
     assert [stamp_to_frame(m.header.stamp) for m in got["reward"]] == [1, 2, 3]
     assert [stamp_to_frame(m.header.stamp) for m in got["responses"]] == [1, 3]
     reward = np.frombuffer(got["reward"][0].data, np.float32)
-    assert reward.shape == (4,) and np.all(np.isfinite(reward))
+    assert reward.shape == (5,) and np.all(np.isfinite(reward))  # reward, E of 4 scales
     assert reward[0] == pytest.approx(-reward[1:].mean(), rel=1e-5)
-    assert (got["features"][0].height, got["features"][0].width) == (1, 972)
+    assert (got["features"][0].height, got["features"][0].width) == (1, 1296)
     assert (got["responses"][0].height, got["responses"][0].width) == (25 * 51, 71)
     names = sorted(p.name for p in tmp_path.glob("encoder_*.npz"))
     # the start, then after frames 1 and 3 (file names count frames up to the last processed)
@@ -485,11 +487,11 @@ def test_vergence_policy_keeps_commands_in_its_range(ros, spin_until) -> None:
     sub = probe.create_subscription(JointState, "/head/command", commands.append, COMMAND_QOS)
     _wait_matched(spin_until, ros, [feat, rew, joints], [sub])
     lo, hi = np.radians(node.cfg.vergence_range_deg)
-    features = np.zeros((1, 972), np.float32)
+    features = np.zeros((1, 1296), np.float32)
     for frame, vergence in enumerate((hi + 0.2, lo - 0.2)):  # a head far outside the range
         stamp = frame_stamp(frame)
         joints.publish(joint_state_msg({"eyes_vergence": vergence}, stamp=stamp))
-        rew.publish(array_to_image(np.array([[-0.5, 0.4, 0.5, 0.6]], np.float32), stamp=stamp))
+        rew.publish(array_to_image(np.array([[-0.5, 0.4, 0.5, 0.6, 0.5]], np.float32), stamp=stamp))
         feat.publish(array_to_image(features, stamp=stamp))
         spin_until(ros, lambda: len(commands) > frame)
     assert commands[0].position[0] == pytest.approx(hi)
@@ -517,8 +519,8 @@ def test_vergence_policy_commands_current_plus_the_chosen_action(ros, spin_until
     for frame in range(3):
         stamp = frame_stamp(frame)
         joints.publish(joint_state_msg({"eyes_tilt": 0.0, "eyes_vergence": vergence}, stamp=stamp))
-        rew.publish(array_to_image(np.array([[-0.5, 0.4, 0.5, 0.6]], np.float32), stamp=stamp))
-        feat.publish(array_to_image(rng.standard_normal((1, 972)).astype(np.float32) / 30, stamp=stamp))
+        rew.publish(array_to_image(np.array([[-0.5, 0.4, 0.5, 0.6, 0.5]], np.float32), stamp=stamp))
+        feat.publish(array_to_image(rng.standard_normal((1, 1296)).astype(np.float32) / 30, stamp=stamp))
         spin_until(ros, lambda: len(commands) > frame and len(policy) > frame)
         row = np.frombuffer(policy[-1].data, np.float32)
         action = int(row[0])

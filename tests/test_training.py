@@ -18,7 +18,7 @@ from aec_nodes.training import Trainer, TrainingConfig
 from aec_nodes.vergence_eval import evaluate_vergence
 
 SMALL = AgentConfig(gassom=GassomConfig(n_subspaces=16, map_shape=(4, 4)),
-                    nac=NacConfig(n_features=48))
+                    nac=NacConfig(n_features=64))
 
 
 class CountingRig(SyntheticPlaneRig):

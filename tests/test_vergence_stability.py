@@ -9,7 +9,7 @@ from aec_nodes.gassom import GassomConfig
 from aec_nodes.nac import NacConfig
 from aec_nodes.vergence_eval import evaluate_vergence
 
-SMALL = dict(gassom=GassomConfig(n_subspaces=16, map_shape=(4, 4)), nac=NacConfig(n_features=48))
+SMALL = dict(gassom=GassomConfig(n_subspaces=16, map_shape=(4, 4)), nac=NacConfig(n_features=64))
 
 
 def _frames(n, seed=0):
@@ -78,7 +78,7 @@ def test_learning_end_to_end_lowers_the_vergence_error():
     cfg = AgentConfig(
         gassom=GassomConfig(n_subspaces=16, map_shape=(4, 4), lr_start=0.01, lr_tau=1e9,
                             nb_start=0.5),
-        nac=NacConfig(n_features=48, n_actions=5), scaler_rate=1e-2)
+        nac=NacConfig(n_features=64, n_actions=5), scaler_rate=1e-2)
     rig = _SmallStepRig(seed=0, disparity_range=3, shift_limit=6, n_train=4, n_test=2,
                         test_inputs=3, test_disparities=(-3, -2, -1, 0, 1, 2, 3))
     trainer = Trainer(rig, AecAgent(cfg, seed=0),
@@ -101,7 +101,7 @@ def test_bad_draws_and_agents_for_another_rig_exit_2(tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_info:
         bench_main(["--frames", "10", "--eval-draws", "0", "--out", str(tmp_path)])
     assert exit_info.value.code == 2 and "eval_draws" in capsys.readouterr().err
-    five = AecAgent(AgentConfig(**{**SMALL, "nac": NacConfig(n_features=48, n_actions=5)}))
+    five = AecAgent(AgentConfig(**{**SMALL, "nac": NacConfig(n_features=64, n_actions=5)}))
     save_state(tmp_path / "five.npz", five.state_dict())
     with pytest.raises(SystemExit) as exit_info:
         eval_main([str(tmp_path / "five.npz"), "--env", "synthetic"])

@@ -1,6 +1,8 @@
 """The optional fourth, wide vergence scale (AgentConfig.wide_scale): off = the paper's agent;
 on = a 20 x 20 input whose patches still match at disparities the coarse scale has lost."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -68,10 +70,18 @@ def test_wide_patches_still_share_content_where_the_coarse_patches_do_not():
     assert _overlap_correlation(vergence_patches(left, right)["coarse"], 9) is None
 
 
+def test_files_from_before_the_option_load_as_three_scale_agents():
+    paper = AgentConfig.with_policy(NacConfig(), wide_scale=0)
+    old = json.loads(paper.to_json())
+    del old["wide_scale"]
+    assert AgentConfig.from_json(json.dumps(old)) == paper
+
+
 def test_off_is_the_papers_agent_and_on_adds_a_scale_after_the_others():
     left, right = _shifted_pair(8)
-    paper = AecAgent(AgentConfig(), seed=3)
-    wide = AecAgent(AgentConfig.with_policy(NacConfig(), wide_scale=12), seed=3)
+    paper = AecAgent(AgentConfig.with_policy(NacConfig(), wide_scale=0), seed=3)
+    wide = AecAgent(AgentConfig(), seed=3)  # the default
+    assert AgentConfig().wide_scale == 12 and AgentConfig().nac.n_features == 1296
     assert AgentConfig.with_policy(NacConfig()) == AgentConfig()
     a = paper.encoder.observe(left, right, learn=False)
     b = wide.encoder.observe(left, right, learn=False)
@@ -94,4 +104,5 @@ def test_a_wide_agent_saves_and_loads_and_refuses_a_three_scale_file(tmp_path):
     np.testing.assert_array_equal(back.encoder.gassoms["wide"].bases_,
                                   agent.encoder.gassoms["wide"].bases_)
     with pytest.raises(Exception, match="another configuration"):
-        AecAgent(AgentConfig(), seed=1).load_state_dict(load_state(tmp_path / "w.npz"))
+        paper = AgentConfig.with_policy(NacConfig(), wide_scale=0)
+        AecAgent(paper, seed=1).load_state_dict(load_state(tmp_path / "w.npz"))

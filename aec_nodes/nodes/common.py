@@ -15,7 +15,9 @@ from typing import Any
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
+from aec_nodes.agent import AgentConfig
 from aec_nodes.checkpoints import checkpoint_name
+from aec_nodes.nac import NacConfig
 from aec_nodes.state import load_state, save_state
 from aec_wire.params import param
 
@@ -32,6 +34,15 @@ class LearnerConfig:
         0, "write a checkpoint after every N frames processed (0 = only on ~/save_state)", low=0
     )
     initial_state: str = param("", "checkpoint .npz to start from ('' = learn from nothing)")
+    wide_scale: int = param(
+        AgentConfig.__dataclass_fields__["wide_scale"].default,
+        "down-sampling factor of the fourth, wide vergence scale (even; 0 = the paper's three "
+        "scales); encoder and vergence_policy must agree", low=0, high=24,
+    )
+
+    def agent_config(self) -> AgentConfig:
+        """The learners' AgentConfig: the defaults with this node's wide scale."""
+        return AgentConfig.with_policy(NacConfig(), wide_scale=self.wide_scale)
 
 
 class Checkpointer:

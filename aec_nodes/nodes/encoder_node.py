@@ -8,8 +8,9 @@ works on the frame during the basis update, and a lock-step run learns exactly a
 cost 1.5-2 ms more CPU per frame when all nodes share one process: the two threads contend for
 the GIL.) Publishes, stamped with the pair's stamp (README topic table):
 
-- ``/aec/vergence_features``: ``32FC1`` 1 x 972, scaled pooled responses [coarse, medium, fine].
-- ``/aec/reward``: ``32FC1`` 1 x 4, [reward = -E_avg, E_coarse, E_medium, E_fine].
+- ``/aec/vergence_features``: ``32FC1`` 1 x 1296 (972 with ``wide_scale`` 0), scaled pooled responses [coarse, medium, fine, wide].
+- ``/aec/reward``: ``32FC1`` 1 x 5, [reward = -E_avg, E_coarse, E_medium, E_fine, E_wide]
+  (1 x 4 with ``wide_scale`` 0).
 - ``/aec/saliency_responses``: on the last frame of each fixation only, ``32FC1``
   (K x rows) x cols, the coarse response maps of K features drawn afresh each fixation (paper:
   "25 randomly selected feature extractors"), stacked vertically, from the bases before the
@@ -25,7 +26,7 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import Image
 
-from aec_nodes.agent import AecEncoder, AgentConfig
+from aec_nodes.agent import AecEncoder
 from aec_nodes.nodes.common import Checkpointer, LearnerConfig, load_initial
 from aec_wire.params import declare_config, param
 from aec_wire.spin import spin_node
@@ -73,7 +74,7 @@ class EncoderNode(Node):
         # The generator AecAgent(seed) gives its encoder, so graph and in-process runs agree;
         # the feature subsets draw from a stream of their own and never perturb learning.
         encoder_rng, _ = np.random.default_rng(self.cfg.seed).spawn(2)
-        self.encoder = AecEncoder(AgentConfig(), encoder_rng)
+        self.encoder = AecEncoder(self.cfg.agent_config(), encoder_rng)
         self._subset_rng = np.random.default_rng([self.cfg.seed, SUBSET_STREAM])
         self.checkpoints = Checkpointer(self, self.cfg, self._state_parts)
         initial = load_initial(self, self.cfg)
@@ -121,10 +122,7 @@ class EncoderNode(Node):
         new_fixation = frame % self.cfg.frames_per_fixation == 0 or frame != self._last_frame + 1
         self._last_frame = frame
         result, pending = self.encoder.encode_frame(left, right, learn=self.cfg.learn)
-        errors = result.errors
-        row = np.array(
-            [[result.reward, errors["coarse"], errors["medium"], errors["fine"]]], np.float32
-        )
+        row = np.array([[result.reward, *result.errors.values()]], np.float32)
         # Publish first, learn after: in a graph of processes the policy, saliency and head work
         # on this frame while the bases update; every output depends only on the bases before
         # this frame's update, so lock-step runs stay deterministic.

@@ -19,7 +19,7 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState
 
-from aec_nodes.agent import AgentConfig, VergencePolicy
+from aec_nodes.agent import VergencePolicy
 from aec_nodes.nodes.common import Checkpointer, LearnerConfig, load_initial
 from aec_wire.params import declare_config, param
 from aec_wire.spin import spin_node
@@ -39,7 +39,6 @@ from aec_wire import topics
 
 __all__ = ["VergencePolicyConfig", "VergencePolicyNode", "main"]
 
-N_FEATURES = 972
 VERGENCE = "eyes_vergence"
 
 
@@ -69,7 +68,9 @@ class VergencePolicyNode(Node):
         super().__init__("vergence_policy", **kwargs)
         self.cfg = declare_config(self, VergencePolicyConfig)
         self._deltas = np.radians(np.asarray(self.cfg.vergence_actions_deg, dtype=np.float64))
-        agent_cfg = AgentConfig()
+        agent_cfg = self.cfg.agent_config()
+        self._n_features = agent_cfg.nac.n_features
+        self._n_reward = 1 + len(agent_cfg.scale_names)  # reward, then E per scale
         if len(self._deltas) != agent_cfg.nac.n_actions:
             msg = (
                 f"parameter 'vergence_actions_deg' must list {agent_cfg.nac.n_actions} actions, "
@@ -122,12 +123,12 @@ class VergencePolicyNode(Node):
         return frame, row[0]
 
     def _on_features(self, data: bytes) -> None:
-        got = self._row(topics.VERGENCE_FEATURES, data, N_FEATURES)
+        got = self._row(topics.VERGENCE_FEATURES, data, self._n_features)
         if got is not None:
             self._joiner.put(got[0], "features", got[1])
 
     def _on_reward(self, data: bytes) -> None:
-        got = self._row(topics.REWARD, data, 4)
+        got = self._row(topics.REWARD, data, self._n_reward)
         if got is not None:
             self._joiner.put(got[0], "reward", float(got[1][0]))
 
