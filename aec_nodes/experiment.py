@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from aec_nodes.learning_curves import run_summary
 from aec_nodes.saccade_policy import SACCADE_KINDS
 from aec_nodes.vergence_eval import EVAL_SEED
 from aec_wire import topics
@@ -378,17 +379,8 @@ def run_experiment(cfg: ExperimentConfig, *, out=sys.stdout) -> dict:
     png = run_dir / "learning_curve.png"
     _plot_curve(png, list(curve), list(curve.values()), unit, f"{cfg.saccades} saccades, {cfg.env}")
     summary = {
-        "run": cfg.name,
-        "frames": cfg.frames,
-        "saccades": cfg.saccades,
-        "env": cfg.env,
-        "seed": cfg.seed,
-        "wall_seconds": round(wall, 1),
-        "frames_per_second": round(cfg.frames / wall, 1),
-        "rmse_unit": unit,
-        "rmse_before": curve[min(curve)],
-        "rmse_after": curve[cfg.frames],
-        "rmse_curve": {str(k): v for k, v in curve.items()},
+        **run_summary(cfg.name, frames=cfg.frames, saccades=cfg.saccades, env=cfg.env,
+                      seed=cfg.seed, wall=wall, unit=unit, curve=curve),
         # relative to the run folder, which moves (a sweep tars it back from its worker)
         "bag": "bag",
         "learning_curve": png.name,

@@ -95,7 +95,7 @@ class InProcessSpec:
     world: str | None = None
     checkpoints: int = 10
     eval_draws: int = 1
-    wide_scale: int = 0
+    wide_scale: int | None = None  # None: AgentConfig's default
     greedy_average: float = 0.0
     progress_every: int = 5000
 
@@ -107,14 +107,15 @@ class InProcessSpec:
 def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
     """Train ``spec`` into the run folder ``out``; returns the summary."""
     from aec_nodes.agent import AecAgent, AgentConfig
+    from aec_nodes.learning_curves import run_summary
     from aec_nodes.nac import NacConfig
     from aec_nodes.rigs import make_rig
     from aec_nodes.saccade_policy import SaccadeChooser
     from aec_nodes.state import save_state
     from aec_nodes.training import Trainer, TrainingConfig
 
-    agent_cfg = AgentConfig.with_policy(NacConfig(greedy_average=spec.greedy_average),
-                                        wide_scale=spec.wide_scale)
+    wide = {} if spec.wide_scale is None else {"wide_scale": spec.wide_scale}
+    agent_cfg = AgentConfig.with_policy(NacConfig(greedy_average=spec.greedy_average), **wide)
     cfg = TrainingConfig(frames=spec.frames, n_checkpoints=spec.checkpoints,
                          eval_conditions=None, final_eval_conditions=None, progress_every=0,
                          eval_draws=spec.eval_draws)
@@ -161,19 +162,10 @@ def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
     unit = str(rig.vergence_unit)
     _plot(out / "learning_curve.png", curve, unit, spec.name)
     summary = {
-        "run": spec.name,
+        **run_summary(spec.name, frames=spec.frames, saccades=spec.policy, env=spec.env,
+                      seed=spec.seed, wall=wall, unit=unit, curve=curve),
         "runner": "in-process",
-        "frames": spec.frames,
-        "saccades": spec.policy,
-        "env": spec.env,
         "world": spec.world,
-        "seed": spec.seed,
-        "wall_seconds": round(wall, 1),
-        "frames_per_second": round(spec.frames / wall, 1),
-        "rmse_unit": unit,
-        "rmse_before": curve[min(curve)],
-        "rmse_after": curve[spec.frames],
-        "rmse_curve": {str(k): v for k, v in curve.items()},
         "median_abs": {str(cp.frame): cp.evaluation.median_abs_error
                        for cp in trainer.checkpoints_},
         "within_1": {str(cp.frame): cp.evaluation.fraction_within_1
@@ -220,8 +212,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--frames", type=int, default=100_000)
     p.add_argument("--checkpoints", type=int, default=10)
     p.add_argument("--eval-draws", type=int, default=1)
-    p.add_argument("--wide-scale", type=int, default=0,
-                   help="AgentConfig.wide_scale (0 = the paper's three scales)")
+    p.add_argument("--wide-scale", type=int, default=None,
+                   help="AgentConfig.wide_scale (default 12; 0 = the paper's three scales)")
     p.add_argument("--greedy-average", type=float, default=0.0,
                    help="NacConfig.greedy_average (0 = greedy actions from the current weights)")
     p.add_argument("--progress-every", type=int, default=5000)

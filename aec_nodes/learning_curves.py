@@ -174,3 +174,22 @@ def compare(paths: list[Path], out: Path) -> int:
         print(f"{name}: {value}")
     print(f"curves: {out}", file=sys.stderr)
     return 0
+
+
+def run_summary(name: str, *, frames: int, saccades: str, env: str, seed: int, wall: float,
+                unit: str, curve: dict[int, float]) -> dict:
+    """The keys every run's ``summary.json`` starts with (graph and in-process runs alike):
+    the run, its budget and set-up, wall time, and the learning curve {frame: RMSE}."""
+    return {
+        "run": name,
+        "frames": frames,
+        "saccades": saccades,
+        "env": env,
+        "seed": seed,
+        "wall_seconds": round(wall, 1),
+        "frames_per_second": round(frames / wall, 1),
+        "rmse_unit": unit,
+        "rmse_before": curve[min(curve)],
+        "rmse_after": curve[frames],
+        "rmse_curve": {str(k): v for k, v in curve.items()},
+    }

@@ -165,56 +165,44 @@ def _agrees(t: dict | None, lower_is_a: bool) -> str:
     return "yes" if a_lower == lower_is_a else "no (opposite)"
 
 
+# The paper's claims tested pairwise: (claim, policy a, policy b, metric, a is better when lower)
+PAIRED_CLAIMS = (
+    ("Fig. 5: LBAIM ends with a lower RMSE than random", "lbaim", "random", "final_rmse", True),
+    ("Fig. 5: GBAIM ends with a lower RMSE than random", "gbaim", "random", "final_rmse", True),
+    ("Fig. 5: AIM ends with a lower RMSE than random", "aim", "random", "final_rmse", True),
+    ("Fig. 5: LBAIM learns faster than GBAIM (frames to criterion)", "lbaim", "gbaim",
+     "frames_to_criterion", True),
+    ("Fig. 5: LBAIM learns faster than random (frames to criterion)", "lbaim", "random",
+     "frames_to_criterion", True),
+    ("Fig. 7: LBAIM fixates higher-entropy windows than random", "lbaim", "random",
+     "entropy_median_bits", False),
+    ("Fig. 7: GBAIM fixates higher-entropy windows than random", "gbaim", "random",
+     "entropy_median_bits", False),
+    ("Fig. 12: LBAIM's E_avg decreases more within a fixation than random's", "lbaim",
+     "random", "fig12_decrease", False),
+)
+FIG11_CLAIM = "Fig. 11: LBAIM's disparity difference over random is above 1"
+
+
 def claims(summary: dict) -> list[dict]:
     """The paper's claims (Figs. 5, 7, 11, 12) per world, with what was measured."""
     rows = []
     for world, w in summary.items():
         pol = w["policies"]
-
-        def med(p: str, key: str) -> str:
-            e = pol.get(p, {}).get(key)
-            return "-" if not e else f"{e['median']:.3g} [{e['low']:.3g}, {e['high']:.3g}]"
-
-        def add(claim: str, measured: str, t: dict | None, lower_is_a: bool) -> None:
-            p = "" if t is None else f"; p = {t['p_value']:.3g} (n = {t['n']})"
-            rows.append({"world": world, "claim": claim, "measured": measured + p,
+        for claim, a, b, metric, lower_is_a in PAIRED_CLAIMS:
+            t = _test(w, a, b, metric)
+            measured = (f"{metric}: {a} {_fmt(pol.get(a, {}).get(metric))}, "
+                        f"{b} {_fmt(pol.get(b, {}).get(metric))}")
+            if t is not None:
+                measured += f"; p = {t['p_value']:.3g} (n = {t['n']})"
+            rows.append({"world": world, "claim": claim, "measured": measured,
                          "agrees": _agrees(t, lower_is_a)})
-
-        add("Fig. 5: LBAIM ends with a lower RMSE than random",
-            f"final RMSE LBAIM {med('lbaim', 'final_rmse')}, random {med('random', 'final_rmse')}",
-            _test(w, "lbaim", "random", "final_rmse"), True)
-        add("Fig. 5: GBAIM ends with a lower RMSE than random",
-            f"final RMSE GBAIM {med('gbaim', 'final_rmse')}, random {med('random', 'final_rmse')}",
-            _test(w, "gbaim", "random", "final_rmse"), True)
-        add("Fig. 5: AIM ends with a lower RMSE than random",
-            f"final RMSE AIM {med('aim', 'final_rmse')}, random {med('random', 'final_rmse')}",
-            _test(w, "aim", "random", "final_rmse"), True)
-        add("Fig. 5: LBAIM learns faster than GBAIM (frames to criterion)",
-            f"LBAIM {med('lbaim', 'frames_to_criterion')}, GBAIM "
-            f"{med('gbaim', 'frames_to_criterion')}",
-            _test(w, "lbaim", "gbaim", "frames_to_criterion"), True)
-        add("Fig. 5: LBAIM learns faster than random (frames to criterion)",
-            f"LBAIM {med('lbaim', 'frames_to_criterion')}, random "
-            f"{med('random', 'frames_to_criterion')}",
-            _test(w, "lbaim", "random", "frames_to_criterion"), True)
-        add("Fig. 7: LBAIM fixates higher-entropy windows than random",
-            f"median entropy LBAIM {med('lbaim', 'entropy_median_bits')}, random "
-            f"{med('random', 'entropy_median_bits')} bits",
-            _test(w, "lbaim", "random", "entropy_median_bits"), False)
-        add("Fig. 7: GBAIM fixates higher-entropy windows than random",
-            f"median entropy GBAIM {med('gbaim', 'entropy_median_bits')}, random "
-            f"{med('random', 'entropy_median_bits')} bits",
-            _test(w, "gbaim", "random", "entropy_median_bits"), False)
         lb = pol.get("lbaim", {}).get("fig11_ratio")
-        rows.append({"world": world,
-                     "claim": "Fig. 11: LBAIM's disparity difference over random is above 1",
-                     "measured": "-" if not lb else
-                     f"{lb['median']:.3g} [{lb['low']:.3g}, {lb['high']:.3g}] (n = {lb['n']})",
-                     "agrees": "not measured" if not lb else
-                     ("yes" if lb["low"] > 1 else "no" if lb["high"] < 1 else "not significant")})
-        add("Fig. 12: LBAIM's E_avg decreases more within a fixation than random's",
-            f"LBAIM {med('lbaim', 'fig12_decrease')}, random {med('random', 'fig12_decrease')}",
-            _test(w, "lbaim", "random", "fig12_decrease"), False)
+        agrees = ("not measured" if not lb else
+                  "yes" if lb["low"] > 1 else "no" if lb["high"] < 1 else "not significant")
+        rows.append({"world": world, "claim": FIG11_CLAIM,
+                     "measured": f"{_fmt(lb)} (n = {lb['n']})" if lb else "-",
+                     "agrees": agrees})
     return rows
 
 
