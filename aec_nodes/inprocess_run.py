@@ -151,9 +151,12 @@ def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
         rig.recording = False
         rig.starts.clear()
         cp = trainer.evaluate(None)
+        ev = cp.evaluation
+        worst = int(np.argmax(np.abs(ev.final_errors)))
         print(f"[{spec.name}] checkpoint {cp.frame}: rmse {cp.rmse:.4f} {rig.vergence_unit} "
-              f"median {cp.evaluation.median_abs_error:.3f} within1 "
-              f"{cp.evaluation.fraction_within_1:.3f}", file=log, flush=True)
+              f"median {ev.median_abs_error:.3f} within1 {ev.fraction_within_1:.3f} worst "
+              f"{ev.final_errors[worst]:+.2f} from {ev.initial_errors[worst]:+.2f}",
+              file=log, flush=True)
     wall = time.perf_counter() - t0
 
     FixationLog(fixations).write(out / "fixations.csv")
