@@ -2,7 +2,9 @@
 
 import os
 import random
+import threading
 import time
+from collections.abc import Iterator
 
 import pytest
 
@@ -56,3 +58,39 @@ def spin_until():
             executor.spin_once(timeout_sec=0.02)
 
     return spin
+
+
+@pytest.fixture
+def publisher(ros_domain_id: int) -> Iterator[dict]:
+    """An in-test node publishing /test/chatter (String) and /test/cam/image_raw every 20 ms."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import Image
+    from std_msgs.msg import String
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("test_publisher", context=ctx)
+    chatter = node.create_publisher(String, "/test/chatter", 10)
+    camera = node.create_publisher(Image, "/test/cam/image_raw", 10)
+    sent = {"n": 0}
+
+    def tick() -> None:
+        chatter.publish(String(data=f"message {sent['n']}"))
+        image = Image(height=2, width=2, encoding="mono8", step=2, data=bytes(4))
+        image.header.frame_id = str(sent["n"])  # the tick, to check decimation
+        camera.publish(image)
+        sent["n"] += 1
+
+    node.create_timer(0.02, tick)
+    sent["subscribers"] = chatter.get_subscription_count
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    yield sent
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.shutdown(context=ctx)
+    thread.join(timeout=5)

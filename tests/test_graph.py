@@ -12,26 +12,21 @@ import signal
 import subprocess
 import sys
 import time
-import uuid
 from collections import Counter, defaultdict
 from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 pytest.importorskip("rclpy")
 pytest.importorskip("sim_head.head")
 
 from aec_nodes.state import load_state  # noqa: E402
-from aec_nodes.graph_spec import apply_overrides, graph_document, load_graph  # noqa: E402
 from aec_nodes.tools.launch import descendants  # noqa: E402  (pids below a process)
+from helpers import FPF, FRAMES, PER_SCENE, ROOT, GraphRun, children  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-ROOT = Path(__file__).resolve().parents[1]
-FRAMES = 120
-FPF, PER_SCENE = 10, 4  # saccades every 10 frames, a new scene every 40
 TABLE_TOPICS = {
     "/clock", "/head/left/image_raw", "/head/right/image_raw", "/head/left/camera_info",
     "/head/right/camera_info", "/head/joint_states", "/head/command",
@@ -44,74 +39,6 @@ PER_FRAME = [
     "/head/joint_states", "/head/ground_truth/joint_states", "/aec/vergence_features",
     "/aec/reward", "/aec/vergence_policy",
 ]  # fmt: skip
-
-
-def _children(tag: str) -> list[int]:
-    """Pids of live processes whose command line mentions ``tag`` (the launcher's temp dir)."""
-    pids = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
-                state = next(
-                    line for line in (entry / "status").read_text().splitlines()
-                    if line.startswith("State:")
-                )  # fmt: skip
-            except (OSError, StopIteration):
-                continue
-            if tag in cmdline and "Z (zombie)" not in state:
-                pids.append(int(entry.name))
-    return pids
-
-
-class GraphRun:
-    """One launcher process on a graph written to ``tmp``; ``tag`` finds its children."""
-
-    def __init__(self, tmp: Path, seed: int = 0, *extra: str, composed: bool = False) -> None:
-        self.tmp = tmp
-        self.bag = tmp / "bag"
-        self.ckpt = tmp / "ckpt"
-        self.tag = f"aec-launch-g{uuid.uuid4().hex[:10]}-"
-        graph = load_graph(ROOT / "ros_ws" / "graphs" / "train_head.yaml")
-        graph = apply_overrides(graph, [
-            f"recorder.output={self.bag}", "sim_head.stall_timeout=1.0",
-            f"saccade_scheduler.fixations_per_scene={PER_SCENE}",
-            *(f"{n}.seed={seed}" for n in ("sim_head", "encoder", "vergence_policy", "saccade_scheduler")),
-            *(f"{n}.frames_per_fixation={FPF}" for n in ("sim_head", "encoder", "saliency", "vergence_policy", "saccade_scheduler")),
-            *(f"{n}.checkpoint_dir={self.ckpt}" for n in ("encoder", "vergence_policy")),
-            *(f"{n}.checkpoint_every_frames={FRAMES}" for n in ("encoder", "vergence_policy")),
-            *extra,
-        ])  # fmt: skip
-        doc = graph_document(graph)
-        doc["graph"] = self.tag[len("aec-launch-") : -1]
-        path = tmp / "graph.yaml"
-        path.write_text(yaml.safe_dump(doc, sort_keys=False))
-        self.log = (tmp / "launch.log").open("w")
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "aec_nodes.tools.launch", str(path)]
-            + (["--composed"] if composed else []),
-            stdout=self.log, stderr=subprocess.STDOUT, cwd=ROOT,
-        )  # fmt: skip
-
-    def wait_checkpoints(self, frames: int, timeout: float = 120.0) -> None:
-        want = [self.ckpt / f"{n}_{frames:08d}.npz" for n in ("encoder", "vergence_policy")]
-        deadline = time.monotonic() + timeout
-        while not all(p.exists() for p in want):
-            assert self.proc.poll() is None, f"launcher ended early:\n{self.output()}"
-            assert time.monotonic() < deadline, f"no checkpoint at {frames}:\n{self.output()}"
-            time.sleep(0.1)
-
-    def stop(self, sig: int = signal.SIGINT, timeout: float = 60.0) -> int:
-        if self.proc.poll() is None:
-            self.proc.send_signal(sig)
-        code = self.proc.wait(timeout=timeout)
-        self.log.close()
-        return code
-
-    def output(self) -> str:
-        if not self.log.closed:
-            self.log.flush()
-        return (self.tmp / "launch.log").read_text()
 
 
 def _read_bag(bag: Path) -> dict[str, list]:
@@ -160,7 +87,7 @@ def runs(tmp_path_factory: pytest.TempPathFactory, ros_domain_id: int):
 def test_graph_runs_cleanly_and_records_every_topic_with_consistent_stamps(runs) -> None:
     run, code = runs[0]
     assert code == 0, run.output()
-    assert not _children(run.tag), "a node outlived the launcher"
+    assert not children(run.tag), "a node outlived the launcher"
     topics = _read_bag(run.bag)
     assert TABLE_TOPICS <= set(topics), f"missing {TABLE_TOPICS - set(topics)}"
     per_frame = {t: _frames(topics[t]) for t in PER_FRAME}
@@ -260,7 +187,7 @@ def test_killing_a_node_stops_the_graph_nonzero_with_a_readable_bag(tmp_path, ro
                    "vergence_policy.checkpoint_every_frames=20")  # fmt: skip
     try:
         run.wait_checkpoints(20)
-        victims = [p for p in _children(run.tag) if _cmdline(p).find("encoder_node") >= 0]
+        victims = [p for p in children(run.tag) if _cmdline(p).find("encoder_node") >= 0]
         assert len(victims) == 1
         os.kill(victims[0], signal.SIGKILL)
         code = run.proc.wait(timeout=60)
@@ -269,7 +196,7 @@ def test_killing_a_node_stops_the_graph_nonzero_with_a_readable_bag(tmp_path, ro
     out = run.output()
     assert code == 1, out
     assert "encoder died" in out
-    assert not _children(run.tag)
+    assert not children(run.tag)
     topics = _read_bag(run.bag)
     assert len(topics["/head/joint_states"]) >= 20
 

@@ -98,3 +98,12 @@ def test_tests_use_benchmarks_only_as_command_lines():
             if module in BENCHMARKS:
                 assert names == ["main"], f"{path.name} imports {names} from {module}"
             assert not any(f"{module}.{n}" in BENCHMARKS for n in names), (path.name, module)
+
+
+def test_no_test_module_imports_another():
+    """Shared test code lives in conftest.py fixtures or in tests/helpers.py, not in test modules
+    (importing one re-runs its module-level set-up and collects its fixtures twice)."""
+    test_modules = {p.stem for p in (ROOT / "tests").glob("test_*.py")}
+    for path in sorted((ROOT / "tests").glob("*.py")):
+        imported = {module.split(".")[-1] for module, _ in _imports(path)}
+        assert not imported & test_modules, f"{path.name} imports {sorted(imported & test_modules)}"

@@ -6,9 +6,7 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -58,42 +56,6 @@ def test_qos_survives_bag_round_trip() -> None:
     assert sub.reliability == ReliabilityPolicy.BEST_EFFORT  # compatible with both publishers
     assert sub.durability == DurabilityPolicy.VOLATILE and sub.depth == 50
     assert subscription_qos([reliable], 7).reliability == ReliabilityPolicy.RELIABLE
-
-
-@pytest.fixture
-def publisher(ros_domain_id: int) -> Iterator[dict]:
-    """An in-test node publishing /test/chatter (String) and /test/cam/image_raw every 20 ms."""
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-    from sensor_msgs.msg import Image
-    from std_msgs.msg import String
-
-    ctx = Context()
-    rclpy.init(context=ctx)
-    node = rclpy.create_node("test_publisher", context=ctx)
-    chatter = node.create_publisher(String, "/test/chatter", 10)
-    camera = node.create_publisher(Image, "/test/cam/image_raw", 10)
-    sent = {"n": 0}
-
-    def tick() -> None:
-        chatter.publish(String(data=f"message {sent['n']}"))
-        image = Image(height=2, width=2, encoding="mono8", step=2, data=bytes(4))
-        image.header.frame_id = str(sent["n"])  # the tick, to check decimation
-        camera.publish(image)
-        sent["n"] += 1
-
-    node.create_timer(0.02, tick)
-    sent["subscribers"] = chatter.get_subscription_count
-    executor = SingleThreadedExecutor(context=ctx)
-    executor.add_node(node)
-    thread = threading.Thread(target=executor.spin, daemon=True)
-    thread.start()
-    yield sent
-    executor.shutdown()
-    node.destroy_node()
-    rclpy.shutdown(context=ctx)
-    thread.join(timeout=5)
 
 
 def _start_recorder(bag: Path, *params: str) -> subprocess.Popen:

@@ -26,11 +26,10 @@ from sensor_msgs.msg import Image  # noqa: E402
 
 from aec_nodes.bagio import BagReader  # noqa: E402
 from aec_wire.messages import FRAME_PERIOD_NS, stamp_to_ns  # noqa: E402
-from test_graph import FPF, FRAMES, GraphRun  # noqa: E402
+from helpers import FPF, FRAMES, ROOT, GraphRun  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-ROOT = Path(__file__).resolve().parents[1]
 EYES = ["/head/left/image_raw", "/head/right/image_raw"]
 OUTPUTS = ["/aec/vergence_features", "/aec/reward", "/aec/saliency_responses"]
 SEED = 5

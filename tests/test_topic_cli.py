@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_recorder import publisher  # noqa: F401  (the shared in-test publisher fixture)
 
 from aec_nodes.tools.topic import format_message, pick_field
 
@@ -50,7 +49,7 @@ def _until(args: tuple[str, ...], ok, attempts: int = 4) -> subprocess.Completed
 
 
 @pytest.mark.ros
-def test_list_info_echo_hz_on_the_live_graph(publisher: dict) -> None:  # noqa: F811
+def test_list_info_echo_hz_on_the_live_graph(publisher: dict) -> None:
     wanted = {"/test/chatter [std_msgs/msg/String]", "/test/cam/image_raw [sensor_msgs/msg/Image]"}
     out = _until(("list", "-t"), lambda text: wanted <= set(text.splitlines()))
     assert out.returncode == 0, out.stderr

@@ -1,0 +1,91 @@
+"""Shared by the graph tests (test_graph, test_replay): a launcher run of the training graph.
+
+Not a test module: pytest collects nothing here, and test modules import it instead of each other.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import yaml
+
+from aec_nodes.graph_spec import apply_overrides, graph_document, load_graph
+
+__all__ = ["FPF", "FRAMES", "PER_SCENE", "ROOT", "GraphRun", "children"]
+
+ROOT = Path(__file__).resolve().parents[1]
+FRAMES = 120
+FPF, PER_SCENE = 10, 4  # saccades every 10 frames, a new scene every 40
+
+
+def children(tag: str) -> list[int]:
+    """Pids of live processes whose command line mentions ``tag`` (the launcher's temp dir)."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+                state = next(
+                    line for line in (entry / "status").read_text().splitlines()
+                    if line.startswith("State:")
+                )  # fmt: skip
+            except (OSError, StopIteration):
+                continue
+            if tag in cmdline and "Z (zombie)" not in state:
+                pids.append(int(entry.name))
+    return pids
+
+
+class GraphRun:
+    """One launcher process on a graph written to ``tmp``; ``tag`` finds its children."""
+
+    def __init__(self, tmp: Path, seed: int = 0, *extra: str, composed: bool = False) -> None:
+        self.tmp = tmp
+        self.bag = tmp / "bag"
+        self.ckpt = tmp / "ckpt"
+        self.tag = f"aec-launch-g{uuid.uuid4().hex[:10]}-"
+        graph = load_graph(ROOT / "ros_ws" / "graphs" / "train_head.yaml")
+        graph = apply_overrides(graph, [
+            f"recorder.output={self.bag}", "sim_head.stall_timeout=1.0",
+            f"saccade_scheduler.fixations_per_scene={PER_SCENE}",
+            *(f"{n}.seed={seed}" for n in ("sim_head", "encoder", "vergence_policy", "saccade_scheduler")),
+            *(f"{n}.frames_per_fixation={FPF}" for n in ("sim_head", "encoder", "saliency", "vergence_policy", "saccade_scheduler")),
+            *(f"{n}.checkpoint_dir={self.ckpt}" for n in ("encoder", "vergence_policy")),
+            *(f"{n}.checkpoint_every_frames={FRAMES}" for n in ("encoder", "vergence_policy")),
+            *extra,
+        ])  # fmt: skip
+        doc = graph_document(graph)
+        doc["graph"] = self.tag[len("aec-launch-") : -1]
+        path = tmp / "graph.yaml"
+        path.write_text(yaml.safe_dump(doc, sort_keys=False))
+        self.log = (tmp / "launch.log").open("w")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "aec_nodes.tools.launch", str(path)]
+            + (["--composed"] if composed else []),
+            stdout=self.log, stderr=subprocess.STDOUT, cwd=ROOT,
+        )  # fmt: skip
+
+    def wait_checkpoints(self, frames: int, timeout: float = 120.0) -> None:
+        want = [self.ckpt / f"{n}_{frames:08d}.npz" for n in ("encoder", "vergence_policy")]
+        deadline = time.monotonic() + timeout
+        while not all(p.exists() for p in want):
+            assert self.proc.poll() is None, f"launcher ended early:\n{self.output()}"
+            assert time.monotonic() < deadline, f"no checkpoint at {frames}:\n{self.output()}"
+            time.sleep(0.1)
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 60.0) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+        code = self.proc.wait(timeout=timeout)
+        self.log.close()
+        return code
+
+    def output(self) -> str:
+        if not self.log.closed:
+            self.log.flush()
+        return (self.tmp / "launch.log").read_text()
