@@ -1,46 +1,10 @@
-"""Visual topics: anaglyph and saliency pictures, and the visualizer node on its own domain."""
+"""The visualizer node on its own domain: anaglyph and saliency pictures on the viz topics
+(the pictures themselves: test_visual.py)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from aec_nodes.visual import anaglyph, saliency_image
-
-
-def test_anaglyph_puts_left_in_red_and_right_in_cyan() -> None:
-    rng = np.random.default_rng(0)
-    left = rng.integers(0, 256, (24, 32), dtype=np.uint8)
-    right = rng.integers(0, 256, (24, 32), dtype=np.uint8)
-    rgb = anaglyph(left, right)
-    assert rgb.shape == (24, 32, 3) and rgb.dtype == np.uint8
-    np.testing.assert_array_equal(rgb[..., 0], left)
-    np.testing.assert_array_equal(rgb[..., 1], right)
-    np.testing.assert_array_equal(rgb[..., 2], right)
-    same = anaglyph(left, left)
-    assert (same[..., 0] == same[..., 1]).all()  # verged: grey
-    with pytest.raises(ValueError, match="equal shape"):
-        anaglyph(left, right[:, :-1])
-    with pytest.raises(ValueError, match="uint8"):
-        anaglyph(left.astype(np.float32), right)
-
-
-def test_saliency_image_marks_the_fixations_on_a_colour_map() -> None:
-    sal = np.zeros((60, 80), np.float32)
-    sal[10:20, 60:70] = 5.0
-    plain = saliency_image(sal)
-    assert plain.shape == (60, 80, 3) and plain.dtype == np.uint8
-    hot, cold = plain[15, 65], plain[50, 10]
-    assert hot[0] > hot[2] and cold[2] > cold[0]  # jet: high = red, low = blue
-    marked = saliency_image(sal, current=(30, 40), next_target=(15, 65), radius=5)
-    assert (marked[30, 40] == 255).all()  # white cross at the current fixation
-    ring = marked[15, 60]  # on the circle of radius 5 around the target
-    assert tuple(ring) == (0, 255, 0)
-    with pytest.raises(ValueError, match="finite"):
-        saliency_image(np.full((4, 4), np.nan, np.float32))
-
-
-# ----------------------------------------------------------------------------- the node
 
 rclpy = pytest.importorskip("rclpy")
 
@@ -52,6 +16,44 @@ from aec_nodes.nodes.visualizer_node import VisualizerNode  # noqa: E402
 from aec_wire.messages import array_to_image, frame_stamp, stamp_to_frame  # noqa: E402
 from aec_wire.qos import FRAME_QOS  # noqa: E402
 
+pytestmark = pytest.mark.ros
+
+
+def _check_saliency_picture(pic: np.ndarray, sal: np.ndarray, *, current: tuple[int, int],
+                            target: tuple[int, int], radius: int) -> None:
+    """The picture of a 0/1 map, from the colour map and the geometry of the two markers:
+    matplotlib's jet (not the OpenCV map the node draws with) gives the two map colours; the
+    white cross (``current``, arms ``radius`` long) and the green ring (``radius`` around
+    ``target``) are located by their distances to the (row, col) points. OpenCV draws a line of
+    thickness 2 three pixels wide with round caps: one pixel beyond each side of the ideal
+    line, and up to a pixel's half diagonal more across a circle."""
+    from matplotlib import colormaps
+
+    low, high = (tuple(np.round(np.array(colormaps["jet"](x)[:3]) * 255).astype(int))
+                 for x in (0.0, 1.0))  # fmt: skip
+    white, green = (255, 255, 255), (0, 255, 0)
+    rows, cols = np.indices(sal.shape)
+    colours = {tuple(int(c) for c in px) for px in pic.reshape(-1, 3)}
+    assert colours <= {low, high, white, green}, colours
+    is_white = (pic == white).all(axis=-1)
+    is_green = (pic == green).all(axis=-1)
+    plain = ~is_white & ~is_green
+    expected = np.where(sal[..., None] > 0, high, low)
+    np.testing.assert_array_equal(pic[plain], expected[plain])
+    assert plain[sal > 0].sum() >= 20 and plain[sal == 0].sum() >= 400  # mostly unmarked
+    dr, dc = np.abs(rows - current[0]), np.abs(cols - current[1])
+    on_cross = ((dr <= 1) & (dc <= radius + 1)) | ((dc <= 1) & (dr <= radius + 1))
+    assert on_cross[is_white].all(), "white outside the cross at the current fixation"
+    r0, c0 = current
+    for r, c in [(r0, c0), (r0, c0 - radius), (r0, c0 + radius), (r0 - radius, c0),
+                 (r0 + radius, c0)]:  # fmt: skip
+        assert is_white[r, c] or is_green[r, c], (r, c)  # the ring may cross an arm
+    dist = np.hypot(rows - target[0], cols - target[1])
+    assert (np.abs(dist[is_green] - radius) <= 1.0 + 0.75).all(), "green off the ring around the target"
+    r1, c1 = target
+    for r, c in [(r1, c1 - radius), (r1, c1 + radius), (r1 + radius, c1)]:
+        assert is_green[r, c], (r, c)
+
 
 def _visualizer(executor, **params) -> VisualizerNode:
     node = VisualizerNode(context=executor.context,
@@ -60,7 +62,6 @@ def _visualizer(executor, **params) -> VisualizerNode:
     return node
 
 
-@pytest.mark.ros
 def test_node_publishes_rgb8_anaglyph_and_marked_saliency(ros, spin_until) -> None:
     viz = _visualizer(ros, anaglyph_every=2)
     probe = rclpy.node.Node("probe", context=ros.context)
@@ -83,11 +84,11 @@ def test_node_publishes_rgb8_anaglyph_and_marked_saliency(ros, spin_until) -> No
         pubs["/head/left/image_raw"].publish(array_to_image(left, stamp=frame_stamp(frame)))
         pubs["/head/right/image_raw"].publish(array_to_image(right, stamp=frame_stamp(frame)))
     sal = np.zeros((24, 32), np.float32)
-    sal[2:6, 2:6] = 1.0
+    sal[2:6, 2:10] = 1.0  # not square: a transposed map would show
     pubs["/aec/saliency_map"].publish(array_to_image(sal, stamp=frame_stamp(9)))
     point = PointStamped()
     point.header.stamp = frame_stamp(9)
-    point.point.x, point.point.y, point.point.z = 4.0, 4.0, 1.0
+    point.point.x, point.point.y, point.point.z = 20.0, 6.0, 1.0  # column 20, row 6
     fix_pub.publish(point)
     spin_until(ros, lambda: len(anaglyphs) >= 2 and len(pictures) >= 1)
     assert [stamp_to_frame(m.header.stamp) for m in anaglyphs] == [0, 2]  # every 2nd frame
@@ -99,13 +100,11 @@ def test_node_publishes_rgb8_anaglyph_and_marked_saliency(ros, spin_until) -> No
         np.testing.assert_array_equal(rgb[..., 2], right)
     pic = pictures[0]
     assert pic.encoding == "rgb8" and stamp_to_frame(pic.header.stamp) == 9
-    expected = saliency_image(sal, current=(12.0, 16.0), next_target=(4.0, 4.0), radius=8)
-    np.testing.assert_array_equal(np.frombuffer(bytes(pic.data), np.uint8).reshape(24, 32, 3),
-                                  expected)
+    _check_saliency_picture(np.frombuffer(bytes(pic.data), np.uint8).reshape(24, 32, 3), sal,
+                            current=(12, 16), target=(6, 20), radius=8)
     assert viz.published == {"anaglyph": 2, "saliency": 1}
 
 
-@pytest.mark.ros
 @pytest.mark.parametrize(
     ("params", "topics"),
     [({"enabled": False}, set()),
