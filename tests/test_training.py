@@ -15,7 +15,7 @@ from aec_nodes.state import load_state
 from aec_nodes.rigs import SyntheticPlaneRig
 from aec_nodes.saccade_policy import SaccadeChooser
 from aec_nodes.training import Trainer, TrainingConfig
-from aec_nodes.vergence_eval import evaluate_vergence
+from aec_nodes.vergence_eval import EVAL_SEED, evaluate_vergence
 
 SMALL = AgentConfig(gassom=GassomConfig(n_subspaces=16, map_shape=(4, 4)),
                     nac=NacConfig(n_features=64))
@@ -161,15 +161,21 @@ def test_bench_learning_prints_results_and_writes_curve(tmp_path, capsys):
     lines = dict(line.split(": ") for line in out.strip().splitlines())
     assert {"rmse_at_0", "rmse_at_20", "rmse_untrained", "rmse_final",
             "frames_to_rmse_below_1"} <= lines.keys()
-    assert float(lines["rmse_final"]) >= 0
-    # the summary of the final test agrees with its RMSE
-    assert 0 <= float(lines["final_fraction_within_1"]) <= 1
-    assert float(lines["final_abs_error_max"]) >= float(lines["rmse_final"]) - 1e-3
-    assert float(lines["final_abs_error_median"]) <= float(lines["final_abs_error_max"])
     assert list(tmp_path.glob("*.csv")) and list(tmp_path.glob("*.png"))
     (state_file,) = tmp_path.glob("agent_*gamma0.5_decay0.002*.npz")
     agent = AecAgent.from_state(load_state(state_file))
     assert agent.config.nac.discount == 0.5 and agent.config.nac.weight_decay == 0.002
+    # the final test again, on the saved agent and a fresh rig (the synthetic rig's conditions
+    # set the whole view): the printed numbers are its statistics, computed here with numpy
+    final = evaluate_vergence(agent, SyntheticPlaneRig(seed=0), np.random.default_rng(EVAL_SEED),
+                              max_conditions=3).final_errors  # fmt: skip
+    assert final.shape == (3,)
+    expected = {"rmse_final": np.sqrt(np.mean(final**2)), "rmse_at_20": np.sqrt(np.mean(final**2)),
+                "final_abs_error_median": np.median(np.abs(final)),
+                "final_abs_error_max": np.abs(final).max(),
+                "final_fraction_within_1": np.mean(np.abs(final) < 1.0)}  # fmt: skip
+    for key, value in expected.items():
+        assert float(lines[key]) == pytest.approx(value, abs=5e-5), key  # printed with 4 decimals
 
 
 def test_bench_learning_compare_overlays_saved_curves(tmp_path, capsys):
