@@ -39,7 +39,8 @@ class AgentConfig:
     gassom : one config for the scales' GASSOMs.
     nac : vergence policy; ``nac.n_features`` must be the number of scales (3, or 4 with
         ``wide_scale``) x ``gassom.n_subspaces``.
-    scaling : feature scaling of the pooled responses, "zscore" | "l2" | "none" (SPEC 6).
+    scaling : feature scaling of the pooled responses, "zscore" | "l2" | "none" (see
+        :mod:`aec_nodes.features` and docs/deviations.md).
     scaler_rate, scaler_clip, scaler_cap : the running z-score's time constant, clip, norm cap.
     scaler_freeze_after : stop updating the running z-score once the encoder has learned from
         this many frames (0 = never: the statistics follow the inputs throughout). Once vergence
@@ -378,7 +379,7 @@ class AecAgent:
 
     Parameters
     ----------
-    config : AgentConfig (default: paper / SPEC 6 values).
+    config : AgentConfig (default: the paper's values, and docs/deviations.md where it gives none).
     seed : seeds independent generators for the encoder and the policy.
     """
 

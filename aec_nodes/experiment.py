@@ -1,10 +1,11 @@
-"""The main job (README quick start, line 1): train the default experiment over the ROS graph.
+"""The main job (the README's quick start): train the default experiment over the ROS graph.
 
 ``python -m aec_nodes.experiment [--frames N] [--saccades lbaim] [--env head] [--seed S]
 [--run-name NAME] [--processes]`` starts ``ros_ws/graphs/train_head.yaml`` through the launcher
-(head in lock-step, the four aec nodes, the recorder; composed in one process unless
-``--processes``: same results bit for bit, about twice the frames/s here), prints live progress (frames, frames/s,
-reward, the RMSE of the newest checkpoint), stops the graph after N frames and evaluates the run.
+(head in lock-step, the four aec nodes, the recorder; composed in one process, which is faster
+(docs/performance.md), unless ``--processes``: the same results bit for bit), prints live
+progress (frames, frames/s, reward, the RMSE of the newest checkpoint), stops the graph after N
+frames and evaluates the run.
 
 Everything of a run lands in ``bags/<run-name>/``::
 
@@ -47,7 +48,7 @@ __all__ = ["ExperimentConfig", "FrameMonitor", "RewardMonitor", "default_ros_env
 
 ROOT = Path(__file__).resolve().parents[1]
 GRAPH = ROOT / "ros_ws" / "graphs" / "train_head.yaml"
-DEFAULT_FRAMES = 20_000  # about 10 minutes here (see README: graph throughput)
+DEFAULT_FRAMES = 20_000  # a few minutes of the composed graph (docs/performance.md)
 QUICK_CONDITIONS = 20
 # Bag size: every frame's eyes (2 x 77 kB) and every fixation's maps (0.7 MB) would be ~3 GB
 # for the default budget; keeping every 10th (eyes: each fixation's first frame) gives ~0.5 GB.

@@ -1,10 +1,10 @@
-"""Scaling of the pooled GASSOM responses before the vergence policy (SPEC 6).
+"""Scaling of the pooled GASSOM responses before the vergence policy (a deviation from the
+paper, which feeds them in unchanged: see docs/deviations.md).
 
 The raw pooled energies share one large contrast component and differ with disparity only
-slightly, so a linear softmax on them learns slowly (the feasibility sketch: ~150k frames to
-2 px with L2 normalisation). A running per-feature z-score removes the shared component and
-equalises the features: < 2 px after 5-10k frames. The clip and the norm cap keep the
-natural-gradient steps bounded; without them the sketch's weights diverged to NaN.
+slightly, so a linear softmax on them learns slowly. A running per-feature z-score removes the
+shared component and equalises the features. The clip and the norm cap keep the
+natural-gradient steps bounded, which unbounded z-scores do not.
 """
 
 from __future__ import annotations

@@ -30,7 +30,7 @@ __all__ = ["GassomConfig", "Encoding", "Gassom"]
 
 @dataclass(frozen=True)
 class GassomConfig:
-    """Hyper-parameters (defaults: the authors' lab's public GASSOM code, SPEC 6).
+    """Hyper-parameters (defaults: the authors' lab's public GASSOM code; see docs/deviations.md).
 
     Attributes
     ----------
@@ -300,12 +300,12 @@ class Gassom:
 
     # --- learning --------------------------------------------------------------------------
     def learning_rate(self) -> float:
-        """Current learning rate (schedule of SPEC 6, in updates)."""
+        """Current learning rate: ``lr_start exp(-t / lr_tau) + lr_end``, t in updates."""
         c = self.config
         return c.lr_start * float(np.exp(-self.n_updates_ / c.lr_tau)) + c.lr_end
 
     def neighbourhood_width(self) -> float:
-        """Current neighbourhood width on the map (schedule of SPEC 6, in updates)."""
+        """Current neighbourhood width on the map: ``nb_start exp(-t / nb_tau) + nb_end`` (t: updates)."""
         c = self.config
         return c.nb_start * float(np.exp(-self.n_updates_ / c.nb_tau)) + c.nb_end
 

@@ -2,8 +2,8 @@
 
 Linear softmax policy over ``n_actions`` (paper Eqs. 7-9), linear critic on the same features,
 TD error with an average-reward baseline, natural gradient estimated with compatible features
-``psi = grad log pi(a|s) = (e_a - pi) (x) s``, and actor weight decay. Defaults are the public
-AEC implementation's rates quoted in SPEC 6.
+``psi = grad log pi(a|s) = (e_a - pi) (x) s``, and actor weight decay. Defaults are a public
+AEC implementation's rates (the paper gives none; see docs/deviations.md).
 """
 
 from __future__ import annotations

@@ -14,8 +14,8 @@ error = 1 - best response). A flat (zero-variance) eye patch becomes zeros, neve
 other eye's half then gets the whole unit length. Without that, a patch whose one eye sees
 nothing (an eye window off the stereo pair, zero-padded) has half the energy and hence half
 the reconstruction error of any binocular patch, and the vergence learner is rewarded for
-looking off the image (measured: the stereo-pair run drifted there and got worse than
-untrained). All-flat patches stay zero.
+looking off the image (docs/deviations.md, "Binocular patch length"). All-flat patches stay
+zero.
 """
 
 from __future__ import annotations

@@ -12,8 +12,8 @@ allocates nothing per frame.
 The graph's own nodes move ``sensor_msgs/Image`` as serialized CDR (``image_cdr`` to publish,
 a ``raw=True`` subscription + ``parse_image`` to receive) and read ``JointState`` the same way
 (``parse_joint_state``): the same messages on the wire, without rclpy's conversion between
-Python messages and C structs (measured per take: a 320x240 image 82 -> 19 us, a JointState
-19 -> 6 us; lock-step pays it on the critical path for every message of every frame).
+Python messages and C structs, which lock-step pays on the critical path for every message of
+every frame (docs/performance.md, "What sets the speed").
 """
 
 from __future__ import annotations

@@ -42,9 +42,9 @@ def spin_events(*nodes: Node, stop: threading.Event | None = None) -> None:
     """Spin ``nodes`` on one rclpy C++ ``EventsExecutor`` until their context shuts down or
     ``stop`` is set.
 
-    The Python ``SingleThreadedExecutor`` rebuilds its wait set on every spin: measured in the
-    lock-step graph, the events executor halves the policy, scheduler and saliency processes'
-    CPU per frame (3.6 -> 1.7, 2.6 -> 1.2, 1.2 -> 0.7 ms). ``spin_once`` in a loop, because
+    The Python ``SingleThreadedExecutor`` rebuilds its wait set on every spin, which costs the
+    light nodes of the lock-step graph much of their CPU per frame (docs/performance.md, "What
+    sets the speed"). ``spin_once`` in a loop, because
     ``EventsExecutor.spin()`` of this rclpy build dispatches nothing and ignores shutdown.
     """
     context = nodes[0].context

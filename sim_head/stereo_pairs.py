@@ -1,6 +1,6 @@
 """The stereo-pair ("Tsukuba") environment: eye movements as sub-windows moving over a stereo pair.
 
-Following the paper's Tsukuba environment (SPEC 5), the left eye looks at the left fixation
+Following the paper's Tsukuba environment, the left eye looks at the left fixation
 ``(fx, fy)`` of the left image and the right eye at ``(fx - shift, fy)`` of the right image: both
 fixations share a row and the horizontal offset ``shift`` (integer pixels) plays the vergence
 angle. With the disparity convention of :mod:`sim_head.pairs_dataset` the eyes fixate the same

@@ -16,7 +16,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 @pytest.fixture(scope="session")
 def ros_domain_id() -> int:
-    """A ROS_DOMAIN_ID for this test session, set in os.environ for in-process and child nodes.
+    """A ROS_DOMAIN_ID for this test run, set in os.environ for in-process and child nodes.
 
     Chosen at random in 100..199 (seeded by the pid) so parallel test runs on one machine do
     not cross-talk; discovery is restricted to this host.

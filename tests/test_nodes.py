@@ -1,4 +1,4 @@
-"""Node tests: each aec node in-process with a probe node, on the test session's own domain."""
+"""Node tests: each aec node in-process with a probe node, on the test run's own domain."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Replay (issue 5): ``aec-bag play`` of a bag the graph recorded, into a fresh encoder node
+"""Replay: ``aec-bag play`` of a bag the graph recorded, into a fresh encoder node
 started from the recorded run's initial state, reproduces the encoder's recorded outputs.
 
 The graph records undecimated eye images (the experiment decimates them in its bag; a replay

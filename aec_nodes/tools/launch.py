@@ -67,8 +67,7 @@ _BLAS_THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 def child_env() -> dict[str, str]:
     """The children's environment: the caller's, plus localhost discovery and one BLAS thread
     per process (unless set): a graph is several busy processes, and a BLAS pool in each
-    oversubscribes the cores (measured here: a GASSOM frame 6x slower with 2 threads per node
-    on a loaded 2-core machine)."""
+    oversubscribes the cores (docs/performance.md, "What sets the speed")."""
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     for var in _BLAS_THREADS:
