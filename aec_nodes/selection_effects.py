@@ -125,7 +125,7 @@ def _train(rig: Any, a: argparse.Namespace) -> Any:
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
-    from aec_nodes.evaluation.offline import to_jsonable
+    from aec_nodes.evaluation.figure_data import to_jsonable
 
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(to_jsonable(data), indent=2) + "\n")

@@ -220,7 +220,7 @@ def _log_archive(name: str, text: str) -> bytes:
 
 def write_comparison(sweep_dir: Path, *, fig5_conditions: int | None) -> Path | None:
     """Comparison report over every finished run, plus the per-policy aggregate over seeds."""
-    from aec_nodes.evaluation.offline import EvalConfig
+    from aec_nodes.evaluation.config import EvalConfig
     from aec_nodes.evaluation.report import compare_runs
 
     runs = sorted(p for p in (sweep_dir / "runs").glob("*") if (p / "summary.json").exists())

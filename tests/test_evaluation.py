@@ -13,16 +13,12 @@ import pytest
 
 from aec_nodes.bagio import BagWriter, jazzy_typestore
 from aec_nodes.evaluation.__main__ import main as cli
-from aec_nodes.evaluation.offline import (
-    EvalConfig,
-    EvaluationError,
-    evaluate_run,
-    fit_v_curve,
-    read_streams,
-    v_shape,
-    window_entropy,
-)
+from aec_nodes.evaluation.config import EvalConfig, EvaluationError
+from aec_nodes.evaluation.metrics import fit_v_curve, v_shape
+from aec_nodes.evaluation.offline import evaluate_run
+from aec_nodes.evaluation.streams import read_streams
 from aec_nodes.evaluation.report import compare_runs, write_run_report
+from sim_head.textures import window_entropy
 
 F = 10  # frames per fixation
 N_FIX = 24

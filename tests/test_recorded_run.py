@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from aec_nodes.bagio import BagReader
-from aec_nodes.evaluation.offline import FigureData
+from aec_nodes.evaluation.figure_data import FigureData
 from aec_wire.messages import FRAME_PERIOD_NS
 
 pytestmark = pytest.mark.slow

@@ -165,7 +165,7 @@ def test_a_tiny_run_prints_every_figure_and_writes_json_and_charts(tmp_path, cap
 def test_bag_fig11_vergence_demand_matches_the_simulator_at_eccentric_gaze(version) -> None:
     """The recorded runs' Fig. 11 computes disparity from depth and the left eye's pan: at the
     centre pixel it is the ideal vergence the simulator's ground truth gives."""
-    from aec_nodes.evaluation.offline import vergence_demand
+    from aec_nodes.evaluation.metrics import vergence_demand
     from sim_head.head import HeadConfig, HeadSimulator
     from sim_head.kinematics import HeadPose
 

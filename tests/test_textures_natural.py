@@ -8,8 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from aec_nodes.evaluation.offline import window_entropy
-from sim_head.textures import TextureBank, dead_leaves, low_texture, photo_crop
+from sim_head.textures import TextureBank, dead_leaves, low_texture, photo_crop, window_entropy
 
 # the photographs the issue names, written out here rather than read from the module
 SHIPPED = {"astronaut", "camera", "chelsea", "coffee", "coins", "grass", "gravel", "brick",

@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 TOPIC = re.compile(r"^/(clock|head/[\w/]+|aec/[\w/]+)$")
 USERS = sorted([*(ROOT / "aec_nodes/nodes").glob("*.py"), *(ROOT / "aec_nodes/tools").glob("*.py"),
                 ROOT / "sim_head/head_node.py", ROOT / "aec_nodes/experiment.py",
-                ROOT / "aec_nodes/evaluation/offline.py"])
+                ROOT / "aec_nodes/evaluation/streams.py"])
 
 
 @pytest.mark.parametrize("path", USERS, ids=lambda p: p.name)

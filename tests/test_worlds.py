@@ -9,14 +9,13 @@ import sys
 import numpy as np
 import pytest
 
-from aec_nodes.evaluation.offline import window_entropy
 from sim_head.camera import CameraModel
 from sim_head.head import HeadConfig, HeadSimulator
 from sim_head.kinematics import HeadPose, camera_poses
 from sim_head.pairs_dataset import TsukubaLikeConfig, TsukubaLikePairs
 from sim_head.render_fast import render_view
 from sim_head.scene import RoomConfig, SceneConfig, random_scene, scene_textures
-from sim_head.textures import TextureBank
+from sim_head.textures import TextureBank, window_entropy
 from sim_head.world_stats import affine_residual, sample_fixations
 from sim_head.worlds import get_world, world_names
 

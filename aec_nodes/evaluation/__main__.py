@@ -16,7 +16,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from aec_nodes.evaluation.offline import EvalConfig, EvaluationError, evaluate_run
+from aec_nodes.evaluation.config import EvalConfig, EvaluationError
+from aec_nodes.evaluation.offline import evaluate_run
 from aec_nodes.evaluation.report import compare_runs, default_out, headline, write_run_report
 from aec_nodes.saccade_policy import SACCADE_KINDS
 from aec_nodes.vergence_eval import EVAL_SEED

@@ -1,4 +1,4 @@
-"""One matplotlib function per figure: :class:`~aec_nodes.evaluation.offline.FigureData` -> PNG.
+"""One matplotlib function per figure: :class:`~aec_nodes.evaluation.figure_data.FigureData` -> PNG.
 
 matplotlib is imported lazily with the Agg backend (no display needed), so importing the
 evaluation never pulls in a GUI toolkit. Each function takes one run's figure data (or, for the
@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from aec_nodes.evaluation.offline import FigureData
+from aec_nodes.evaluation.figure_data import FigureData
 
 __all__ = ["PLOTTERS", "plot_bars", "plot_comparison", "plot_figure"]
 
@@ -96,7 +96,7 @@ def _fig89_slope(ax: Any, runs: Runs) -> None:
 
 
 def _training(ax: Any, runs: Runs) -> None:
-    from aec_nodes.evaluation.offline import running_mean
+    from aec_nodes.evaluation.metrics import running_mean
 
     for label, d in runs:
         e = d.series["e_avg"]
@@ -135,7 +135,7 @@ def plot_fig6(d: FigureData, path: Path) -> Path:
 
 def plot_fig8_9(d: FigureData, path: Path) -> Path:
     """Left: binned E_avg vs disparity per segment with the Eq. 24 fit; right: a/b over training."""
-    from aec_nodes.evaluation.offline import v_shape
+    from aec_nodes.evaluation.metrics import v_shape
 
     plt = _plt()
     unit = d.values["unit"]
@@ -187,7 +187,7 @@ def plot_figure(d: FigureData, out: Path) -> Path | None:
 
 def plot_training(d: FigureData, path: Path) -> Path:
     """E_avg and |vergence error| over the run (running means)."""
-    from aec_nodes.evaluation.offline import running_mean
+    from aec_nodes.evaluation.metrics import running_mean
 
     plt = _plt()
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(6, 5), sharex=True)

@@ -17,15 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from aec_nodes.evaluation.offline import (
-    EvalConfig,
-    EvaluationError,
-    FigureData,
-    RunEvaluation,
-    evaluate_run,
-    resolve_run,
-    to_jsonable,
-)
+from aec_nodes.evaluation.config import EvalConfig, EvaluationError
+from aec_nodes.evaluation.figure_data import FigureData, to_jsonable
+from aec_nodes.evaluation.offline import RunEvaluation, evaluate_run
+from aec_nodes.evaluation.run_layout import resolve_run
 
 __all__ = ["HEADLINE", "compare_runs", "default_out", "headline", "write_run_report"]
 

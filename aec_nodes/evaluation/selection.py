@@ -29,10 +29,11 @@ from typing import Any
 
 import numpy as np
 
-from aec_nodes.evaluation.offline import disparity_difference, window_entropy
+from aec_nodes.evaluation.metrics import disparity_difference
 from aec_nodes.saccades import sampling_entropy_ratio
 from aec_nodes.saliency import SaliencyConfig, saliency_support
 from aec_nodes.stereo_rig import StereoRig
+from sim_head.textures import window_entropy
 
 __all__ = [
     "PolicyEffects",
