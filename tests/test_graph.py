@@ -1,4 +1,4 @@
-"""The whole graph as processes (head, four aec nodes, recorder) on the session's own domain.
+"""The whole graph as processes (head, four aec nodes, recorder) on the test run's own domain.
 
 Each run trains until both learners wrote the checkpoint at ``FRAMES`` frames, then the launcher
 is stopped with SIGINT; the bag is checked with rosbags and the mcap reader after shutdown.
@@ -265,7 +265,21 @@ def test_main_job_trains_records_and_ends_with_the_evaluation_summary(tmp_path, 
     assert "vergence RMSE before" in text and "vergence RMSE after" in text
     assert json.loads((run / "summary.json").read_text()) == summary
     assert sorted(int(k) for k in summary["rmse_curve"]) == list(range(0, 21, 2))
-    assert np.isfinite(summary["rmse_before"]) and np.isfinite(summary["rmse_after"])
+    curve = {int(k): v for k, v in summary["rmse_curve"].items()}
+    assert summary["rmse_before"] == curve[0] and summary["rmse_after"] == curve[20]
+    assert summary["rmse_unit"] == "deg"
+    # the headline number again: the final checkpoint files loaded here, the full test protocol
+    # on a fresh head, the RMSE of its final errors with numpy (the job prints 6 decimals)
+    from aec_nodes.agent import AecAgent
+    from aec_nodes.rigs import make_rig
+    from aec_nodes.vergence_eval import EVAL_SEED, evaluate_vergence
+
+    ckpt = run / "checkpoints"
+    agent = AecAgent.from_state({"encoder": load_state(ckpt / "encoder_00000020.npz")["encoder"],
+                                 "policy": load_state(ckpt / "vergence_policy_00000020.npz")["policy"]})  # fmt: skip
+    final = evaluate_vergence(agent, make_rig("head", seed=2), np.random.default_rng(EVAL_SEED)).final_errors
+    assert final.size == 42  # 7 depths x 6 initial vergences
+    assert summary["rmse_after"] == pytest.approx(np.sqrt(np.mean(final**2)), abs=1e-6)
     assert (run / "learning_curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     topics = _read_bag(run / "bag")
     assert len(topics["/aec/reward"]) >= 20 and "/head/left/image_raw" in topics
