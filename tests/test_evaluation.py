@@ -164,18 +164,35 @@ class _ShiftRig:
             yield lambda d=d: setattr(self, "error", d)
 
 
+ACTIONS = {0: 6, 240: 7}  # checkpoint frames -> the one action its policy takes: +1, +2 px
+
+
+def _constant_action_agent(action: int, seed: int):
+    """An agent whose greedy action is always ``action``: unscaled features (pooled GASSOM
+    energies, positive on a texture) and policy weights that are ones in that action's row and
+    zeros elsewhere, so that action's score is the features' sum and every other's is 0."""
+    from aec_nodes.agent import AecAgent, AgentConfig
+
+    agent = AecAgent(AgentConfig(scaling="none"), seed=seed)
+    nac = agent.policy.nac
+    nac.theta_ = np.zeros_like(nac.theta_)
+    nac.theta_[action] = 1.0
+    nac.theta_avg_ = nac.theta_.copy()
+    return agent
+
+
 @pytest.fixture(scope="module")
 def run(tmp_path_factory) -> tuple[Path, dict]:
-    """The synthetic run folder (bag + two checkpoint pairs) and its known content."""
-    from aec_nodes.agent import AecAgent
+    """The synthetic run folder (bag + two checkpoint pairs of different policies) and its
+    known content."""
     from aec_nodes.state import save_state
 
     root = tmp_path_factory.mktemp("run")
     truth = _write_run(root, np.random.default_rng(0))
-    agent = AecAgent(seed=1)
     ckpt = root / "checkpoints"
     ckpt.mkdir()
-    for frames in (0, 240):
+    for frames, action in ACTIONS.items():
+        agent = _constant_action_agent(action, seed=1)
         save_state(ckpt / f"encoder_{frames:08d}.npz", {"encoder": agent.encoder.state_dict()})
         save_state(ckpt / f"vergence_policy_{frames:08d}.npz", {"policy": agent.policy.state_dict()})
     return root, truth
@@ -234,31 +251,85 @@ def test_fig7_entropy_at_fixation_starts(evaluation, run) -> None:
     assert fig.values["median_entropy_bits"] == pytest.approx(np.median(expected))
 
 
-def test_fig8_9_recovers_the_v_shape(evaluation) -> None:
-    segs = evaluation.figures["fig8_9_vcurve"].values["segments"]
+def test_fig8_9_bins_and_fits_each_segment(evaluation, run) -> None:
+    """Each half of the run binned here (0.5 deg bins centred on multiples of 0.5, |d| < 6.25)
+    and Eq. 24 fitted by scipy's least_squares (Levenberg-Marquardt, from the true parameters),
+    weighted by the bin counts as the figure does; the figure must hold the same bins and fit."""
+    from scipy.optimize import least_squares
+
+    d = run[1]["disparity"]
+    e = run[1]["e_avg"].astype(np.float32).astype(np.float64)  # /aec/reward carries float32
+
+    def v(p, x):
+        a, mu, b, c = p
+        return c - a * np.exp(-np.abs(x - mu) / b)
+
+    fig = evaluation.figures["fig8_9_vcurve"]
+    segs = fig.values["segments"]
     assert len(segs) == 2
-    for seg in segs:
-        assert seg["a"] == pytest.approx(V_TRUE["a"], rel=0.15)
-        assert seg["b"] == pytest.approx(V_TRUE["b"], rel=0.25)
-        assert seg["slope"] == pytest.approx(V_TRUE["a"] / V_TRUE["b"], rel=0.3)
+    for k, (seg, frames) in enumerate(zip(segs, (np.arange(0, 120), np.arange(120, 240)))):
+        assert (seg["start_frame"], seg["end_frame"]) == (frames[0], frames[-1])
+        x, y = d[frames], e[frames]
+        keep = np.abs(x) < 6.25
+        idx = np.floor(x[keep] / 0.5 + 0.5).astype(int)
+        ids = np.unique(idx)
+        centres = ids * 0.5
+        means = np.array([y[keep][idx == i].mean() for i in ids])
+        counts = np.array([(idx == i).sum() for i in ids])
+        np.testing.assert_allclose(fig.series[f"seg{k}_disparity_deg"], centres, atol=1e-12)
+        np.testing.assert_array_equal(fig.series[f"seg{k}_count"], counts)
+        np.testing.assert_allclose(fig.series[f"seg{k}_e_avg"], means, rtol=1e-12)
+        p0 = [V_TRUE[n] for n in ("a", "mu", "b", "c")]
+        fit = least_squares(lambda p: np.sqrt(counts) * (v(p, centres) - means), p0, method="lm",
+                            xtol=1e-14, ftol=1e-14)  # fmt: skip
+        for name, value in zip(("a", "mu", "b", "c"), fit.x):
+            assert seg[name] == pytest.approx(value, rel=1e-4, abs=1e-6), (k, name)
+        assert seg["slope"] == pytest.approx(fit.x[0] / fit.x[2], rel=1e-4)
 
 
-def test_fig11_binocular_saliency_picks_other_depth(evaluation) -> None:
-    # all saliency on the 2 m half, fixation on the 1 m half, which covers about half of the image
-    value = evaluation.figures["fig11_disparity_difference"].values["normalised_dd"]
-    assert 1.6 < value < 2.4
-    assert evaluation.figures["fig11_disparity_difference"].values["n_maps"] == N_FIX
+def test_fig11_binocular_saliency_picks_other_depth(evaluation, run) -> None:
+    """Eq. 25 on the recorded maps, computed here: all saliency on the 2 m half, the centre
+    pixel on the 1 m half. Vergence demand = the angle between the rays from the two eyes (the
+    right one 68 mm along the baseline, turned by the left eye's pan = version + vergence / 2),
+    here by atan2(|l x r|, l . r)."""
+    depth = np.ones((H, W))
+    depth[:, W // 2 + 10 :] = 2.0
+    salient = np.zeros((H, W), bool)
+    salient[:, W // 2 + 10 :] = True
+    v, u = np.indices((H, W), dtype=np.float64)
+    ray_l = np.stack([(u - K[0, 2]) / K[0, 0] * depth, (v - K[1, 2]) / K[1, 1] * depth, depth], -1)
+    pol, rnd = [], []
+    for fix in range(N_FIX):
+        frame = fix * F + F - 1  # the map's frame
+        pan = 0.5 * (0.1 + math.radians(run[1]["disparity"][frame]))  # version 0
+        ray_r = ray_l - 0.068 * np.array([math.cos(pan), 0.0, math.sin(pan)])
+        demand = np.degrees(np.arctan2(np.linalg.norm(np.cross(ray_l, ray_r), axis=-1),
+                                       (ray_l * ray_r).sum(-1)))  # fmt: skip
+        diff = np.abs(demand - demand[H // 2, W // 2])
+        pol.append(diff[salient].mean())
+        rnd.append(diff.mean())
+    fig = evaluation.figures["fig11_disparity_difference"]
+    assert fig.values["n_maps"] == N_FIX and fig.values["source"] == "recorded"
+    np.testing.assert_allclose(fig.series["dd_policy_deg"], pol, rtol=1e-9)
+    np.testing.assert_allclose(fig.series["dd_random_deg"], rnd, rtol=1e-9)
+    assert fig.values["normalised_dd"] == pytest.approx(np.mean(pol) / np.mean(rnd), rel=1e-9)
 
 
 def test_fig5_fig6_use_every_checkpoint(evaluation) -> None:
+    """One condition (the first of the rig's five: -12 px), 10 greedy steps per checkpoint: the
+    frame-0 policy always takes +1 px and ends at -2 px, the frame-240 one +2 px and ends at
+    +8 px; Fig. 6 shows the last one at the inputs -12, -10, ..., 6 px."""
     fig5 = evaluation.figures["fig5_rmse"]
     np.testing.assert_array_equal(fig5.series["frames"], [0, 240])
-    # identical states -> identical RMSE; the greedy rollout is deterministic
-    assert fig5.series["rmse_px"][0] == fig5.series["rmse_px"][1]
+    np.testing.assert_allclose(fig5.series["rmse_px"], [2.0, 8.0], rtol=1e-12)
+    assert (fig5.values["rmse_first"], fig5.values["rmse_final"]) == (2.0, 8.0)
     fig6 = evaluation.figures["fig6_policy"]
+    assert fig6.values["checkpoint_frames"] == 240 and fig6.values["n_samples"] == 1 * 10
+    np.testing.assert_array_equal(fig6.series["disparity_px"], np.arange(-12.0, 7.0, 2.0))
+    np.testing.assert_array_equal(fig6.series["count"], np.ones(10))
     probs = np.stack([fig6.series[f"p_action_{a}"] for a in range(11)], axis=1)
     np.testing.assert_allclose(probs.sum(axis=1), 1.0, rtol=1e-5)
-    assert fig6.values["n_samples"] == 1 * 10  # one condition x 10 iterations
+    assert (probs.argmax(axis=1) == ACTIONS[240]).all()
 
 
 def test_fig11_in_process_without_recorded_depth(tmp_path) -> None:
@@ -317,12 +388,40 @@ def test_bad_input_one_line_nonzero(tmp_path, capsys) -> None:
         read_streams(tmp_path / "notabag")
 
 
+STREAM_FIGURES = ("fig7_entropy", "fig8_9_vcurve", "fig11_disparity_difference",
+                  "fig12_fixation_decrease", "training")  # fmt: skip
+
+
 def test_cli_process_on_the_run(run, tmp_path) -> None:
-    """The module runs as a program; without a rig it still writes every stream figure."""
+    """The module runs as a program; on a bag without checkpoints (so no rig is built) it still
+    writes every stream figure, and says why the checkpoint figures are missing."""
+    import csv
+    import shutil
+
+    bag = shutil.copytree(run[0] / "bag", tmp_path / "alone" / "bag")  # no checkpoints beside it
     out = tmp_path / "report"
     proc = subprocess.run(
-        [sys.executable, "-m", "aec_nodes.evaluation", str(run[0] / "bag"), "--out", str(out),
-         "--segments", "2", "--running-window", "5", "--fig5-conditions", "1", "--env", "none"],
+        [sys.executable, "-m", "aec_nodes.evaluation", str(bag), "--out", str(out),
+         "--segments", "2", "--running-window", "5"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    report = (out / "report.md").read_text()
+    for key in STREAM_FIGURES:
+        assert (out / f"{key}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", key
+        assert (out / f"{key}.csv").exists() and (out / f"{key}.json").exists(), key
+        assert f"({key}.png)" in report, key
+    for key in ("fig5_rmse", "fig6_policy"):
+        assert f"skipped {key}: no checkpoints found in the run folder" in proc.stdout
+    # the numbers, not just the files: Fig. 12 from the known reward stream
+    with (out / "fig12_fixation_decrease.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    e = run[1]["e_avg"].astype(np.float32).astype(np.float64)
+    starts = np.arange(N_FIX) * F
+    expected = (e[starts] - e[starts + F - 1]) / e[starts]
+    np.testing.assert_allclose([float(r["normalised_decrease"]) for r in rows], expected, rtol=1e-6)
+    proc = subprocess.run(
+        [sys.executable, "-m", "aec_nodes.evaluation", str(bag), "--out", str(out), "--env", "none"],
         capture_output=True, text=True, timeout=60,
     )  # fmt: skip
     assert proc.returncode == 2 and "invalid choice" in proc.stderr  # argparse rejects --env none
