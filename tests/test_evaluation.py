@@ -280,8 +280,8 @@ def test_fig8_9_bins_and_fits_each_segment(evaluation, run) -> None:
         np.testing.assert_array_equal(fig.series[f"seg{k}_count"], counts)
         np.testing.assert_allclose(fig.series[f"seg{k}_e_avg"], means, rtol=1e-12)
         p0 = [V_TRUE[n] for n in ("a", "mu", "b", "c")]
-        fit = least_squares(lambda p: np.sqrt(counts) * (v(p, centres) - means), p0, method="lm",
-                            xtol=1e-14, ftol=1e-14)  # fmt: skip
+        fit = least_squares(lambda p, x, m, n: np.sqrt(n) * (v(p, x) - m), p0, method="lm",
+                            args=(centres, means, counts), xtol=1e-14, ftol=1e-14)  # fmt: skip
         for name, value in zip(("a", "mu", "b", "c"), fit.x):
             assert seg[name] == pytest.approx(value, rel=1e-4, abs=1e-6), (k, name)
         assert seg["slope"] == pytest.approx(fit.x[0] / fit.x[2], rel=1e-4)
