@@ -1,4 +1,5 @@
-"""What the learning nodes share: seed and checkpoint parameters, and the checkpointer.
+"""What the aec nodes share: receiving a frame's message (parse, check, or log why it is dropped),
+and for the learners their seed and checkpoint parameters and the checkpointer.
 
 The generic node plumbing (declared parameters, stamp pairing, spinning) is in :mod:`aec_wire`,
 which the head node uses too.
@@ -7,21 +8,141 @@ which the head node uses too.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+from builtin_interfaces.msg import Time
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import CameraInfo
 from std_srvs.srv import Trigger
 
 from aec_nodes.agent import AgentConfig
 from aec_nodes.checkpoints import checkpoint_name
 from aec_nodes.nac import NacConfig
 from aec_nodes.state import load_state, save_state
+from aec_wire.messages import (
+    MessageFormatError,
+    image_to_array,
+    parse_image,
+    parse_joint_state,
+    stamp_to_frame,
+)
 from aec_wire.params import param
 
-__all__ = ["Checkpointer", "LearnerConfig", "load_initial"]
+__all__ = [
+    "Checkpointer",
+    "LearnerConfig",
+    "PeerWait",
+    "camera_matrix",
+    "finite",
+    "last_of_fixation",
+    "load_initial",
+    "receive_image",
+    "receive_joints",
+]
+
+
+def last_of_fixation(frame: int, frames_per_fixation: int) -> bool:
+    """Whether ``frame`` is the last frame of its fixation (the one the saccade follows)."""
+    return frame % frames_per_fixation == frames_per_fixation - 1
+
+
+def finite(values: np.ndarray) -> str | None:
+    """A ``check`` for :func:`receive_image`: the reason to drop non-finite values, else None."""
+    return None if np.all(np.isfinite(values)) else "non-finite values"
+
+
+def receive_image(
+    node: Node, topic: str, data: bytes, *, encoding: str | None = None,
+    shape: tuple[int, int] | None = None, check: Callable[[np.ndarray], str | None] | None = None,
+) -> tuple[int, np.ndarray, Time] | None:  # fmt: skip
+    """A serialized ``sensor_msgs/Image`` of ``topic`` -> (frame, pixels view, stamp).
+
+    None for a message that does not match ``encoding`` / ``shape``, has an off-grid stamp, or
+    for which ``check(pixels)`` gives a reason; the node logs a warning that says why and drops
+    it, so a bad message never crashes a node.
+    """
+    try:
+        msg = parse_image(data)
+        pixels = image_to_array(msg, encoding=encoding, shape=shape)
+        frame = stamp_to_frame(msg.header.stamp)
+    except MessageFormatError as exc:
+        node.get_logger().warning(f"dropping {topic}: {exc}")
+        return None
+    reason = check(pixels) if check is not None else None
+    if reason is not None:
+        node.get_logger().warning(f"dropping {topic} frame {frame}: {reason}")
+        return None
+    return frame, pixels, msg.header.stamp
+
+
+def receive_joints(
+    node: Node, topic: str, data: bytes, names: Sequence[str]
+) -> tuple[int, tuple[float, ...], Time] | None:
+    """A serialized ``sensor_msgs/JointState`` of ``topic`` -> (frame, positions of ``names``,
+    stamp); None, after a warning, for a message without them or with non-finite ones."""
+    try:
+        msg = parse_joint_state(data)
+        frame = stamp_to_frame(msg.header.stamp)
+        listed = list(msg.name)
+        values = tuple(float(msg.position[listed.index(n)]) for n in names)
+    except (MessageFormatError, ValueError, IndexError) as exc:
+        node.get_logger().warning(f"dropping {topic}: expected {', '.join(names)}: {exc}")
+        return None
+    if not all(map(math.isfinite, values)):
+        node.get_logger().warning(f"dropping {topic} frame {frame}: {values}")
+        return None
+    return frame, values, msg.header.stamp
+
+
+class PeerWait:
+    """An answer that waits for a peer (a first message, a service), retried on request."""
+
+    def __init__(self, node: Node) -> None:
+        self._node = node
+        self._answer: Callable[[], None] | None = None
+        self._warned: tuple[int, str] | None = None  # (frame, peer) last warned about
+
+    def __bool__(self) -> bool:
+        return self._answer is not None
+
+    def wait(self, frame: int, peer: str, answer: Callable[[], None]) -> None:
+        """Keep ``answer`` until ``peer`` is there (warned once per frame and peer)."""
+        if self._warned != (frame, peer):
+            self._warned = (frame, peer)
+            self._node.get_logger().warning(
+                f"frame {frame}: {peer} is not there yet; the answer waits for it"
+            )
+        self._answer = answer
+
+    def retry(self) -> None:
+        """Run the waiting answer (it waits again if its peer is still missing)."""
+        if self._answer is not None:
+            answer, self._answer = self._answer, None
+            answer()
+
+    def clear(self) -> None:
+        self._answer = None
+
+
+def camera_matrix(node: Node, topic: str, data: bytes) -> np.ndarray | None:
+    """K (3, 3) of a serialized ``sensor_msgs/CameraInfo``; None, after a warning, for a
+    message that is not one or whose K is not a pinhole's."""
+    try:
+        k = deserialize_message(data, CameraInfo).k
+    except RuntimeError as exc:  # rclpy's RMWError: not a CameraInfo
+        node.get_logger().warning(f"dropping {topic}: {exc}")
+        return None
+    K = np.asarray(k, dtype=np.float64).reshape(3, 3)
+    if not (np.all(np.isfinite(K)) and K[0, 0] > 0 and K[1, 1] > 0):
+        node.get_logger().warning(f"dropping {topic}: expected a pinhole K, got {k}")
+        return None
+    return K
 
 
 @dataclasses.dataclass(frozen=True)

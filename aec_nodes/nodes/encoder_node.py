@@ -4,11 +4,12 @@ Subscribes ``/head/left/image_raw`` and ``/head/right/image_raw`` (``mono8``), p
 exact stamp and runs :meth:`aec_nodes.agent.AecEncoder.encode_frame` on each pair, publishes,
 then learns from it (:meth:`~aec_nodes.agent.AecEncoder.learn_frame`), so the rest of the graph
 works on the frame during the basis update, and a lock-step run learns exactly as the sequential
-``observe`` would. (A worker thread for the update was no faster with one process per node and
-cost 1.5-2 ms more CPU per frame when all nodes share one process: the two threads contend for
-the GIL.) Publishes, stamped with the pair's stamp (README topic table):
+``observe`` would. (A worker thread for the update gains nothing with one process per node and
+costs CPU when all nodes share one process, where the two threads contend for the GIL.)
+Publishes, stamped with the pair's stamp (README topic table):
 
-- ``/aec/vergence_features``: ``32FC1`` 1 x 1296 (972 with ``wide_scale`` 0), scaled pooled responses [coarse, medium, fine, wide].
+- ``/aec/vergence_features``: ``32FC1`` 1 x 1296 (972 with ``wide_scale`` 0), scaled pooled
+  responses [coarse, medium, fine, wide].
 - ``/aec/reward``: ``32FC1`` 1 x 5, [reward = -E_avg, E_coarse, E_medium, E_fine, E_wide]
   (1 x 4 with ``wide_scale`` 0).
 - ``/aec/saliency_responses``: on the last frame of each fixation only, ``32FC1``
@@ -27,21 +28,21 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image
 
 from aec_nodes.agent import AecEncoder
-from aec_nodes.nodes.common import Checkpointer, LearnerConfig, load_initial
-from aec_wire.params import declare_config, param
-from aec_wire.spin import spin_node
-from aec_wire.stamp_joiner import StampJoiner
-from aec_wire.messages import (
-    MessageFormatError,
-    image_cdr,
-    image_to_array,
-    parse_image,
-    stamp_to_frame,
+from aec_nodes.nodes.common import (
+    Checkpointer,
+    LearnerConfig,
+    last_of_fixation,
+    load_initial,
+    receive_image,
 )
-from aec_wire.qos import FRAME_QOS
 from aec_nodes.saliency import VARIANTS, feature_subset, response_maps
 from aec_nodes.state import rng_state, set_rng_state
 from aec_wire import topics
+from aec_wire.messages import image_cdr
+from aec_wire.params import declare_config, param
+from aec_wire.qos import FRAME_QOS
+from aec_wire.spin import spin_node
+from aec_wire.stamp_joiner import StampJoiner
 
 __all__ = ["EncoderConfig", "EncoderNode", "main"]
 
@@ -91,24 +92,19 @@ class EncoderNode(Node):
         self._sent: dict[str, bytes] = {}  # the last serialized message of each output
         self._joiner = StampJoiner(("left", "right"), self._on_pair, self._on_repeat)
         for side in ("left", "right"):
-            self.create_subscription(
-                Image, f"/head/{side}/image_raw",
-                lambda data, side=side: self._on_image(side, data), FRAME_QOS, raw=True,
-            )  # fmt: skip
+            self.create_subscription(Image, topics.image_raw(side),
+                                     lambda data, side=side: self._on_image(side, data),
+                                     FRAME_QOS, raw=True)  # fmt: skip
 
     def _state_parts(self) -> dict:
         node = {"subset_rng": rng_state(self._subset_rng), "frames": self.checkpoints.frames}
         return {"encoder": self.encoder.state_dict(), "node": node}
 
     def _on_image(self, side: str, data: bytes) -> None:
-        try:
-            msg = parse_image(data)
-            pixels = image_to_array(msg, encoding="mono8")
-            frame = stamp_to_frame(msg.header.stamp)
-        except MessageFormatError as exc:
-            self.get_logger().warning(f"dropping /head/{side}/image_raw: {exc}")
-            return
-        self._joiner.put(frame, side, (pixels, msg.header.stamp))
+        got = receive_image(self, topics.image_raw(side), data, encoding="mono8")
+        if got is not None:
+            frame, pixels, stamp = got
+            self._joiner.put(frame, side, (pixels, stamp))
 
     def _on_pair(self, frame: int, pair: dict) -> None:
         (left, stamp), (right, _) = pair["left"], pair["right"]
@@ -128,7 +124,7 @@ class EncoderNode(Node):
         # this frame's update, so lock-step runs stay deterministic.
         self._publish("features", self._features_pub, result.pooled[None, :], stamp)
         self._publish("reward", self._reward_pub, row, stamp)
-        if self._last_of_fixation(frame):
+        if last_of_fixation(frame, self.cfg.frames_per_fixation):
             # before the update: the maps use the bases this frame was encoded with, and the
             # saccade the head waits for does not wait for the update too
             bases = self.encoder.coarse_bases
@@ -141,18 +137,13 @@ class EncoderNode(Node):
     def _on_repeat(self, frame: int) -> None:
         """The head re-sent frame ``frame``: answer again, without learning from it twice."""
         outputs = [("features", self._features_pub), ("reward", self._reward_pub)]
-        if self._last_of_fixation(frame):
+        if last_of_fixation(frame, self.cfg.frames_per_fixation):
             outputs.append(("responses", self._responses_pub))
         for key, pub in outputs:
             if key in self._sent:  # nothing was sent for a frame dropped as malformed
                 pub.publish(self._sent[key])
 
-    def _last_of_fixation(self, frame: int) -> bool:
-        return frame % self.cfg.frames_per_fixation == self.cfg.frames_per_fixation - 1
-
-    def _publish_responses(
-        self, left: np.ndarray, right: np.ndarray, bases: np.ndarray, stamp
-    ) -> None:
+    def _publish_responses(self, left: np.ndarray, right: np.ndarray, bases: np.ndarray, stamp) -> None:
         """Coarse response maps of ``bases`` (K of the coarse scale's, before the update)."""
         maps = response_maps(left, right, bases, variant=self.cfg.saliency_variant)
         k, rows, cols = maps.shape

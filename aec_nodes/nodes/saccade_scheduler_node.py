@@ -29,31 +29,23 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
-from collections.abc import Callable
 from functools import partial
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
-from rclpy.task import Future
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_srvs.srv import Trigger
 
-from aec_wire.params import declare_config, param
-from aec_wire.spin import spin_node
-from aec_wire.stamp_joiner import StampJoiner
-from aec_wire.messages import (
-    MessageFormatError,
-    image_to_array,
-    joint_state_msg,
-    parse_image,
-    parse_joint_state,
-    stamp_to_frame,
+from aec_nodes.nodes.common import (
+    PeerWait,
+    camera_matrix,
+    last_of_fixation,
+    receive_image,
+    receive_joints,
 )
-from aec_wire.qos import COMMAND_QOS, FRAME_QOS
+from aec_nodes.nodes.scene_client import SceneClient
 from aec_nodes.saccades import (
     GazeLimits,
     InhibitionOfReturn,
@@ -62,19 +54,16 @@ from aec_nodes.saccades import (
     saccade_step,
 )
 from aec_wire import topics
+from aec_wire.messages import joint_state_msg, stamp_to_frame
+from aec_wire.params import declare_config, param
+from aec_wire.qos import COMMAND_QOS, FRAME_QOS
+from aec_wire.spin import spin_node
+from aec_wire.stamp_joiner import StampJoiner
 
 __all__ = ["SaccadeSchedulerConfig", "SaccadeSchedulerNode", "main"]
 
 TILT, VERSION, VERGENCE = "eyes_tilt", "eyes_version", "eyes_vergence"
 SEED_STREAM = 3  # distinct from the learners' streams when every node gets the same seed
-
-
-class SceneCall(NamedTuple):
-    """A scene-change request in flight."""
-
-    future: Future
-    sent: float  # time.monotonic() when it went out
-    request_again: Callable[[], None]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -139,102 +128,58 @@ class SaccadeSchedulerNode(Node):
         self._info: bytes | None = None  # the latest left camera_info, not yet parsed
         # an answer waiting for a peer (camera_info, the scene service), retried when the head
         # re-sends the frame it waits for (lock-step) or camera_info arrives
-        self._waiting: Callable[[], None] | None = None
-        self._waiting_for: tuple[int, str] | None = None  # (frame, peer) last warned about
+        self._waiting = PeerWait(self)
         self._command = JointState()
         self._command_pub = self.create_publisher(JointState, topics.HEAD_COMMAND, COMMAND_QOS)
         self._fixation_pub = self.create_publisher(PointStamped, topics.FIXATION, FRAME_QOS)
         self._scene_client = self.create_client(Trigger, self.cfg.randomize_service)
+        self._scene = SceneClient(self, self._scene_client, self.cfg.scene_service_timeout)
         self._last_frame = -1  # last frame answered (or being answered)
-        self._scene_call: SceneCall | None = None  # the scene change in flight
         self._joiner = StampJoiner(("joints", "saliency"), self._on_saccade_frame, self._resend)
-        self.create_subscription(
-            JointState, topics.JOINT_STATES, self._on_joints, FRAME_QOS, raw=True
-        )
-        self.create_subscription(
-            CameraInfo, topics.camera_info("left"), self._on_info, FRAME_QOS, raw=True
-        )
+        self.create_subscription(JointState, topics.JOINT_STATES, self._on_joints, FRAME_QOS, raw=True)
+        self.create_subscription(CameraInfo, topics.camera_info("left"), self._on_info, FRAME_QOS,
+                                 raw=True)  # fmt: skip
         self.create_subscription(Image, topics.SALIENCY_MAP, self._on_saliency, FRAME_QOS, raw=True)
-
-    def _last_of_fixation(self, frame: int) -> bool:
-        return frame % self.cfg.frames_per_fixation == self.cfg.frames_per_fixation - 1
 
     def _on_info(self, data: bytes) -> None:
         self._info = data  # parsed by _intrinsics, on saccade frames only (it comes every frame)
-        self._retry_waiting()
-
-    def _retry_waiting(self) -> None:
-        if self._waiting is not None:
-            waiting, self._waiting = self._waiting, None
-            waiting()
+        self._waiting.retry()
 
     def _intrinsics(self) -> np.ndarray | None:
         """K of the latest valid left camera_info (None before the first)."""
         data, self._info = self._info, None
-        if data is None:
-            return self._K
-        try:
-            k = deserialize_message(data, CameraInfo).k
-        except RuntimeError as exc:  # rclpy's RMWError: not a CameraInfo
-            self.get_logger().warning(f"dropping /head/left/camera_info: {exc}")
-            return self._K
-        K = np.asarray(k, dtype=np.float64).reshape(3, 3)
-        if not (np.all(np.isfinite(K)) and K[0, 0] > 0 and K[1, 1] > 0):
-            self.get_logger().warning(f"dropping /head/left/camera_info: expected a pinhole K, got {k}")
-            return self._K
-        self._K = K
-        return K
+        K = None if data is None else camera_matrix(self, topics.camera_info("left"), data)
+        if K is not None:
+            self._K = K
+        return self._K
 
     def _on_joints(self, data: bytes) -> None:
-        try:
-            msg = parse_joint_state(data)
-            frame = stamp_to_frame(msg.header.stamp)
-            names = list(msg.name)
-            pose = tuple(msg.position[names.index(n)] for n in (TILT, VERSION, VERGENCE))
-        except (MessageFormatError, ValueError, IndexError) as exc:
-            self.get_logger().warning(
-                f"dropping /head/joint_states: expected {TILT}, {VERSION} and {VERGENCE}: {exc}"
-            )
+        got = receive_joints(self, topics.JOINT_STATES, data, (TILT, VERSION, VERGENCE))
+        if got is None:
             return
-        if not all(math.isfinite(p) for p in pose):
-            self.get_logger().warning(f"dropping /head/joint_states frame {frame}: {pose}")
-            return
+        frame, pose, stamp = got
         if self._hold is None:
-            self._hold = (float(pose[0]), float(pose[1]))
-        if self._last_of_fixation(frame):
+            self._hold = (pose[0], pose[1])
+        if last_of_fixation(frame, self.cfg.frames_per_fixation):
             self._last_frame = max(self._last_frame, frame)
-            self._joiner.put(frame, "joints", (pose, msg.header.stamp))
+            self._joiner.put(frame, "joints", (pose, stamp))
         elif self.cfg.hold_every_frame:
             if frame == self._last_frame:
                 self._resend(frame)
             elif frame > self._last_frame:
                 self._last_frame = frame
-                self._publish_command(self._hold, msg.header.stamp)
+                self._publish_command(self._hold, stamp)
 
     def _on_saliency(self, data: bytes) -> None:
-        try:
-            msg = parse_image(data)
-            saliency = image_to_array(msg, encoding="32FC1")
-            frame = stamp_to_frame(msg.header.stamp)
-        except MessageFormatError as exc:
-            self.get_logger().warning(f"dropping /aec/saliency_map: {exc}")
-            return
-        if not (np.all(np.isfinite(saliency)) and saliency.min() >= 0.0):
-            self.get_logger().warning(f"dropping /aec/saliency_map frame {frame}: expected finite values >= 0")
-            return
-        self._joiner.put(frame, "saliency", saliency)
-
-    def _wait_for(self, frame: int, peer: str, answer: Callable[[], None]) -> None:
-        """Keep ``answer`` until ``peer`` is there (warned once per frame and peer)."""
-        if self._waiting_for != (frame, peer):
-            self._waiting_for = (frame, peer)
-            self.get_logger().warning(f"frame {frame}: {peer} is not there yet; the answer waits for it")
-        self._waiting = answer
+        got = receive_image(self, topics.SALIENCY_MAP, data, encoding="32FC1", check=_saliency_ok)
+        if got is not None:
+            self._joiner.put(got[0], "saliency", got[1])
 
     def _on_saccade_frame(self, frame: int, got: dict) -> None:
         # a newer saccade frame (real-time head) supersedes a waiting answer or scene change
-        self._waiting = self._scene_call = None
-        (tilt, version, vergence), stamp = got["joints"]
+        self._waiting.clear()
+        self._scene.cancel()
+        pose, stamp = got["joints"]
         fixation = frame // self.cfg.frames_per_fixation + 1  # the one that starts next
         per_scene = self.cfg.fixations_per_scene
         if per_scene and fixation % per_scene == 0:
@@ -246,11 +191,11 @@ class SaccadeSchedulerNode(Node):
         K = self._intrinsics()
         if K is None:
             # Holding the gaze instead would make the run depend on discovery timing.
-            self._wait_for(frame, "a valid /head/left/camera_info", partial(self._on_saccade_frame, frame, got))
+            self._waiting.wait(frame, "a valid /head/left/camera_info",
+                               partial(self._on_saccade_frame, frame, got))  # fmt: skip
             return
         saliency = got["saliency"]
         centre = (float(K[1, 2]), float(K[0, 2]))  # (row, col) of the optical axis
-        pose = (tilt, version, vergence)
         reach = reachable_mask(saliency.shape, K, pose, self._limits)
         row, col, _ = saccade_step(saliency, self._ior, self._rng, centre=centre, reachable=reach)
         new_tilt, new_version, clamped = gaze_command(col, row, K, pose, self._limits)
@@ -263,62 +208,50 @@ class SaccadeSchedulerNode(Node):
             )
         self._hold = (new_tilt, new_version)
         point = PointStamped()
-        point.header.stamp = stamp
-        point.header.frame_id = "left_eye"
+        point.header.stamp, point.header.frame_id = stamp, "left_eye"
         point.point.x, point.point.y, point.point.z = float(col), float(row), float(fixation)
         self._fixation_pub.publish(point)
         self._publish_command(self._hold, stamp)
 
     def _change_scene(self, fixation: int, stamp) -> None:
-        """Ask the head for a new scene; the saccade is commanded once it answered."""
+        """Ask the head for a new scene; the held gaze is commanded once it answered."""
         again = partial(self._change_scene, fixation, stamp)
-        if not self._scene_client.service_is_ready():
+        if not self._scene.ready:
             # Keeping the scene instead would make the run depend on discovery timing.
-            self._wait_for(stamp_to_frame(stamp), f"the scene service {self.cfg.randomize_service}",
-                           again)  # fmt: skip
+            self._waiting.wait(stamp_to_frame(stamp), f"the scene service {self._scene.service}",
+                               again)  # fmt: skip
             return
         hold = self._hold
-        future = self._scene_client.call_async(Trigger.Request())
-        self._scene_call = SceneCall(future, time.monotonic(), again)
 
-        def done(fut) -> None:
-            if self._scene_call is None or self._scene_call.future is not fut:
-                return  # superseded by a newer request or saccade frame
-            self._scene_call = None
-            result = fut.result()
+        def answered(result: Trigger.Response | None) -> None:
             if result is None or not result.success:
                 reason = "no answer" if result is None else result.message
                 self.get_logger().error(f"scene change at fixation {fixation} failed: {reason}")
             self._publish_command(hold, stamp)
 
-        future.add_done_callback(done)
+        self._scene.request(again, answered)
 
     def _resend(self, frame: int) -> None:
         """The head re-sent the last frame: answer again, retry what waits for a peer, or ask
         again for a scene change unanswered for ``scene_service_timeout``."""
-        if self._waiting is not None:
-            self._retry_waiting()
-        elif self._scene_call is not None:
-            call = self._scene_call
-            waited = time.monotonic() - call.sent
-            if not call.future.done() and waited >= self.cfg.scene_service_timeout:
-                self.get_logger().warning(
-                    f"frame {frame}: no answer from {self.cfg.randomize_service} after "
-                    f"{waited:.1f} s; asking again"
-                )
-                self._scene_client.remove_pending_request(call.future)  # a late reply is dropped
-                self._scene_call = None
-                call.request_again()
+        if self._waiting:
+            self._waiting.retry()
+        elif self._scene.pending:
+            self._scene.retry_if_late(frame)
         elif self._command.name:
             self._command_pub.publish(self._command)
 
     def _publish_command(self, hold: tuple[float, float] | None, stamp) -> None:
-        if hold is None:
-            return
-        self._command = joint_state_msg(
-            {TILT: hold[0], VERSION: hold[1]}, stamp=stamp, out=self._command
-        )
-        self._command_pub.publish(self._command)
+        if hold is not None:
+            self._command = joint_state_msg({TILT: hold[0], VERSION: hold[1]}, stamp=stamp,
+                                            out=self._command)  # fmt: skip
+            self._command_pub.publish(self._command)
+
+
+def _saliency_ok(saliency: np.ndarray) -> str | None:
+    if np.all(np.isfinite(saliency)) and saliency.min() >= 0.0:
+        return None
+    return "expected finite values >= 0"
 
 
 def main(args: list[str] | None = None) -> None:

@@ -18,22 +18,17 @@ import dataclasses
 from typing import Any
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from rclpy.node import Node
 from sensor_msgs.msg import Image
 
-from aec_wire.params import declare_config, param
-from aec_wire.spin import spin_node
-from aec_wire.messages import (
-    MessageFormatError,
-    RawImage,
-    image_cdr,
-    image_to_array,
-    parse_image,
-    stamp_to_frame,
-)
-from aec_wire.qos import FRAME_QOS
+from aec_nodes.nodes.common import last_of_fixation, receive_image
 from aec_nodes.saliency import KINDS, VARIANTS, SaliencyConfig, make_saliency
 from aec_wire import topics
+from aec_wire.messages import image_cdr
+from aec_wire.params import declare_config, param
+from aec_wire.qos import FRAME_QOS
+from aec_wire.spin import spin_node
 
 __all__ = ["SaliencyNodeConfig", "SaliencyNode", "main"]
 
@@ -80,33 +75,28 @@ class SaliencyNode(Node):
             )
 
     def _on_responses(self, data: bytes) -> None:
+        got = receive_image(self, topics.SALIENCY_RESPONSES, data, encoding="32FC1",
+                            check=self._stacked_by_k)  # fmt: skip
+        if got is None or self._is_repeat(got[0]):
+            return
+        _, stacked, stamp = got
         k = self.cfg.n_features
-        try:
-            msg = parse_image(data)
-            stacked = image_to_array(msg, encoding="32FC1")
-            frame = stamp_to_frame(msg.header.stamp)
-            if stacked.shape[0] % k:
-                msg_ = f"expected a height that is a multiple of K={k}, got {stacked.shape[0]}"
-                raise MessageFormatError(msg_)
-        except MessageFormatError as exc:
-            self.get_logger().warning(f"dropping /aec/saliency_responses: {exc}")
-            return
-        if self._is_repeat(frame):
-            return
         maps = stacked.reshape(k, stacked.shape[0] // k, stacked.shape[1])
-        self._publish(self._model(maps=maps, fixation=self._centre), msg)
+        self._publish(self._model(maps=maps, fixation=self._centre), stamp)
+
+    def _stacked_by_k(self, stacked: np.ndarray) -> str | None:
+        k = self.cfg.n_features
+        if stacked.shape[0] % k:
+            return f"expected a height that is a multiple of K={k}, got {stacked.shape[0]}"
+        return None
 
     def _on_left(self, data: bytes) -> None:
-        try:
-            msg = parse_image(data)
-            left = image_to_array(msg, encoding="mono8", shape=self._shape)
-            frame = stamp_to_frame(msg.header.stamp)
-        except MessageFormatError as exc:
-            self.get_logger().warning(f"dropping /head/left/image_raw: {exc}")
+        got = receive_image(self, topics.image_raw("left"), data, encoding="mono8", shape=self._shape)
+        if got is None:
             return
-        last_of_fixation = frame % self.cfg.frames_per_fixation == self.cfg.frames_per_fixation - 1
-        if last_of_fixation and not self._is_repeat(frame):
-            self._publish(self._model(left=left, fixation=self._centre), msg)
+        frame, left, stamp = got
+        if last_of_fixation(frame, self.cfg.frames_per_fixation) and not self._is_repeat(frame):
+            self._publish(self._model(left=left, fixation=self._centre), stamp)
 
     def _is_repeat(self, frame: int) -> bool:
         """True for a frame already answered (the head re-sent it); re-sends the answer."""
@@ -117,14 +107,14 @@ class SaliencyNode(Node):
             self._pub.publish(self._out)
         return True
 
-    def _publish(self, saliency: np.ndarray, source: RawImage) -> None:
+    def _publish(self, saliency: np.ndarray, stamp: Time) -> None:
         if saliency.shape != self._shape:
             self.get_logger().error(
                 f"{self.cfg.kind} saliency: expected shape {self._shape}, got {saliency.shape};"
                 " check image_width/image_height"
             )
             return
-        self._out = image_cdr(saliency.astype(np.float32, copy=False), stamp=source.header.stamp)
+        self._out = image_cdr(saliency.astype(np.float32, copy=False), stamp=stamp)
         self._pub.publish(self._out)
 
 

@@ -12,30 +12,29 @@ Publishes, stamped with the frame answered:
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
 import math
+from typing import Any
 
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState
 
 from aec_nodes.agent import VergencePolicy
-from aec_nodes.nodes.common import Checkpointer, LearnerConfig, load_initial
+from aec_nodes.nodes.common import (
+    Checkpointer,
+    LearnerConfig,
+    finite,
+    load_initial,
+    receive_image,
+    receive_joints,
+)
+from aec_wire import topics
+from aec_wire.messages import image_cdr, joint_state_msg
 from aec_wire.params import declare_config, param
+from aec_wire.qos import COMMAND_QOS, FRAME_QOS
 from aec_wire.spin import spin_node
 from aec_wire.stamp_joiner import StampJoiner
 from sim_head.kinematics import HEAD_VERGENCE_LIMITS_DEG, VERGENCE_ACTIONS_DEG
-from aec_wire.messages import (
-    MessageFormatError,
-    image_cdr,
-    image_to_array,
-    joint_state_msg,
-    parse_image,
-    parse_joint_state,
-    stamp_to_frame,
-)
-from aec_wire.qos import COMMAND_QOS, FRAME_QOS
-from aec_wire import topics
 
 __all__ = ["VergencePolicyConfig", "VergencePolicyNode", "main"]
 
@@ -60,6 +59,17 @@ class VergencePolicyConfig(LearnerConfig):
         "than the joint's (the in-process driver's rig uses the same, aec_nodes.rigs)",
     )
 
+    def __post_init__(self) -> None:
+        n_actions = self.agent_config().nac.n_actions
+        if len(self.vergence_actions_deg) != n_actions:
+            msg = (f"parameter 'vergence_actions_deg' must list {n_actions} actions, "
+                   f"got {len(self.vergence_actions_deg)}")  # fmt: skip
+            raise ValueError(msg)
+        bounds = self.vergence_range_deg
+        if len(bounds) != 2 or not bounds[0] < bounds[1]:
+            msg = f"parameter 'vergence_range_deg' must be [min, max] with min < max, got {list(bounds)}"
+            raise ValueError(msg)
+
 
 class VergencePolicyNode(Node):
     """Thin ROS shell around :class:`VergencePolicy` (see the module docstring for the topics)."""
@@ -71,17 +81,7 @@ class VergencePolicyNode(Node):
         agent_cfg = self.cfg.agent_config()
         self._n_features = agent_cfg.nac.n_features
         self._n_reward = 1 + len(agent_cfg.scale_names)  # reward, then E per scale
-        if len(self._deltas) != agent_cfg.nac.n_actions:
-            msg = (
-                f"parameter 'vergence_actions_deg' must list {agent_cfg.nac.n_actions} actions, "
-                f"got {len(self._deltas)}"
-            )
-            raise ValueError(msg)
-        bounds = self.cfg.vergence_range_deg
-        if len(bounds) != 2 or not bounds[0] < bounds[1]:
-            msg = f"parameter 'vergence_range_deg' must be [min, max] with min < max, got {list(bounds)}"
-            raise ValueError(msg)
-        self._range = (math.radians(bounds[0]), math.radians(bounds[1]))
+        self._range = tuple(math.radians(b) for b in self.cfg.vergence_range_deg)
         # The generator AecAgent(seed) gives its policy, so graph and in-process runs agree.
         _, policy_rng = np.random.default_rng(self.cfg.seed).spawn(2)
         self.policy = VergencePolicy(agent_cfg, policy_rng)
@@ -95,62 +95,38 @@ class VergencePolicyNode(Node):
         self._command_pub = self.create_publisher(JointState, topics.HEAD_COMMAND, COMMAND_QOS)
         self._policy_pub = self.create_publisher(Image, topics.VERGENCE_POLICY, FRAME_QOS)
         self._command, self._policy_msg = JointState(), b""
-        self._joiner = StampJoiner(
-            ("features", "reward", "joints"), self._on_frame, self._on_repeat
-        )
-        self.create_subscription(
-            Image, topics.VERGENCE_FEATURES, self._on_features, FRAME_QOS, raw=True
-        )
+        self._joiner = StampJoiner(("features", "reward", "joints"), self._on_frame, self._on_repeat)
+        self.create_subscription(Image, topics.VERGENCE_FEATURES, self._on_features, FRAME_QOS,
+                                 raw=True)  # fmt: skip
         self.create_subscription(Image, topics.REWARD, self._on_reward, FRAME_QOS, raw=True)
-        self.create_subscription(
-            JointState, topics.JOINT_STATES, self._on_joints, FRAME_QOS, raw=True
-        )
+        self.create_subscription(JointState, topics.JOINT_STATES, self._on_joints, FRAME_QOS,
+                                 raw=True)  # fmt: skip
 
     def _state_parts(self) -> dict:
         return {"policy": self.policy.state_dict(), "node": {"frames": self.checkpoints.frames}}
 
-    def _row(self, topic: str, data: bytes, width: int) -> tuple[int, np.ndarray] | None:
-        try:
-            msg = parse_image(data)
-            row = image_to_array(msg, encoding="32FC1", shape=(1, width))
-            frame = stamp_to_frame(msg.header.stamp)
-        except MessageFormatError as exc:
-            self.get_logger().warning(f"dropping {topic}: {exc}")
-            return None
-        if not np.all(np.isfinite(row)):
-            self.get_logger().warning(f"dropping {topic} frame {frame}: non-finite values")
-            return None
-        return frame, row[0]
-
     def _on_features(self, data: bytes) -> None:
-        got = self._row(topics.VERGENCE_FEATURES, data, self._n_features)
+        got = receive_image(self, topics.VERGENCE_FEATURES, data, encoding="32FC1",
+                            shape=(1, self._n_features), check=finite)  # fmt: skip
         if got is not None:
-            self._joiner.put(got[0], "features", got[1])
+            self._joiner.put(got[0], "features", got[1][0])
 
     def _on_reward(self, data: bytes) -> None:
-        got = self._row(topics.REWARD, data, self._n_reward)
+        got = receive_image(self, topics.REWARD, data, encoding="32FC1",
+                            shape=(1, self._n_reward), check=finite)  # fmt: skip
         if got is not None:
-            self._joiner.put(got[0], "reward", float(got[1][0]))
+            self._joiner.put(got[0], "reward", float(got[1][0, 0]))
 
     def _on_joints(self, data: bytes) -> None:
-        try:
-            msg = parse_joint_state(data)
-            frame = stamp_to_frame(msg.header.stamp)
-            vergence = msg.position[list(msg.name).index(VERGENCE)]
-        except (MessageFormatError, ValueError, IndexError) as exc:
-            self.get_logger().warning(f"dropping /head/joint_states: expected {VERGENCE}: {exc}")
-            return
-        if not math.isfinite(vergence):
-            self.get_logger().warning(f"dropping /head/joint_states frame {frame}: {vergence}")
-            return
-        self._joiner.put(frame, "joints", (float(vergence), msg.header.stamp))
+        got = receive_joints(self, topics.JOINT_STATES, data, (VERGENCE,))
+        if got is not None:
+            frame, (vergence,), stamp = got
+            self._joiner.put(frame, "joints", (vergence, stamp))
 
     def _on_frame(self, frame: int, got: dict) -> None:
         vergence, stamp = got["joints"]
         new_fixation = frame % self.cfg.frames_per_fixation == 0
-        action, probs = self.policy.step(
-            got["features"], got["reward"], new_fixation, self.cfg.greedy
-        )
+        action, probs = self.policy.step(got["features"], got["reward"], new_fixation, self.cfg.greedy)
         target = min(max(vergence + float(self._deltas[action]), self._range[0]), self._range[1])
         self._command = joint_state_msg({VERGENCE: target}, stamp=stamp, out=self._command)
         self._command_pub.publish(self._command)
