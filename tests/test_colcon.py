@@ -37,6 +37,15 @@ def install(tmp_path_factory) -> Path:
     return base / "install"
 
 
+def rclpy_node(executor, name: str):
+    """A plain rclpy node on the test's executor (its context, its domain)."""
+    import rclpy.node
+
+    node = rclpy.node.Node(name, context=executor.context)
+    executor.add_node(node)
+    return node
+
+
 def _sourced(install: Path, command: str, **kwargs) -> subprocess.Popen:
     """Run ``command`` in a shell that sourced the workspace, like a user would."""
     return subprocess.Popen(
@@ -90,7 +99,19 @@ def test_installed_head_node_prints_help(install):
     assert "lockstep_joints" in out and "stall_timeout" in out
 
 
-def test_installed_head_node_runs_in_its_own_domain(install, ros_domain_id):
+def test_installed_head_node_runs_in_its_own_domain(install, ros_domain_id, ros, spin_until):
+    """The installed node free-runs at 25 Hz in realtime mode: a probe on the test's domain
+    receives its /clock, frame after frame, at that rate (loosely: a busy 2-core machine)."""
+    from rosgraph_msgs.msg import Clock
+
+    from aec_wire.messages import stamp_to_frame
+    from aec_wire.qos import CLOCK_QOS
+
+    received: list[tuple[float, int]] = []
+    probe = rclpy_node(ros, "clock_probe")
+    probe.create_subscription(
+        Clock, "/clock", lambda m: received.append((time.monotonic(), stamp_to_frame(m.clock))),
+        CLOCK_QOS)  # fmt: skip
     env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain_id), PYTHONUNBUFFERED="1")
     proc = _sourced(
         install,
@@ -113,8 +134,17 @@ def test_installed_head_node_runs_in_its_own_domain(install, ros_domain_id):
             except queue.Empty:
                 pass
         assert started, f"no start-up log line; exit status {proc.poll()}"
-        time.sleep(1.0)  # running: 25 frames published meanwhile
+        spin_until(ros, lambda: received, timeout=20.0)  # DDS discovery
+        drained = time.monotonic() + 0.5  # what queued up before the probe spun arrives at once
+        spin_until(ros, lambda: time.monotonic() > drained)
+        received.clear()
+        spin_until(ros, lambda: received and received[-1][0] - received[0][0] >= 2.0, timeout=20.0)
+        first = received[0][0]
         assert proc.poll() is None, "the node exited while running"
+        frames = [f for _, f in received]
+        assert frames == list(range(frames[0], frames[0] + len(frames))), "frames lost or repeated"
+        rate = (len(frames) - 1) / (received[-1][0] - first)
+        assert 25.0 / 3 < rate < 25.0 * 1.2, f"{rate:.1f} frames/s, expected 25"
     finally:
         os.killpg(proc.pid, signal.SIGINT)
         try:
