@@ -305,7 +305,7 @@ class Gassom:
         return c.lr_start * float(np.exp(-self.n_updates_ / c.lr_tau)) + c.lr_end
 
     def neighbourhood_width(self) -> float:
-        """Current neighbourhood width on the map: ``nb_start exp(-t / nb_tau) + nb_end`` (t: updates)."""
+        """Current neighbourhood width: ``nb_start exp(-t / nb_tau) + nb_end``, t in updates."""
         c = self.config
         return c.nb_start * float(np.exp(-self.n_updates_ / c.nb_tau)) + c.nb_end
 
