@@ -18,7 +18,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 if TYPE_CHECKING:
     from rclpy.node import Node
 
-__all__ = ["declare_config", "param"]
+__all__ = ["check_config", "declare_config", "param", "parameters_help"]
 
 C = TypeVar("C")
 _INT_MAX = 2**31 - 1
@@ -81,3 +81,47 @@ def declare_config(node: Node, cls: type[C]) -> C:
             raise ValueError(msg)
         values[f.name] = tuple(value) if isinstance(default, tuple) else value
     return cls(**values)
+
+
+def check_config(cfg: Any) -> None:
+    """The rules rclpy applies to declared parameters (``choices``, ``low`` / ``high``), for a
+    config built without ROS; call it from the dataclass's ``__post_init__``.
+
+    Raises
+    ------
+    ValueError
+        Naming the first field out of its choices or range.
+    """
+    for f in dataclasses.fields(cfg):
+        value, meta = getattr(cfg, f.name), f.metadata
+        if meta["choices"] and value not in meta["choices"]:
+            msg = f"The {f.name!r} parameter must be one of {meta['choices']}. Got {value!r}."
+            raise ValueError(msg)
+        low, high = meta["low"], meta["high"]
+        if (low is not None and value < low) or (high is not None and value > high):
+            lo, hi = ("-inf" if low is None else low), ("inf" if high is None else high)
+            msg = f"The {f.name!r} parameter must be in [{lo}, {hi}]. Got {value!r}."
+            raise ValueError(msg)
+
+
+def parameters_help(cls: type, *, usage: str, summary: str) -> str:
+    """A ``--help`` text: ``usage``, ``summary`` and every field of the config dataclass ``cls``
+    with its default, choices or range, and description."""
+    lines = [
+        usage,
+        "",
+        summary,
+        "",
+        "parameters (read-only; invalid values make the node refuse to start, exit status 2):",
+    ]
+    for f in dataclasses.fields(cls):
+        default = f.default if f.default is not dataclasses.MISSING else list(f.default_factory())
+        meta = f.metadata
+        rule = (
+            f"one of {', '.join(meta['choices'])}" if meta.get("choices")
+            else f"range [{meta['low']}, {meta['high'] if meta['high'] is not None else 'inf'}]"
+            if meta.get("low") is not None else ""
+        )
+        lines.append(f"  {f.name} (default {default!r}{'; ' + rule if rule else ''})")
+        lines.append(f"      {meta['description']}")
+    return "\n".join(lines)
