@@ -18,11 +18,9 @@ target on ``/aec/fixation`` (x = column, y = row of the left image, z = index of
 that starts). Every ``fixations_per_scene`` fixations the next fixation starts in a new scene
 instead of after a saccade (as in the in-process driver): the node calls
 ``/head/randomize_scene`` (waiting for the service if it is not up yet), clears the IOR memory
-and commands the held gaze once the head answered. A request still unanswered at the first
-re-send of the frame by the head at least ``scene_service_timeout`` seconds after it went out is
-sent again (the lock-step head changes the scene at most once per rendered frame and cannot
-render the next one before this answer, so a repeat is safe); only the newest request's reply
-counts.
+and commands the held gaze once the head answered; a request unanswered for
+``scene_service_timeout`` seconds is sent again at the head's next re-send of the frame
+(:mod:`aec_nodes.nodes.scene_client`).
 """
 
 from __future__ import annotations
