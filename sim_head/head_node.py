@@ -146,7 +146,7 @@ class HeadNode(Node):
         self._targets.clear()
         clamped = self.sim.set_pose(new)
         # Throttled here: rclpy's own throttle inspects the caller's source on every call,
-        # ~0.5 ms a frame while an untrained policy sits at a joint limit.
+        # a cost paid on every frame while an untrained policy sits at a joint limit.
         now = time.monotonic()
         if clamped and now - self._last_clamp_warning >= _CLAMP_WARNING_PERIOD_S:
             self._last_clamp_warning = now

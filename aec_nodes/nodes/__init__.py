@@ -1,1 +1,2 @@
-"""Thin rclpy nodes around the aec cores: one ``Node`` subclass per module, plus ``composed``."""
+"""Thin rclpy nodes around the aec cores: one ``Node`` subclass per node module, their shared
+helpers (``common``, ``scene_client``), and ``composed``."""
