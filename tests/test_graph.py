@@ -101,7 +101,7 @@ def test_graph_runs_cleanly_and_records_every_topic_with_consistent_stamps(runs)
     for topic, frames in per_frame.items():
         assert set(range(lo, hi + 1)) <= set(frames), f"{topic} misses frames in {lo}..{hi}"
     rewards = np.array([np.frombuffer(bytes(m.data), np.float32) for _, m in topics["/aec/reward"]])
-    assert rewards.shape[1] == 4 and np.all(np.isfinite(rewards))
+    assert rewards.shape[1] == 5 and np.all(np.isfinite(rewards))  # reward, E of 4 scales
     # commands stamped with the frame they answer: vergence on every frame, the gaze on the
     # last frame of each fixation only (the head went past every frame before its last, so
     # they were all answered; the last two may be unrecorded)

@@ -1,10 +1,11 @@
 """All nodes of a graph (head included) on one single-threaded executor in one process.
 
-Composition in Python (STYLE 2): the node objects are created in graph order and spun together,
+Composition in Python: the node objects are created in graph order and spun together,
 so messages between them still go through the middleware and each node keeps its own parameters
 (``--params-file`` sections are keyed by node name). The executor is rclpy's single-threaded
-C++ ``EventsExecutor`` (Jazzy, experimental): measured here 57 vs 45 frames/s for the Python
-``SingleThreadedExecutor``, which rebuilds its wait set over every entity on each spin. A single
+C++ ``EventsExecutor`` (Jazzy, experimental), faster than the Python
+``SingleThreadedExecutor``, which rebuilds its wait set over every entity on each spin (figures
+in docs/performance.md). A single
 thread also keeps lock-step runs deterministic. Usage (normally through ``aec-launch --composed``)::
 
     python -m aec_nodes.nodes.composed <graph.yaml> --ros-args --params-file <params.yaml>
