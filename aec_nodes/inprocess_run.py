@@ -10,11 +10,15 @@ writes to ``--out``:
   ``frames``, ``rmse_unit``, ``rmse_before``, ``rmse_after``, ``rmse_curve``) plus
   ``runner: "in-process"``, ``world``, ``agent_config`` and per checkpoint ``median_abs`` and
   ``within_1`` (the robust figures);
-- ``fixations.csv``: one row per training fixation, for Figs. 7, 11 and 12: its first frame,
-  the vergence error right after the saccade (``saccade_error``: how far the new target lies
-  in depth from the last fixation, the in-process reading of Fig. 11's disparity difference),
-  the error at its end, the grey-level entropy of the fine 55 x 55 window at its start
-  (Fig. 7) and E_avg at its first and last frame (Fig. 12);
+- ``fixations.csv``: one row per training fixation that follows a saccade (the first
+  fixation of a scene, and the one after a checkpoint's test, have none), for Figs. 7, 11 and
+  12: its first frame; ``disparity_difference``, the change of the vergence error that the
+  saccade made (the vergence demand at the new target minus that at the last fixation, since
+  a saccade keeps the vergence: Fig. 11's disparity difference, in rig units, signed);
+  ``saccade_error``, the vergence error right after the saccade (what the learner then faces:
+  that change plus the error the last fixation ended with); the error at the fixation's end;
+  the grey-level entropy of the fine 55 x 55 window of its first left view (Fig. 7); and
+  E_avg at its first and last frame (Fig. 12);
 - ``agent.npz``: the trained agent; ``learning_curve.png``.
 
 ``summary.json`` is written last, so a folder without it is an unfinished run. Progress lines
@@ -37,35 +41,39 @@ import numpy as np
 
 __all__ = ["FixationLog", "RecordingRig", "InProcessSpec", "run", "main"]
 
-FIXATION_COLUMNS = ("frame", "saccade_error", "final_error", "entropy_bits", "e_first", "e_last")
+FIXATION_COLUMNS = ("frame", "disparity_difference", "saccade_error", "final_error",
+                    "entropy_bits", "e_first", "e_last")
 
 
 class RecordingRig:
-    """A rig that notes, while ``recording``, each fixation's start: the vergence error right
-    after the saccade and the entropy of the first rendered view. Everything else is the rig's
-    own (attributes and methods are delegated), so the driver and the saccade chooser see the
-    rig itself."""
+    """A rig that notes, while ``recording``, each fixation's start: the vergence error before
+    and right after the saccade, and the entropy of the first rendered view. It only reads the
+    ground truth; everything else is the rig's own (attributes and methods are delegated), so
+    the driver and the saccade chooser see the rig itself and training is unchanged."""
 
     def __init__(self, rig: Any) -> None:
         self._rig = rig
         self.recording = False
-        self._pending: float | None = None
-        self.starts: list[tuple[float, float]] = []  # (saccade_error, entropy_bits)
+        self._pending: tuple[float, float] | None = None
+        # (disparity_difference, saccade_error, entropy_bits) per saccade
+        self.starts: list[tuple[float, float, float]] = []
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._rig, name)
 
     def saccade_to_pixel(self, u: float, v: float) -> None:
+        before = float(self._rig.vergence_error()) if self.recording else math.nan
         self._rig.saccade_to_pixel(u, v)
         if self.recording:
-            self._pending = float(self._rig.vergence_error())
+            after = float(self._rig.vergence_error())
+            self._pending = (after - before, after)
 
     def render(self) -> tuple[np.ndarray, np.ndarray]:
         left, right = self._rig.render()
         if self.recording and self._pending is not None:
             from sim_head.textures import window_entropy
 
-            self.starts.append((self._pending, window_entropy(np.asarray(left, np.uint8))))
+            self.starts.append((*self._pending, window_entropy(np.asarray(left, np.uint8))))
             self._pending = None
         return left, right
 
@@ -74,7 +82,7 @@ class RecordingRig:
 class FixationLog:
     """Rows of ``fixations.csv``, built from the frame records and the recording rig."""
 
-    rows: list[tuple[int, float, float, float, float, float]]
+    rows: list[tuple[int, float, float, float, float, float, float]]
 
     def write(self, path: Path) -> None:
         with open(path, "w", newline="") as fh:
@@ -123,11 +131,12 @@ def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
     agent = AecAgent(agent_cfg, seed=spec.seed)
     chooser = SaccadeChooser(spec.policy, np.random.default_rng([spec.seed, 1]), rig=rig)
     trainer = Trainer(rig, agent, cfg, saccades=chooser, seed=spec.seed, log=None)
+    if (out / "summary.json").exists():
+        raise FileExistsError(f"{out} holds a finished run (summary.json); choose another --out")
     out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.json").unlink(missing_ok=True)
 
     marks = cfg.checkpoint_frames()
-    fixations: list[tuple[int, float, float, float, float, float]] = []
+    fixations: list[tuple[int, float, float, float, float, float, float]] = []
     e_first = e_last = math.nan
     start_frame = 0
     t0 = time.perf_counter()
@@ -139,10 +148,10 @@ def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
                 start_frame, e_first = rec.frame, -rec.reward
             e_last = -rec.reward
             if trainer.frame_ % cfg.frames_per_fixation == 0 and rig.starts:
-                sacc, entropy = rig.starts.pop()
+                difference, sacc, entropy = rig.starts.pop()
                 rig.starts.clear()
-                fixations.append((start_frame, sacc, float(rig.vergence_error()), entropy,
-                                  e_first, e_last))
+                fixations.append((start_frame, difference, sacc, float(rig.vergence_error()),
+                                  entropy, e_first, e_last))
             if spec.progress_every and trainer.frame_ % spec.progress_every == 0:
                 fps = trainer.frame_ / max(time.perf_counter() - t0, 1e-9)
                 last = trainer.checkpoints_[-1].rmse if trainer.checkpoints_ else math.nan
@@ -228,14 +237,20 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"--out {a.out} exists and is not a folder")
     spec = InProcessSpec(a.env, a.saccades, a.seed, a.frames, a.world, a.checkpoints,
                          a.eval_draws, a.wide_scale, a.greedy_average, a.progress_every)
+    if (a.out / "summary.json").exists():
+        p.error(f"{a.out} holds a finished run (summary.json); choose another --out")
     try:
+        from aec_nodes.agent import AgentConfig
+        from aec_nodes.nac import NacConfig
         from sim_head.worlds import get_world
 
         if a.world is not None:
             get_world(a.world, a.env)
-        summary = run(spec, a.out)
+        wide = {} if a.wide_scale is None else {"wide_scale": a.wide_scale}
+        AgentConfig.with_policy(NacConfig(greedy_average=a.greedy_average), **wide)
     except ValueError as exc:
         p.error(str(exc))
+    summary = run(spec, a.out)
     print(f"rmse_final: {summary['rmse_after']:.4f}")
     print(f"run: {a.out}")
     return 0

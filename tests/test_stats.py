@@ -77,3 +77,13 @@ def test_paired_test_pairs_by_seed_and_uses_the_exact_wilcoxon_p():
     assert t2.n == 2 and math.isnan(t2.p_value)
     with pytest.raises(ValueError, match="at least 2 seeds"):
         paired_test("x", "y", {0: 1.0}, {0: 2.0, 1: 3.0})
+
+
+def test_paired_test_with_tied_differences_gives_the_sign_flip_p_and_a_direction():
+    # differences -1, -1, -2, -2, -3, -3: tied magnitudes, all one way; under the null each of
+    # the 2**6 sign patterns is equally likely and only this one has W+ = 0
+    t = paired_test("a", "b", dict(enumerate([0.0] * 6)),
+                    dict(enumerate([1.0, 1.0, 2.0, 2.0, 3.0, 3.0])))
+    assert t.p_value == pytest.approx(2 / 64)
+    assert t.p_a_lower == pytest.approx(1 / 64)
+    assert t.p_a_higher == pytest.approx(1.0)

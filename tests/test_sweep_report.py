@@ -14,15 +14,21 @@ from aec_nodes.sweep import plan_runs
 FRAMES = [0, 10000, 20000, 30000]
 
 
-def _fake_run(root, policy, seed, rmse, saccade_error, entropy, e_first, e_last):
+def _fake_run(root, policy, seed, rmse, difference, entropy, e_first, e_last):
+    """A run folder; the fixations' first half carries other values than the second, which
+    the report must leave out (early bases and policy)."""
     run = root / "runs" / f"head_natural-{policy}-s{seed}"
     run.mkdir(parents=True)
     with open(run / "fixations.csv", "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["frame", "saccade_error", "final_error", "entropy_bits", "e_first", "e_last"])
+        w.writerow(["frame", "disparity_difference", "saccade_error", "final_error",
+                    "entropy_bits", "e_first", "e_last"])
         for i in range(4):
             sign = 1 if i % 2 else -1
-            w.writerow([10 * (i + 1), sign * saccade_error, 0.1, entropy, e_first, e_last])
+            late = i >= 2
+            w.writerow([10 * (i + 1), sign * (difference if late else 9.0),
+                        sign * difference + 0.7, 0.1, entropy if late else 1.0, e_first,
+                        e_last if late else e_first])
     summary = {"run": run.name, "runner": "in-process", "env": "head", "world": "head_natural",
                "saccades": policy, "seed": seed, "rmse_unit": "deg",
                "rmse_curve": {str(f): r for f, r in zip(FRAMES, rmse)},
@@ -43,7 +49,7 @@ def test_the_report_reads_runs_and_computes_each_figure(sweep):
     records = load_runs(sweep)
     assert len(records) == 12
     lb = next(r for r in records if r.policy == "lbaim" and r.seed == 0)
-    assert lb.saccade_error_mean == 3.0  # mean |error| over +-3
+    assert lb.disparity_difference_mean == 3.0  # mean |difference| over +-3, second half
     assert lb.entropy_median == 6.5
     assert lb.fig12_decrease == pytest.approx((0.8 - 0.6) / 0.8)
     w = summarise(records)["head_natural"]
@@ -64,7 +70,8 @@ def test_the_claim_table_says_which_claims_hold(sweep):
     assert table["Fig. 5: LBAIM ends with a lower RMSE than random"] == "yes"
     assert table["Fig. 5: LBAIM learns faster than random (frames to criterion)"] == "yes"
     assert table["Fig. 7: LBAIM fixates higher-entropy windows than random"] == "yes"
-    assert table["Fig. 11: LBAIM's disparity difference over random is above 1"] == "yes"  # 1.5
+    assert table["Fig. 11: LBAIM's saccades cross larger disparity differences than random's"] \
+        == "yes"  # 3 against 2 on every seed
     assert table["Fig. 12: LBAIM's E_avg decreases more within a fixation than random's"] == "yes"
     assert table["Fig. 5: GBAIM ends with a lower RMSE than random"] == "not measured"
 
@@ -77,6 +84,8 @@ def test_the_claim_table_reports_an_opposite_effect(tmp_path):
     table = {c["claim"]: c["agrees"] for c in claims(summarise(load_runs(tmp_path)))}
     assert table["Fig. 5: LBAIM ends with a lower RMSE than random"] == "no (opposite)"
     assert table["Fig. 7: LBAIM fixates higher-entropy windows than random"] == "no (opposite)"
+    assert table["Fig. 11: LBAIM's saccades cross larger disparity differences than random's"] \
+        == "not significant"  # the same difference on every seed
     # the same E_avg decrease under both on every seed: no test possible
     assert table["Fig. 12: LBAIM's E_avg decreases more within a fixation than random's"] == \
         "not significant"

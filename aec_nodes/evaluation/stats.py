@@ -129,9 +129,11 @@ def describe(values: Sequence[float]) -> Spread:
 class PairedTest:
     """A paired comparison over the seeds both policies ran: ``a`` minus ``b``.
 
-    wins_a : seeds where ``a``'s value is lower (better: less RMSE, fewer frames).
+    wins_a, wins_b : seeds where ``a``'s (``b``'s) value is the lower one.
     statistic, p_value : ``scipy.stats.wilcoxon`` (two-sided); NaN when every difference is 0
         (no test possible).
+    p_a_lower, p_a_higher : the one-sided tests (``alternative="less"`` / ``"greater"``): the
+        direction of an effect, which neither the two-sided p nor the median difference gives.
     """
 
     a: str
@@ -142,6 +144,8 @@ class PairedTest:
     wins_b: int
     statistic: float
     p_value: float
+    p_a_lower: float
+    p_a_higher: float
 
 
 def paired_test(a: str, b: str, values_a: Mapping[int, float],
@@ -154,9 +158,11 @@ def paired_test(a: str, b: str, values_a: Mapping[int, float],
     y = np.array([values_b[s] for s in seeds], dtype=np.float64)
     d = x - y
     if np.all(d == 0):
-        statistic = p = math.nan
+        statistic = p = lower = higher = math.nan
     else:
         res = stats.wilcoxon(x, y, alternative="two-sided")
         statistic, p = float(res.statistic), float(res.pvalue)
+        lower = float(stats.wilcoxon(x, y, alternative="less").pvalue)
+        higher = float(stats.wilcoxon(x, y, alternative="greater").pvalue)
     return PairedTest(a, b, len(seeds), float(np.median(d)), int(np.sum(d < 0)),
-                      int(np.sum(d > 0)), statistic, p)
+                      int(np.sum(d > 0)), statistic, p, lower, higher)

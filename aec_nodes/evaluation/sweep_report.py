@@ -9,12 +9,13 @@ also prints one ``name: value`` line per headline number.
 
 Per run (:mod:`aec_nodes.evaluation.stats`): frames to criterion (the checkpoint from which the
 RMSE stays at most 1 rig unit), the area under the learning curve, the final RMSE; from
-``fixations.csv``: the median entropy at the fixations (Fig. 7), the mean |vergence error right
-after a saccade| (how far in depth the new target lies from the last fixation: Fig. 11's
-disparity difference), divided by the random run's of the same world and seed (Fig. 11's
-normalisation), and the mean normalised decrease of E_avg within a fixation over the run's
-second half (Fig. 12). Over seeds: the median and a bootstrap 95 % CI. Between policies:
-Wilcoxon signed-rank tests paired by seed (:data:`stats.PAIRED_COMPARISONS`).
+``fixations.csv``, over the second half of the run's fixations (learned bases and policy):
+the median entropy at the fixations (Fig. 7), the mean |disparity difference| between
+successive fixations (Fig. 11; the report also divides it by the random run's of the same
+world and seed, Fig. 11's normalisation) and the mean normalised decrease of E_avg within a
+fixation (Fig. 12). Over seeds: the median and a bootstrap 95 % CI. Between policies: Wilcoxon
+signed-rank tests paired by seed (:data:`stats.PAIRED_COMPARISONS`); a claim holds when the
+one-sided test in its direction gives p < 0.05.
 """
 
 from __future__ import annotations
@@ -57,9 +58,10 @@ class RunRecord:
     rmse: list[float]
     unit: str
     entropy_median: float
-    saccade_error_mean: float
+    disparity_difference_mean: float | None  # None: a run recorded before the column existed
     fig12_decrease: float
-    fig12_curve: list[float]
+    fig12_curve: list[float]  # running mean, every 50th fixation from the window's end on
+    fig12_window: int
 
 
 def _read_fixations(path: Path) -> dict[str, np.ndarray]:
@@ -85,14 +87,16 @@ def load_runs(sweep_dir: Path) -> list[RunRecord]:
             continue
         fx = _read_fixations(summary_path.parent / s["fixations"])
         curve = sorted((int(k), float(v)) for k, v in s["rmse_curve"].items())
-        e_first, e_last = fx["e_first"], fx["e_last"]
-        decrease = (e_first - e_last) / e_first
-        half = decrease[len(decrease) // 2:]
+        decrease = (fx["e_first"] - fx["e_last"]) / fx["e_first"]
+        late = slice(len(decrease) // 2, None)  # the second half: learned bases and policy
+        dd = fx.get("disparity_difference")
         records.append(RunRecord(
             s["run"], s.get("world") or s["env"], s["saccades"], int(s["seed"]),
             [f for f, _ in curve], [r for _, r in curve], s["rmse_unit"],
-            float(np.median(fx["entropy_bits"])), float(np.mean(np.abs(fx["saccade_error"]))),
-            float(np.mean(half)), _running_mean(decrease, FIG12_WINDOW)[::50].tolist(),
+            float(np.median(fx["entropy_bits"][late])),
+            None if dd is None else float(np.mean(np.abs(dd[late]))),
+            float(np.mean(decrease[late])), _running_mean(decrease, FIG12_WINDOW)[::50].tolist(),
+            max(1, min(FIG12_WINDOW, len(decrease))),
         ))  # fmt: skip
     return records
 
@@ -104,12 +108,22 @@ def _by(records: list[RunRecord]) -> dict[str, dict[str, dict[int, RunRecord]]]:
     return out
 
 
+def _fig11_ratios(policies: dict[str, dict[int, RunRecord]], policy: str) -> list[float]:
+    """Fig. 11: each run's mean |disparity difference| over the random run's of its seed."""
+    rnd = policies.get("random", {})
+    return [r.disparity_difference_mean / rnd[s].disparity_difference_mean
+            for s, r in policies[policy].items()
+            if s in rnd and r.disparity_difference_mean is not None
+            and rnd[s].disparity_difference_mean]
+
+
 def _metric_fns() -> dict[str, Callable[[RunRecord], float]]:
     return {
         "frames_to_criterion": lambda r: run_figures(r.frames, r.rmse).frames_to_criterion,
         "area": lambda r: run_figures(r.frames, r.rmse).area,
         "final_rmse": lambda r: r.rmse[-1],
         "entropy_median_bits": lambda r: r.entropy_median,
+        "disparity_difference": lambda r: r.disparity_difference_mean,
         "fig12_decrease": lambda r: r.fig12_decrease,
     }
 
@@ -127,20 +141,22 @@ def summarise(records: list[RunRecord]) -> dict:
                      "never_reached": sum(not run_figures(r.frames, r.rmse).reached
                                           for r in runs.values())}
             for name, fn in fns.items():
-                entry[name] = asdict(describe([fn(r) for r in runs.values()]))
-            ratios = [r.saccade_error_mean / random_runs[s].saccade_error_mean
-                      for s, r in runs.items() if s in random_runs]
+                values = [v for v in map(fn, runs.values()) if v is not None]
+                entry[name] = asdict(describe(values)) if values else None
+            ratios = _fig11_ratios(policies, policy)
             entry["fig11_ratio"] = asdict(describe(ratios)) if ratios else None
             w["policies"][policy] = entry
         for a, b in PAIRED_COMPARISONS:
             if a not in policies or b not in policies:
                 continue
             for name in ("final_rmse", "area", "frames_to_criterion", "entropy_median_bits",
-                         "fig12_decrease"):
+                         "disparity_difference", "fig12_decrease"):
                 fn = fns[name]
                 try:
-                    t = paired_test(a, b, {s: fn(r) for s, r in policies[a].items()},
-                                    {s: fn(r) for s, r in policies[b].items()})
+                    t = paired_test(a, b, {s: v for s, r in policies[a].items()
+                                           if (v := fn(r)) is not None},
+                                    {s: v for s, r in policies[b].items()
+                                     if (v := fn(r)) is not None})
                 except ValueError:
                     continue
                 w["tests"].append({"metric": name, **asdict(t)})
@@ -154,15 +170,17 @@ def _test(world: dict, a: str, b: str, metric: str) -> dict | None:
 
 
 def _agrees(t: dict | None, lower_is_a: bool) -> str:
-    """'yes' if the test goes the claimed way at p < 0.05, 'no' if the other way significantly,
-    'not significant' otherwise."""
+    """'yes' if the one-sided test in the claimed direction gives p < 0.05, 'no (opposite)' if
+    the one in the other direction does, 'not significant' otherwise."""
     if t is None:
         return "not measured"
-    p = t["p_value"]
-    if not np.isfinite(p) or p >= SIGNIFICANCE:
-        return "not significant"
-    a_lower = t["median_difference"] < 0
-    return "yes" if a_lower == lower_is_a else "no (opposite)"
+    claimed, other = ((t["p_a_lower"], t["p_a_higher"]) if lower_is_a
+                      else (t["p_a_higher"], t["p_a_lower"]))
+    if np.isfinite(claimed) and claimed < SIGNIFICANCE:
+        return "yes"
+    if np.isfinite(other) and other < SIGNIFICANCE:
+        return "no (opposite)"
+    return "not significant"
 
 
 # The paper's claims tested pairwise: (claim, policy a, policy b, metric, a is better when lower)
@@ -178,10 +196,11 @@ PAIRED_CLAIMS = (
      "entropy_median_bits", False),
     ("Fig. 7: GBAIM fixates higher-entropy windows than random", "gbaim", "random",
      "entropy_median_bits", False),
+    ("Fig. 11: LBAIM's saccades cross larger disparity differences than random's", "lbaim",
+     "random", "disparity_difference", False),
     ("Fig. 12: LBAIM's E_avg decreases more within a fixation than random's", "lbaim",
      "random", "fig12_decrease", False),
 )
-FIG11_CLAIM = "Fig. 11: LBAIM's disparity difference over random is above 1"
 
 
 def claims(summary: dict) -> list[dict]:
@@ -195,14 +214,10 @@ def claims(summary: dict) -> list[dict]:
                         f"{b} {_fmt(pol.get(b, {}).get(metric))}")
             if t is not None:
                 measured += f"; p = {t['p_value']:.3g} (n = {t['n']})"
+            if metric == "disparity_difference":
+                measured += f"; ratio over random {_fmt(pol.get(a, {}).get('fig11_ratio'))}"
             rows.append({"world": world, "claim": claim, "measured": measured,
                          "agrees": _agrees(t, lower_is_a)})
-        lb = pol.get("lbaim", {}).get("fig11_ratio")
-        agrees = ("not measured" if not lb else
-                  "yes" if lb["low"] > 1 else "no" if lb["high"] < 1 else "not significant")
-        rows.append({"world": world, "claim": FIG11_CLAIM,
-                     "measured": f"{_fmt(lb)} (n = {lb['n']})" if lb else "-",
-                     "agrees": agrees})
     return rows
 
 
@@ -233,14 +248,8 @@ def _plots(records: list[RunRecord], out: Path) -> None:
         for key, label, fname in (("entropy_median", "median entropy at fixations (bits)", "fig7"),
                                   ("fig11", "disparity difference / random", "fig11")):
             fig, ax = plt.subplots(figsize=(5, 3.5))
-            data = []
-            for p in order:
-                if key == "fig11":
-                    rnd = policies.get("random", {})
-                    data.append([r.saccade_error_mean / rnd[s].saccade_error_mean
-                                 for s, r in policies[p].items() if s in rnd])
-                else:
-                    data.append([r.entropy_median for r in policies[p].values()])
+            data = [_fig11_ratios(policies, p) if key == "fig11"
+                    else [r.entropy_median for r in policies[p].values()] for p in order]
             ax.boxplot(data, tick_labels=order)
             ax.set_ylabel(label)
             ax.set_title(f"{fname.replace('fig', 'Fig. ')}, {world} (over seeds)")
@@ -249,10 +258,10 @@ def _plots(records: list[RunRecord], out: Path) -> None:
             plt.close(fig)
         fig, ax = plt.subplots(figsize=(6, 3.5))
         for p in order:
-            curves = [r.fig12_curve for r in policies[p].values()]
-            n = min(len(c) for c in curves)
-            med = np.median([c[:n] for c in curves], axis=0)
-            ax.plot(np.arange(n) * 50 + FIG12_WINDOW, med, label=p)
+            runs = list(policies[p].values())
+            n = min(len(r.fig12_curve) for r in runs)
+            med = np.median([r.fig12_curve[:n] for r in runs], axis=0)
+            ax.plot(np.arange(n) * 50 + min(r.fig12_window for r in runs), med, label=p)
         ax.set_xlabel("fixations")
         ax.set_ylabel("normalised E_avg decrease")
         ax.set_title(f"Fig. 12A, {world}: running mean over {FIG12_WINDOW} fixations, "

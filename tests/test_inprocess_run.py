@@ -1,0 +1,77 @@
+"""The in-process run: its recording rig notes what the saccade did without touching training."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from aec_nodes.inprocess_run import InProcessSpec, RecordingRig, run
+
+
+class _ScriptedRig:
+    """A rig whose vergence error each saccade moves by a known step."""
+
+    def __init__(self):
+        self.error = 2.0
+        self.steps = iter([5.0, -3.0])
+        self.vergence_unit = "deg"
+        img = np.zeros((240, 320), np.uint8)
+        img[:, 160:] = 255  # the central 55 columns: 27 dark (133..159), 28 bright (160..187)
+        self.image = img
+
+    def vergence_error(self):
+        return self.error
+
+    def saccade_to_pixel(self, u, v):
+        self.error += next(self.steps)
+
+    def render(self):
+        return self.image, self.image
+
+
+def test_the_recording_rig_notes_the_change_a_saccade_made_and_the_first_view():
+    inner = _ScriptedRig()
+    rig = RecordingRig(inner)
+    rig.saccade_to_pixel(0, 0)  # not recording: nothing noted
+    rig.render()
+    assert rig.starts == [] and inner.error == 7.0
+    rig.recording = True
+    rig.saccade_to_pixel(0, 0)  # 7 -> 4
+    rig.render()
+    rig.render()  # only the first view after a saccade counts
+    p = np.array([27, 28]) / 55
+    bits = float(-(p * np.log2(p)).sum())
+    assert len(rig.starts) == 1
+    difference, after, entropy = rig.starts[0]
+    assert (difference, after) == (-3.0, 4.0)
+    assert entropy == pytest.approx(bits, abs=1e-12)
+    assert rig.vergence_unit == "deg"  # everything else is the rig's own
+
+
+@pytest.mark.slow
+def test_an_in_process_run_trains_exactly_like_the_driver(tmp_path):
+    from aec_nodes.agent import AecAgent, AgentConfig
+    from aec_nodes.rigs import make_rig
+    from aec_nodes.saccade_policy import SaccadeChooser
+    from aec_nodes.training import Trainer, TrainingConfig
+
+    spec = InProcessSpec("head", "lbaim", 2, 60, checkpoints=2, progress_every=0)
+    summary = run(spec, tmp_path / "r", log=open("/dev/null", "w"))
+    rig = make_rig("head", seed=2)
+    trainer = Trainer(rig, AecAgent(AgentConfig(), seed=2),
+                      TrainingConfig(frames=60, n_checkpoints=2, eval_conditions=None,
+                                     progress_every=0),
+                      saccades=SaccadeChooser("lbaim", np.random.default_rng([2, 1]), rig=rig),
+                      log=None)
+    plain = {str(cp.frame): cp.rmse for cp in trainer.run()}
+    assert summary["rmse_curve"] == plain
+    assert json.loads((tmp_path / "r" / "summary.json").read_text())["rmse_curve"] == plain
+    rows = (tmp_path / "r" / "fixations.csv").read_text().splitlines()
+    # fixations at frames 10, 20 (after a saccade), then the checkpoint at 30, then 40, 50
+    assert [int(r.split(",")[0]) for r in rows[1:]] == [10, 20, 40, 50]
+    for r in rows[1:]:
+        d, sacc, final = (float(x) for x in r.split(",")[1:4])
+        assert all(map(math.isfinite, (d, sacc, final)))
+    with pytest.raises(FileExistsError, match="finished run"):
+        run(spec, tmp_path / "r")
