@@ -19,7 +19,7 @@ import numpy as np
 from aec_nodes.features import SCALINGS, RunningScaler
 from aec_nodes.gassom import Encoding, Gassom, GassomConfig
 from aec_nodes.nac import NacConfig, NaturalActorCritic
-from aec_nodes.patches import SCALE_NAMES, scale_patches, vergence_patches, wide_scale_spec
+from aec_nodes.patches import SCALE_NAMES, SCALES, scale_patches, vergence_patches, wide_scale_spec
 from aec_nodes.state import StateFormatError
 
 REWARDS = ("error", "error_decrease")  # AgentConfig.reward
@@ -70,6 +70,15 @@ class AgentConfig:
     scaler_freeze_after: int = 0
     reward: str = "error"
     wide_scale: int = 12
+
+    @property
+    def min_image_side(self) -> int:
+        """The shortest image side the scales' centred windows fit in (220 px, 240 with the
+        default wide scale)."""
+        windows = [s.window for s in SCALES]
+        if self.wide_scale:
+            windows.append(wide_scale_spec(self.wide_scale).window)
+        return max(windows)
 
     @property
     def scale_names(self) -> tuple[str, ...]:

@@ -130,6 +130,10 @@ def plan_runs(
     (``sim_head.worlds``)."""
     if runner not in RUNNERS:
         raise ValueError(f"expected a runner in {RUNNERS}, got {runner!r}")
+    for what, items in (("policies", policies), ("seeds", seeds), ("environments", envs),
+                        ("worlds", worlds or [])):
+        if len(set(items)) != len(items):
+            raise ValueError(f"expected distinct {what}, got {list(items)}")
     if worlds:
         if runner != "in-process":
             raise ValueError("expected --worlds only with --runner in-process")
@@ -147,11 +151,39 @@ def plan_runs(
         places = [(e, None) for e in envs]
     # seed by seed, so that a sweep stopped early holds whole pairs of policies to compare
     combos = [(e, w, p, s) for e, w in places for s in seeds for p in policies]
-    if domain_base + len(combos) > 232:
+    if runner == "graph" and domain_base + len(combos) > 232:  # in-process runs use no ROS
         msg = f"domain ids {domain_base}..{domain_base + len(combos) - 1} exceed 232"
         raise ValueError(msg)
     return [RunSpec(p, s, e, frames, domain_base + i, extra_args, runner, w)
             for i, (e, w, p, s) in enumerate(combos)]
+
+
+def check_plan(sweep_dir: Path, specs: list[RunSpec]) -> list[dict]:
+    """Refuse to resume a sweep folder planned with other options (budget, runner, extra
+    options, ...): its finished runs would be mixed with runs of another kind. More or fewer
+    seeds or policies are fine; a run of the same name must have the same spec. Returns the
+    plan to store: the runs planned before and these, by name."""
+    stored = sweep_dir / "sweep.json"
+    entries = json.loads(stored.read_text()) if stored.exists() else []
+    old = {RunSpec(**{**d, "extra_args": tuple(d.get("extra_args", ()))}).name:
+           {k: v for k, v in d.items() if k != "domain_id"} for d in entries}
+    for spec in specs:
+        new = {k: v for k, v in asdict(spec).items() if k != "domain_id"}
+        new["extra_args"] = list(new["extra_args"])
+        was = old.get(spec.name)
+        if was is not None:
+            was = {**was, "extra_args": list(was.get("extra_args", ())),
+                   "runner": was.get("runner", "graph"), "world": was.get("world")}
+            if was != new:
+                diff = sorted(k for k in new if was.get(k) != new[k])
+                raise ValueError(f"{sweep_dir} holds run {spec.name} planned with other "
+                                 f"{', '.join(diff)} ({[was[k] for k in diff]} against "
+                                 f"{[new[k] for k in diff]}); resume with the same options "
+                                 f"or choose another --out")
+    names = {s.name for s in specs}
+    return [d for d in entries
+            if RunSpec(**{**d, "extra_args": tuple(d.get("extra_args", ()))}).name not in names
+            ] + [asdict(s) for s in specs]
 
 
 def is_finished(sweep_dir: Path, spec: RunSpec) -> bool:
@@ -371,11 +403,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         specs = plan_runs(args.policies, args.seeds, args.env, args.frames, args.domain_base,
                           args.experiment_args, runner=args.runner, worlds=args.worlds)
+        planned = check_plan(args.out, specs)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "sweep.json").write_text(json.dumps([asdict(s) for s in specs], indent=1))
+    (args.out / "sweep.json").write_text(json.dumps(planned, indent=1))
     print(f"[sweep] {len(specs)} runs into {args.out} ({args.workers} local workers"
           f"{'' if not args.scheduler else ', scheduler ' + args.scheduler})", flush=True)
     outcomes = run_sweep(args.out, specs, workers=args.workers, scheduler=args.scheduler)

@@ -422,6 +422,34 @@ def test_vergence_policy_keeps_commands_in_its_range(ros, spin_until) -> None:
     assert commands[1].position[0] == pytest.approx(lo)
 
 
+def test_encoder_drops_images_too_small_for_its_windows_and_keeps_going(ros, capfd, spin_until):
+    from aec_nodes.nodes.encoder_node import EncoderNode
+
+    _add(ros, EncoderNode)
+    probe = _probe(ros)
+    rewards: list[Image] = []
+    pubs = [probe.create_publisher(Image, f"/head/{s}/image_raw", FRAME_QOS) for s in ("left", "right")]
+    subs = [probe.create_subscription(Image, "/aec/reward", rewards.append, FRAME_QOS)]
+    _wait_matched(spin_until, ros, pubs, subs)
+    rng = np.random.default_rng(3)
+    left, right = _eyes(rng)
+    for pub, eye in zip(pubs, (left[:230], right[:230])):  # 230 rows: the wide window needs 240
+        pub.publish(array_to_image(eye.copy(), stamp=frame_stamp(0)))
+    for pub, eye in zip(pubs, (left, right)):
+        pub.publish(array_to_image(eye, stamp=frame_stamp(1)))
+    spin_until(ros, lambda: len(rewards) >= 1, timeout=30)
+    assert "expected eye images of at least 240 x 240 px" in capfd.readouterr().err
+    assert [stamp_to_frame(m.header.stamp) for m in rewards] == [1]
+
+
+def test_learner_nodes_refuse_an_odd_wide_scale():
+    from aec_nodes.nodes.encoder_node import EncoderConfig
+
+    with pytest.raises(ValueError, match="parameter 'wide_scale' must be 0 or an even factor"):
+        EncoderConfig(wide_scale=5)
+    assert EncoderConfig(wide_scale=0).agent_config().nac.n_features == 972
+
+
 def test_vergence_policy_commands_current_plus_the_chosen_action(ros, spin_until) -> None:
     from aec_nodes.nodes.vergence_policy_node import VergencePolicyNode
 

@@ -153,3 +153,20 @@ def test_in_process_sweep_runs_resumes_and_reports(tmp_path):
     assert "1/1 head-lbaim-s1: ok" in r.stdout
     after = {n: (out / "runs" / n / "summary.json").stat().st_mtime_ns for n in runs}
     assert all(after[n] == before[n] for n in runs if n != "head-lbaim-s1")
+
+
+def test_a_sweep_folder_refuses_a_plan_with_other_options(tmp_path):
+    from aec_nodes.sweep import main
+
+    out = tmp_path / "sweep"
+    out.mkdir()
+    first = plan_runs(["random"], [0, 1], ["head"], 500, 120, ("--wide-scale", "12"),
+                      runner="in-process")
+    (out / "sweep.json").write_text(json.dumps([__import__("dataclasses").asdict(s)
+                                                for s in first]))
+    base = ["--runner", "in-process", "--env", "head", "--policies", "random", "--out", str(out)]
+    assert main([*base, "--seeds", "0", "--frames", "900", "--", "--wide-scale", "12"]) == 2
+    assert main([*base, "--seeds", "1", "--frames", "500", "--", "--wide-scale", "0"]) == 2
+    assert main([*base, "--seeds", "0", "0", "--frames", "500"]) == 2
+    # the stored plan is unchanged by the refusals
+    assert len(json.loads((out / "sweep.json").read_text())) == 2

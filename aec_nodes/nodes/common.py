@@ -157,9 +157,15 @@ class LearnerConfig:
     initial_state: str = param("", "checkpoint .npz to start from ('' = learn from nothing)")
     wide_scale: int = param(
         AgentConfig.__dataclass_fields__["wide_scale"].default,
-        "down-sampling factor of the fourth, wide vergence scale (even; 0 = the paper's three "
-        "scales); encoder and vergence_policy must agree", low=0, high=24,
+        "down-sampling factor of the fourth, wide vergence scale: 0 (the paper's three scales) "
+        "or even, its window 20 x factor px within the images (12: 240 px); encoder and "
+        "vergence_policy must agree", low=0, high=12,
     )
+
+    def __post_init__(self) -> None:
+        if self.wide_scale % 2:
+            msg = f"parameter 'wide_scale' must be 0 or an even factor, got {self.wide_scale}"
+            raise ValueError(msg)
 
     def agent_config(self) -> AgentConfig:
         """The learners' AgentConfig: the defaults with this node's wide scale."""

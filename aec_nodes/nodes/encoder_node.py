@@ -113,6 +113,13 @@ class EncoderNode(Node):
                 f"dropping frame {frame}: expected equal eye sizes, got {left.shape} and {right.shape}"
             )
             return
+        need = self.encoder.config.min_image_side
+        if min(left.shape) < need:
+            self.get_logger().warning(
+                f"dropping frame {frame}: expected eye images of at least {need} x {need} px "
+                f"(the vergence scales' windows), got {left.shape}"
+            )
+            return
         # A fixation starts on the fixation clock, and the slowness filter also restarts after
         # a gap (frames the head skipped): the previous frame seen is then not this one's past.
         new_fixation = frame % self.cfg.frames_per_fixation == 0 or frame != self._last_frame + 1

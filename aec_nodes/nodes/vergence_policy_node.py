@@ -60,6 +60,7 @@ class VergencePolicyConfig(LearnerConfig):
     )
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         n_actions = self.agent_config().nac.n_actions
         if len(self.vergence_actions_deg) != n_actions:
             msg = (f"parameter 'vergence_actions_deg' must list {n_actions} actions, "
