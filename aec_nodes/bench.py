@@ -3,7 +3,7 @@
 Prints ``name: value`` lines:
 
 - ``encode_learn_ms_median``: one frame of the three scales' GASSOM encode + update, the
-  feature scaler and one NAC step (update + action), patches given (issue target <= 3 ms);
+  feature scaler and one NAC step (update + action), patches given (target <= 3 ms, docs/performance.md);
 - ``patches_ms_median``: the three-scale patch extraction of one 320x240 pair;
 - ``frame_ms_median``: both together (``AecAgent.step``);
 - ``saliency_ms_median`` and ``fig4_cc_25_features`` from ``aec_nodes.evaluation.fig4.figures()``

@@ -10,7 +10,7 @@ import pytest
 
 from sim_head.textures import TextureBank, dead_leaves, low_texture, photo_crop, window_entropy
 
-# the photographs the issue names, written out here rather than read from the module
+# the photographs the train/test split is defined by, written out here rather than read from the module
 SHIPPED = {"astronaut", "camera", "chelsea", "coffee", "coins", "grass", "gravel", "brick",
            "rocket", "moon", "grace_hopper"}
 
