@@ -35,7 +35,6 @@ from aec_nodes.learning_curves import (
     frames_or_none,
     plot_curves,
 )
-# pairs_rig_kwargs: also read from here by scripts/diagnose_pairs_policy.py
 from aec_nodes.rigs import pairs_rig_kwargs
 
 __all__ = ["main"]

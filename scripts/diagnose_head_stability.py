@@ -29,7 +29,9 @@ import numpy as np
 
 from aec_nodes.agent import AecAgent, AgentConfig
 from aec_nodes.nac import NacConfig
-from aec_nodes.training import SACCADE_KINDS, SaccadeChooser, Trainer, TrainingConfig, make_rig
+from aec_nodes.rigs import make_rig
+from aec_nodes.saccade_policy import SACCADE_KINDS, SaccadeChooser
+from aec_nodes.training import Trainer, TrainingConfig
 from aec_nodes.vergence_eval import EVAL_SEED, evaluate_vergence
 
 

@@ -35,9 +35,8 @@ import numpy as np  # noqa: E402
 from scipy.optimize import minimize  # noqa: E402
 
 from aec_nodes.agent import AecAgent  # noqa: E402
-from aec_nodes.bench_learning import pairs_rig_kwargs  # noqa: E402
+from aec_nodes.rigs import make_rig, pairs_rig_kwargs  # noqa: E402
 from aec_nodes.state import load_state  # noqa: E402
-from aec_nodes.training import make_rig  # noqa: E402
 from aec_nodes.vergence_eval import EVAL_SEED, evaluate_vergence, reward_optimum  # noqa: E402
 
 COARSE_HALF = 110  # half the 220 px coarse vergence window
@@ -148,13 +147,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0, help="rig seed (the training run's)")
     p.add_argument("--pairs-planes", type=int, metavar="N",
                    help="the training run's bench_learning --pairs-planes (default: the set's)")
+    p.add_argument("--world", help="the training run's named pairs world (sim_head.worlds, "
+                   "e.g. pairs_natural; default: the generated set)")
     p.add_argument("--linear-bound-samples", type=int, default=0, metavar="N",
                    help="fit the linear policy to the answers at N training fixations (0: no)")
     p.add_argument("--l2", type=float, default=1e-5, help="L2 penalty of that fit")
     args = p.parse_args(argv)
+    if args.world is not None and args.pairs_planes is not None:
+        p.error("expected --world or --pairs-planes, not both")
     agent = AecAgent.from_state(load_state(args.agent))
 
-    rig_kwargs = pairs_rig_kwargs(args.pairs_planes)
+    rig_kwargs = {**pairs_rig_kwargs(args.pairs_planes),
+                  **({} if args.world is None else {"world": args.world})}
     rig = make_rig("pairs", seed=args.seed, **rig_kwargs)
     padded_at: dict[int, bool] = {}  # condition -> a coarse window left the image
     true_at: dict[int, float] = {}  # condition -> true disparity at the fixation
