@@ -1,5 +1,6 @@
 """The in-process run: its recording rig notes what the saccade did without touching training."""
 
+import io
 import json
 import math
 
@@ -57,7 +58,7 @@ def test_an_in_process_run_trains_exactly_like_the_driver(tmp_path):
     from aec_nodes.training import Trainer, TrainingConfig
 
     spec = InProcessSpec("head", "lbaim", 2, 60, checkpoints=2, progress_every=0)
-    summary = run(spec, tmp_path / "r", log=open("/dev/null", "w"))
+    summary = run(spec, tmp_path / "r", log=io.StringIO())
     rig = make_rig("head", seed=2)
     trainer = Trainer(rig, AecAgent(AgentConfig(), seed=2),
                       TrainingConfig(frames=60, n_checkpoints=2, eval_conditions=None,

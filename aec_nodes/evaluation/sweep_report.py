@@ -134,7 +134,6 @@ def summarise(records: list[RunRecord]) -> dict:
     fns = _metric_fns()
     for world, policies in sorted(_by(records).items()):
         w: dict = {"policies": {}, "tests": []}
-        random_runs = policies.get("random", {})
         for policy in [p for p in POLICY_ORDER if p in policies]:
             runs = policies[policy]
             entry = {"seeds": sorted(runs), "unit": next(iter(runs.values())).unit,
