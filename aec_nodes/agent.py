@@ -59,6 +59,9 @@ class AgentConfig:
         sees the sign of disparities that have left the coarse scale's patches (beyond about
         4 deg on the head); its GASSOM, features and error come after the fine scale's. Not
         in the paper: see docs/deviations.md.
+    wide_in_reward : with the wide scale, whether its error joins E_avg and so the reward
+        (True) or only its features feed the policy (False: the reward is the paper's
+        three-scale E_avg).
     """
 
     gassom: GassomConfig = field(default_factory=GassomConfig)
@@ -70,6 +73,7 @@ class AgentConfig:
     scaler_freeze_after: int = 0
     reward: str = "error"
     wide_scale: int = 12
+    wide_in_reward: bool = True
 
     @property
     def min_image_side(self) -> int:
@@ -231,7 +235,9 @@ class AecEncoder:
         raw = np.concatenate([enc.responses.mean(axis=0) for _, enc in coded.values()])
         freeze = self.config.scaler_freeze_after
         pooled = self.scaler(raw, learn=learn and not (freeze and self.n_frames_ >= freeze))
-        reward = -float(np.mean(list(errors.values())))
+        counted = [e for name, e in errors.items()
+                   if name != "wide" or self.config.wide_in_reward]
+        reward = -float(np.mean(counted))
         result = FrameResult(pooled, errors, reward, raw.astype(np.float32))
         return result, PendingFrame(coded, self.n_frames_)
 

@@ -88,6 +88,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scaler-freeze-after", type=int, default=None, metavar="FRAMES",
                    help="stop updating the feature scaler after this many frames "
                         "(AgentConfig.scaler_freeze_after; 0 = never)")
+    p.add_argument("--vergence-start", type=float, nargs=3, metavar=("SHARE", "LOW", "HIGH"),
+                   help="head: after SHARE of the saccades set the vergence uniform in "
+                        "[LOW, HIGH] deg (TrainingConfig.vergence_start; the paper keeps it)")
     p.add_argument("--wide-scale", type=int, default=None, metavar="FACTOR",
                    help="a fourth, wide vergence scale down-sampled by FACTOR (even; "
                         "AgentConfig.wide_scale; 0 = the paper's three scales)")
@@ -128,6 +131,7 @@ def main(argv: list[str] | None = None) -> int:
             final_eval_conditions=args.final_eval_conditions or None,
             progress_every=args.progress_every, reset_on_scene=args.reset_on_scene,
             fresh_disparity=tuple(args.fresh_disparity) if args.fresh_disparity else None,
+            vergence_start=tuple(args.vergence_start) if args.vergence_start else None,
             **({} if args.eval_draws is None else {"eval_draws": args.eval_draws}),
         )
     except ValueError as exc:
@@ -180,6 +184,8 @@ def main(argv: list[str] | None = None) -> int:
                        if args.scaler_freeze_after is not None else [])
                     + (["depth{:g}-{:g}".format(*args.depth_range)] if args.depth_range else [])
                     + ([f"wide{args.wide_scale}"] if args.wide_scale else [])
+                    + (["vstart{:g}_{:g}_{:g}".format(*args.vergence_start)]
+                       if args.vergence_start else [])
                     + (["decrease"] if args.reward == "error_decrease" else [])
                     + ([f"planes{args.pairs_planes}"] if args.pairs_planes is not None else [])
                     + ([args.world] if args.world is not None else [])

@@ -106,6 +106,8 @@ class InProcessSpec:
     wide_scale: int | None = None  # None: AgentConfig's default
     greedy_average: float = 0.0
     progress_every: int = 5000
+    vergence_start: tuple[float, float, float] | None = None
+    wide_in_reward: bool = True
 
     @property
     def name(self) -> str:
@@ -123,10 +125,11 @@ def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
     from aec_nodes.training import Trainer, TrainingConfig
 
     wide = {} if spec.wide_scale is None else {"wide_scale": spec.wide_scale}
-    agent_cfg = AgentConfig.with_policy(NacConfig(greedy_average=spec.greedy_average), **wide)
+    agent_cfg = AgentConfig.with_policy(NacConfig(greedy_average=spec.greedy_average),
+                                        wide_in_reward=spec.wide_in_reward, **wide)
     cfg = TrainingConfig(frames=spec.frames, n_checkpoints=spec.checkpoints,
                          eval_conditions=None, final_eval_conditions=None, progress_every=0,
-                         eval_draws=spec.eval_draws)
+                         eval_draws=spec.eval_draws, vergence_start=spec.vergence_start)
     rig = RecordingRig(make_rig(spec.env, seed=spec.seed, world=spec.world))
     agent = AecAgent(agent_cfg, seed=spec.seed)
     chooser = SaccadeChooser(spec.policy, np.random.default_rng([spec.seed, 1]), rig=rig)
@@ -228,6 +231,11 @@ def main(argv: list[str] | None = None) -> int:
                    help="AgentConfig.wide_scale (default 12; 0 = the paper's three scales)")
     p.add_argument("--greedy-average", type=float, default=0.0,
                    help="NacConfig.greedy_average (0 = greedy actions from the current weights)")
+    p.add_argument("--vergence-start", type=float, nargs=3, metavar=("SHARE", "LOW", "HIGH"),
+                   help="head: after SHARE of the saccades set the vergence uniform in "
+                        "[LOW, HIGH] deg (TrainingConfig.vergence_start; default: kept)")
+    p.add_argument("--wide-not-in-reward", action="store_true",
+                   help="the wide scale feeds the policy only (AgentConfig.wide_in_reward)")
     p.add_argument("--progress-every", type=int, default=5000)
     p.add_argument("--out", type=Path, required=True, help="the run folder")
     a = p.parse_args(argv)
@@ -236,18 +244,24 @@ def main(argv: list[str] | None = None) -> int:
     if a.out.exists() and not a.out.is_dir():
         p.error(f"--out {a.out} exists and is not a folder")
     spec = InProcessSpec(a.env, a.saccades, a.seed, a.frames, a.world, a.checkpoints,
-                         a.eval_draws, a.wide_scale, a.greedy_average, a.progress_every)
+                         a.eval_draws, a.wide_scale, a.greedy_average, a.progress_every,
+                         tuple(a.vergence_start) if a.vergence_start else None,
+                         not a.wide_not_in_reward)
     if (a.out / "summary.json").exists():
         p.error(f"{a.out} holds a finished run (summary.json); choose another --out")
     try:
         from aec_nodes.agent import AgentConfig
         from aec_nodes.nac import NacConfig
+        from aec_nodes.training import TrainingConfig
         from sim_head.worlds import get_world
 
         if a.world is not None:
             get_world(a.world, a.env)
         wide = {} if a.wide_scale is None else {"wide_scale": a.wide_scale}
         AgentConfig.with_policy(NacConfig(greedy_average=a.greedy_average), **wide)
+        TrainingConfig(vergence_start=tuple(a.vergence_start) if a.vergence_start else None)
+        if a.vergence_start and a.env != "head":
+            raise ValueError("expected --vergence-start only with --env head")
     except ValueError as exc:
         p.error(str(exc))
     summary = run(spec, a.out)

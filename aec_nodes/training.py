@@ -63,6 +63,12 @@ class TrainingConfig:
         vergence error is uniform in that range (as the paper's Figs. 8-9 set the input
         disparities for feature learning). A diagnostic of the training distribution: it
         separates "which errors the learner sees" from "what the scenes look like".
+    vergence_start : None (the paper: vergence kept across saccades) or (share, low, high):
+        after that share of the saccades the head's vergence angle is set uniform in
+        [low, high] deg (the Fig. 5 test starts from 0-10 deg), without the ground truth, as
+        the active-efficient-coding labs' simulators draw a fresh vergence per stimulus. So
+        training also starts fixations at the joint's lower limit, where the test's
+        (0.5 m, 0 deg) condition starts. Head only (the rig needs a ``pose``).
     """
 
     frames: int = 100_000
@@ -76,6 +82,7 @@ class TrainingConfig:
     progress_every: int = 5000
     reset_on_scene: bool = False
     fresh_disparity: tuple[float, float] | None = None
+    vergence_start: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         for name in ("frames", "frames_per_fixation", "fixations_per_scene", "n_checkpoints",
@@ -89,6 +96,12 @@ class TrainingConfig:
             lo, hi = self.fresh_disparity
             if not lo <= hi:
                 msg = f"expected fresh_disparity (low, high) with low <= high, got {self.fresh_disparity}"
+                raise ValueError(msg)
+        if self.vergence_start is not None:
+            share, lo, hi = self.vergence_start
+            if not (0.0 < share <= 1.0 and lo <= hi):
+                msg = ("The 'vergence_start' parameter of TrainingConfig must be (share, low, "
+                       f"high) with 0 < share <= 1 and low <= high. Got {self.vergence_start}.")
                 raise ValueError(msg)
 
     def checkpoint_frames(self) -> list[int]:
@@ -150,6 +163,9 @@ class Trainer:
             self.saccades = SaccadeChooser("random", np.random.default_rng([self.seed, 1]),
                                            rig=self.rig)
         self._disparity_rng = np.random.default_rng([self.seed, 2])
+        self._vergence_rng = np.random.default_rng([self.seed, 3])
+        if self.config.vergence_start is not None and not hasattr(self.rig, "pose"):
+            raise ValueError("expected a head rig (with a pose) for TrainingConfig.vergence_start")
         self._actions = np.asarray(self.rig.vergence_actions, dtype=np.float64)
         if self._actions.shape != (self.agent.config.nac.n_actions,):
             msg = (f"expected the rig to offer {self.agent.config.nac.n_actions} vergence actions, "
@@ -177,6 +193,11 @@ class Trainer:
         if self.config.fresh_disparity is not None:
             wanted = self._disparity_rng.uniform(*self.config.fresh_disparity)
             self.rig.apply_vergence_delta(wanted - self.rig.vergence_error())
+        if self.config.vergence_start is not None:
+            share, lo, hi = self.config.vergence_start
+            if self._vergence_rng.random() < share:
+                angle = self._vergence_rng.uniform(lo, hi)
+                self.rig.apply_vergence_delta(angle - math.degrees(self.rig.pose.vergence))
 
     def frame_step(self) -> FrameRecord:
         """One frame: (saccade/scene change at a fixation start,) render, learn, act."""

@@ -420,3 +420,29 @@ def test_bench_learning_pairs_planes_sets_the_clutter_of_the_generated_pairs(tmp
     assert list(tmp_path.glob("learning_curve_pairs_random_zscore_planes0_seed0.csv"))
     with pytest.raises(SystemExit):  # argparse error: the option is for the pairs only
         main(["--env", "head", "--pairs-planes", "2"])
+
+
+def test_vergence_start_sets_the_heads_vergence_after_a_share_of_the_saccades():
+    import math
+
+    from aec_nodes.agent import AecAgent
+    from aec_nodes.rigs import make_rig
+    from aec_nodes.training import Trainer, TrainingConfig
+
+    with pytest.raises(ValueError, match="vergence_start"):
+        TrainingConfig(vergence_start=(0.0, 0.0, 10.0))
+    with pytest.raises(ValueError, match="vergence_start"):
+        TrainingConfig(vergence_start=(0.5, 10.0, 0.0))
+    rig = make_rig("head", seed=4)
+    trainer = Trainer(rig, AecAgent(seed=4), TrainingConfig(frames=20, vergence_start=(1.0, 0.0, 10.0)),
+                      seed=4, log=None)
+    draws = np.random.default_rng([4, 3])  # the trainer's own stream for these draws
+    for fixation in (1, 2, 3):
+        trainer.frame_ = 10 * fixation
+        trainer.between_fixations()
+        assert draws.random() < 1.0
+        want = draws.uniform(0.0, 10.0)
+        assert math.degrees(rig.pose.vergence) == pytest.approx(want, abs=1e-9)
+    with pytest.raises(ValueError, match="head rig"):
+        Trainer(make_rig("synthetic", seed=0), AecAgent(seed=0),
+                TrainingConfig(frames=20, vergence_start=(0.5, 0.0, 10.0)), log=None)

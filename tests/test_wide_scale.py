@@ -106,3 +106,14 @@ def test_a_wide_agent_saves_and_loads_and_refuses_a_three_scale_file(tmp_path):
     with pytest.raises(Exception, match="another configuration"):
         paper = AgentConfig.with_policy(NacConfig(), wide_scale=0)
         AecAgent(paper, seed=1).load_state_dict(load_state(tmp_path / "w.npz"))
+
+
+def test_the_wide_scale_can_feed_the_policy_without_joining_the_reward():
+    left, right = _shifted_pair(8)
+    both = AecAgent(AgentConfig(), seed=3).encoder.observe(left, right, learn=False)
+    cfg = AgentConfig.with_policy(NacConfig(), wide_in_reward=False)
+    features_only = AecAgent(cfg, seed=3).encoder.observe(left, right, learn=False)
+    np.testing.assert_array_equal(features_only.raw, both.raw)
+    paper_three = [features_only.errors[k] for k in ("coarse", "medium", "fine")]
+    assert features_only.reward == pytest.approx(-sum(paper_three) / 3, rel=1e-12)
+    assert both.reward == pytest.approx(-sum(both.errors.values()) / 4, rel=1e-12)
