@@ -113,23 +113,36 @@ class InProcessSpec:
     def name(self) -> str:
         return f"{self.world or self.env}-{self.policy}-s{self.seed}"
 
+    def agent_config(self) -> Any:
+        """The run's ``AgentConfig`` (raises ValueError on a bad option)."""
+        from aec_nodes.agent import AgentConfig
+        from aec_nodes.nac import NacConfig
+
+        wide = {} if self.wide_scale is None else {"wide_scale": self.wide_scale}
+        return AgentConfig.with_policy(NacConfig(greedy_average=self.greedy_average),
+                                       wide_in_reward=self.wide_in_reward, **wide)
+
+    def training_config(self) -> Any:
+        """The run's ``TrainingConfig``: the full Fig. 5 test at every checkpoint."""
+        from aec_nodes.training import TrainingConfig
+
+        return TrainingConfig(frames=self.frames, n_checkpoints=self.checkpoints,
+                              eval_conditions=None, final_eval_conditions=None,
+                              progress_every=0, eval_draws=self.eval_draws,
+                              vergence_start=self.vergence_start)
+
 
 def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
     """Train ``spec`` into the run folder ``out``; returns the summary."""
-    from aec_nodes.agent import AecAgent, AgentConfig
+    from aec_nodes.agent import AecAgent
     from aec_nodes.learning_curves import run_summary
-    from aec_nodes.nac import NacConfig
     from aec_nodes.rigs import make_rig
     from aec_nodes.saccade_policy import SaccadeChooser
     from aec_nodes.state import save_state
-    from aec_nodes.training import Trainer, TrainingConfig
+    from aec_nodes.training import Trainer
 
-    wide = {} if spec.wide_scale is None else {"wide_scale": spec.wide_scale}
-    agent_cfg = AgentConfig.with_policy(NacConfig(greedy_average=spec.greedy_average),
-                                        wide_in_reward=spec.wide_in_reward, **wide)
-    cfg = TrainingConfig(frames=spec.frames, n_checkpoints=spec.checkpoints,
-                         eval_conditions=None, final_eval_conditions=None, progress_every=0,
-                         eval_draws=spec.eval_draws, vergence_start=spec.vergence_start)
+    agent_cfg = spec.agent_config()
+    cfg = spec.training_config()
     rig = RecordingRig(make_rig(spec.env, seed=spec.seed, world=spec.world))
     agent = AecAgent(agent_cfg, seed=spec.seed)
     chooser = SaccadeChooser(spec.policy, np.random.default_rng([spec.seed, 1]), rig=rig)
@@ -250,16 +263,12 @@ def main(argv: list[str] | None = None) -> int:
     if (a.out / "summary.json").exists():
         p.error(f"{a.out} holds a finished run (summary.json); choose another --out")
     try:
-        from aec_nodes.agent import AgentConfig
-        from aec_nodes.nac import NacConfig
-        from aec_nodes.training import TrainingConfig
         from sim_head.worlds import get_world
 
         if a.world is not None:
             get_world(a.world, a.env)
-        wide = {} if a.wide_scale is None else {"wide_scale": a.wide_scale}
-        AgentConfig.with_policy(NacConfig(greedy_average=a.greedy_average), **wide)
-        TrainingConfig(vergence_start=tuple(a.vergence_start) if a.vergence_start else None)
+        spec.agent_config()
+        spec.training_config()
         if a.vergence_start and a.env != "head":
             raise ValueError("expected --vergence-start only with --env head")
     except ValueError as exc:

@@ -165,8 +165,9 @@ def check_plan(sweep_dir: Path, specs: list[RunSpec]) -> list[dict]:
     plan to store: the runs planned before and these, by name."""
     stored = sweep_dir / "sweep.json"
     entries = json.loads(stored.read_text()) if stored.exists() else []
-    old = {RunSpec(**{**d, "extra_args": tuple(d.get("extra_args", ()))}).name:
-           {k: v for k, v in d.items() if k != "domain_id"} for d in entries}
+    named = [(RunSpec(**{**d, "extra_args": tuple(d.get("extra_args", ()))}).name, d)
+             for d in entries]
+    old = {name: {k: v for k, v in d.items() if k != "domain_id"} for name, d in named}
     for spec in specs:
         new = {k: v for k, v in asdict(spec).items() if k != "domain_id"}
         new["extra_args"] = list(new["extra_args"])
@@ -181,9 +182,7 @@ def check_plan(sweep_dir: Path, specs: list[RunSpec]) -> list[dict]:
                                  f"{[new[k] for k in diff]}); resume with the same options "
                                  f"or choose another --out")
     names = {s.name for s in specs}
-    return [d for d in entries
-            if RunSpec(**{**d, "extra_args": tuple(d.get("extra_args", ()))}).name not in names
-            ] + [asdict(s) for s in specs]
+    return [d for name, d in named if name not in names] + [asdict(s) for s in specs]
 
 
 def is_finished(sweep_dir: Path, spec: RunSpec) -> bool:

@@ -26,6 +26,7 @@ import json
 import sys
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +35,7 @@ from aec_nodes.evaluation.stats import (
     CENSORED,
     CRITERION,
     PAIRED_COMPARISONS,
+    RunFigures,
     describe,
     paired_test,
     run_figures,
@@ -62,6 +64,11 @@ class RunRecord:
     fig12_decrease: float
     fig12_curve: list[float]  # running mean, every 50th fixation from the window's end on
     fig12_window: int
+
+    @cached_property
+    def figures(self) -> RunFigures:
+        """Frames to criterion, area and final RMSE of the learning curve (computed once)."""
+        return run_figures(self.frames, self.rmse)
 
 
 def _read_fixations(path: Path) -> dict[str, np.ndarray]:
@@ -119,8 +126,8 @@ def _fig11_ratios(policies: dict[str, dict[int, RunRecord]], policy: str) -> lis
 
 def _metric_fns() -> dict[str, Callable[[RunRecord], float]]:
     return {
-        "frames_to_criterion": lambda r: run_figures(r.frames, r.rmse).frames_to_criterion,
-        "area": lambda r: run_figures(r.frames, r.rmse).area,
+        "frames_to_criterion": lambda r: r.figures.frames_to_criterion,
+        "area": lambda r: r.figures.area,
         "final_rmse": lambda r: r.rmse[-1],
         "entropy_median_bits": lambda r: r.entropy_median,
         "disparity_difference": lambda r: r.disparity_difference_mean,
@@ -137,7 +144,7 @@ def summarise(records: list[RunRecord]) -> dict:
         for policy in [p for p in POLICY_ORDER if p in policies]:
             runs = policies[policy]
             entry = {"seeds": sorted(runs), "unit": next(iter(runs.values())).unit,
-                     "never_reached": sum(not run_figures(r.frames, r.rmse).reached
+                     "never_reached": sum(not r.figures.reached
                                           for r in runs.values())}
             for name, fn in fns.items():
                 values = [v for v in map(fn, runs.values()) if v is not None]
