@@ -62,6 +62,12 @@ class AgentConfig:
     wide_in_reward : with the wide scale, whether its error joins E_avg and so the reward
         (True) or only its features feed the policy (False: the reward is the paper's
         three-scale E_avg).
+    wide_rate_gain : the wide GASSOM's learning rates (``lr_start``, ``lr_end``) are
+        ``gassom``'s times this. A GASSOM update sums over a frame's patches, and the wide
+        scale has 9 where the paper's scales have 100, so at gain 1 it learns about a
+        eleventh as much per frame and its bases stay near their random start (its error
+        stays at about 0.92 at every disparity). None (default) = the ratio of the patch
+        counts (100 / 9), so every scale learns as much per frame.
     """
 
     gassom: GassomConfig = field(default_factory=GassomConfig)
@@ -74,6 +80,7 @@ class AgentConfig:
     reward: str = "error"
     wide_scale: int = 12
     wide_in_reward: bool = True
+    wide_rate_gain: float | None = None
 
     @property
     def min_image_side(self) -> int:
@@ -83,6 +90,15 @@ class AgentConfig:
         if self.wide_scale:
             windows.append(wide_scale_spec(self.wide_scale).window)
         return max(windows)
+
+    @property
+    def wide_gassom(self) -> GassomConfig:
+        """The wide scale's GASSOM config: ``gassom`` with its rates times the gain."""
+        gain = self.wide_rate_gain
+        if gain is None:
+            gain = SCALES[0].positions / wide_scale_spec(self.wide_scale).positions
+        g = self.gassom
+        return dataclasses.replace(g, lr_start=g.lr_start * gain, lr_end=g.lr_end * gain)
 
     @property
     def scale_names(self) -> tuple[str, ...]:
@@ -100,6 +116,11 @@ class AgentConfig:
             raise ValueError(f"expected reward in {REWARDS}, got {self.reward!r}")
         if self.wide_scale:
             wide_scale_spec(self.wide_scale)  # raises on a bad factor
+        gain = self.wide_rate_gain
+        if gain is not None and not (isinstance(gain, (int, float)) and 0 < gain < 1e3):
+            msg = ("The 'wide_rate_gain' parameter of AgentConfig must be None or a float in "
+                   f"(0, 1000). Got {gain!r}.")
+            raise ValueError(msg)
         n = len(self.scale_names) * self.gassom.n_subspaces
         if self.nac.n_features != n:
             msg = (f"expected nac.n_features == {n} ({len(self.scale_names)} scales x "
@@ -125,6 +146,7 @@ class AgentConfig:
         """Inverse of :meth:`to_json`."""
         d = json.loads(text)
         d.setdefault("wide_scale", 0)  # files from before the option had the paper's scales
+        d.setdefault("wide_rate_gain", 1.0)  # and before the gain, the wide scale learned at 1
         g = dict(d["gassom"])
         g["map_shape"] = tuple(g["map_shape"])
         return cls(gassom=GassomConfig(**g), nac=NacConfig(**d["nac"]),
@@ -188,7 +210,8 @@ class AecEncoder:
         # the paper's scales draw the same bases with and without the wide scale
         seeds = rng.spawn(len(SCALE_NAMES)) + (rng.spawn(1) if config.wide_scale else [])
         self.gassoms: dict[str, Gassom] = {
-            name: Gassom(config.gassom, r) for name, r in zip(config.scale_names, seeds)
+            name: Gassom(config.wide_gassom if name == "wide" else config.gassom, r)
+            for name, r in zip(config.scale_names, seeds)
         }
         self._wide = wide_scale_spec(config.wide_scale) if config.wide_scale else None
         self.scaler = RunningScaler(

@@ -63,6 +63,12 @@ class ScaleSpec:
         """Side of the down-sampled input in pixels (55 for all three paper scales)."""
         return self.window // self.factor
 
+    @property
+    def positions(self) -> int:
+        """Patch positions at the vergence stride (100 for the paper's scales, 9 for the wide
+        scale): how many patches each frame's GASSOM update sums over."""
+        return ((self.size - PATCH_SIZE) // VERGENCE_STRIDE + 1) ** 2
+
 
 SCALES: tuple[ScaleSpec, ...] = (
     ScaleSpec("coarse", 220, 4),

@@ -31,6 +31,7 @@ from aec_nodes.agent import AecAgent, AgentConfig
 from aec_nodes.nac import NacConfig
 from aec_nodes.rigs import make_rig
 from aec_nodes.saccade_policy import SACCADE_KINDS, SaccadeChooser
+from aec_nodes.state import save_state
 from aec_nodes.training import Trainer, TrainingConfig
 from aec_nodes.vergence_eval import EVAL_SEED, evaluate_vergence
 
@@ -55,6 +56,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--wide-scale", type=int, default=0)
     p.add_argument("--greedy-average", type=float, default=None,
                    help="train with NacConfig.greedy_average (then 'raw' is the averaged policy)")
+    p.add_argument("--vergence-start", type=float, nargs=3, default=None,
+                   metavar=("SHARE", "LOW", "HIGH"), help="TrainingConfig.vergence_start")
+    p.add_argument("--save-agents", action="store_true",
+                   help="also save the agent at every reading (OUT/agents/TAG-FRAME.npz)")
     p.add_argument("--out", type=Path, default=Path("runs/diagnose_head"))
     a = p.parse_args(argv)
     if a.frames < a.every or a.every < 1:
@@ -71,7 +76,9 @@ def main(argv: list[str] | None = None) -> int:
     agent = AecAgent(AgentConfig.with_policy(nac, scaler_freeze_after=a.scaler_freeze_after,
                                              wide_scale=a.wide_scale), seed=a.seed)
     cfg = TrainingConfig(frames=a.frames, n_checkpoints=1, progress_every=0,
-                         eval_seed=a.eval_seed, eval_draws=a.eval_draws)
+                         eval_seed=a.eval_seed, eval_draws=a.eval_draws,
+                         vergence_start=None if a.vergence_start is None
+                         else tuple(a.vergence_start))
     chooser = SaccadeChooser(a.saccades, np.random.default_rng([a.seed, 1]), rig=rig)
     trainer = Trainer(rig, agent, cfg, saccades=chooser, log=None)
     nacs = agent.policy.nac
@@ -85,6 +92,7 @@ def main(argv: list[str] | None = None) -> int:
         + ([f"freeze{a.scaler_freeze_after}"] if a.scaler_freeze_after else [])
         + ([f"wide{a.wide_scale}"] if a.wide_scale else [])
         + ([f"avg{a.greedy_average:g}"] if a.greedy_average is not None else [])
+        + (["vstart" + "-".join(f"{x:g}" for x in a.vergence_start)] if a.vergence_start else [])
     )
     a.out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -113,6 +121,9 @@ def main(argv: list[str] | None = None) -> int:
                 rows.append([trainer.frame_, name, ev.rmse, float(np.median(err)),
                              float(np.mean(err < 1)), float(err[worst]),
                              float(ev.initial_errors[worst])])
+            if a.save_agents:
+                (a.out / "agents").mkdir(exist_ok=True)
+                save_state(a.out / "agents" / f"{tag}-{trainer.frame_}.npz", agent.state_dict())
             with open(a.out / f"diagnose_{tag}.csv", "w", newline="") as fh:
                 w = csv.writer(fh)
                 w.writerow(["frame", "reading", "rmse", "median_abs", "within_1", "worst_abs",

@@ -117,3 +117,48 @@ def test_the_wide_scale_can_feed_the_policy_without_joining_the_reward():
     paper_three = [features_only.errors[k] for k in ("coarse", "medium", "fine")]
     assert features_only.reward == pytest.approx(-sum(paper_three) / 3, rel=1e-12)
     assert both.reward == pytest.approx(-sum(both.errors.values()) / 4, rel=1e-12)
+
+
+def _wide_error_after_learning(gain, frames=300):
+    """The wide scale's mean reconstruction error after ``frames`` GASSOM updates on views of
+    one smooth texture at zero disparity (fast rates, no decay, so the test is short)."""
+    from aec_nodes.gassom import GassomConfig
+
+    cfg = AgentConfig.with_policy(NacConfig(), gassom=GassomConfig(lr_start=0.008, lr_tau=1e9),
+                                  wide_rate_gain=gain)
+    enc = AecAgent(cfg, seed=0).encoder
+    rng = np.random.default_rng(1)
+    tex = _smooth_texture(rng, (480, 800))
+
+    def view():
+        r, c = rng.integers(0, 240), rng.integers(0, 480)
+        return tex[r:r + 240, c:c + 320], tex[r:r + 240, c:c + 320]
+
+    def error():
+        return float(np.mean([enc.encode_frame(*view(), learn=False)[0].errors["wide"]
+                              for _ in range(10)]))
+
+    before = error()
+    for i in range(frames):
+        _, pending = enc.encode_frame(*view())
+        enc.learn_frame(pending, new_fixation=i % 10 == 0)
+    return before, error()
+
+
+def test_the_wide_scale_learns_per_frame_like_the_others():
+    """A GASSOM update sums over the frame's patches: the wide scale's 9 against the paper's
+    scales' 100. The default gain (100 / 9) makes its bases learn; at gain 1 they barely move."""
+    cfg = AgentConfig()
+    assert cfg.wide_gassom.lr_start == pytest.approx(cfg.gassom.lr_start * 100 / 9)
+    start, equalised = _wide_error_after_learning(None)
+    _, ungained = _wide_error_after_learning(1.0)
+    assert start - equalised > 0.05
+    assert start - equalised > 4 * (start - ungained)
+
+
+def test_old_state_files_keep_the_wide_scale_learning_rate_they_trained_with():
+    d = json.loads(AgentConfig().to_json())
+    del d["wide_rate_gain"]
+    assert AgentConfig.from_json(json.dumps(d)).wide_rate_gain == 1.0
+    with pytest.raises(ValueError, match="wide_rate_gain"):
+        AgentConfig(wide_rate_gain=0.0)
