@@ -94,6 +94,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--wide-scale", type=int, default=None, metavar="FACTOR",
                    help="a fourth, wide vergence scale down-sampled by FACTOR (even; "
                         "AgentConfig.wide_scale; 0 = the paper's three scales)")
+    p.add_argument("--wide-rate-gain", type=float, default=None, metavar="GAIN",
+                   help="the wide GASSOM's learning rates times GAIN (AgentConfig.wide_rate_gain; "
+                        "default: 100/9, the patch-count ratio; 1 = as the paper's scales)")
     p.add_argument("--depth-range", type=float, nargs=2, metavar=("NEAR", "FAR"),
                    help="head only: depths (m) of the training planes (SceneConfig.depth_range)")
     p.add_argument("--eval-draws", type=int, default=None, metavar="K",
@@ -122,7 +125,9 @@ def main(argv: list[str] | None = None) -> int:
                                        ("weight_decay", args.weight_decay),
                                        ("greedy_average", args.greedy_average)) if v is not None}
         agent_overrides = {k: v for k, v in (("scaler_freeze_after", args.scaler_freeze_after),
-                                             ("wide_scale", args.wide_scale)) if v is not None}
+                                             ("wide_scale", args.wide_scale),
+                                             ("wide_rate_gain", args.wide_rate_gain))
+                           if v is not None}
         agent_cfg = AgentConfig.with_policy(NacConfig(**overrides), scaling=args.scaling,
                                             reward=args.reward, **agent_overrides)
         cfg = TrainingConfig(

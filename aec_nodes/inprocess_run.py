@@ -108,6 +108,7 @@ class InProcessSpec:
     progress_every: int = 5000
     vergence_start: tuple[float, float, float] | None = None
     wide_in_reward: bool = True
+    wide_rate_gain: float | None = None  # None: AgentConfig's default (the patch-count ratio)
 
     @property
     def name(self) -> str:
@@ -120,7 +121,8 @@ class InProcessSpec:
 
         wide = {} if self.wide_scale is None else {"wide_scale": self.wide_scale}
         return AgentConfig.with_policy(NacConfig(greedy_average=self.greedy_average),
-                                       wide_in_reward=self.wide_in_reward, **wide)
+                                       wide_in_reward=self.wide_in_reward,
+                                       wide_rate_gain=self.wide_rate_gain, **wide)
 
     def training_config(self) -> Any:
         """The run's ``TrainingConfig``: the full Fig. 5 test at every checkpoint."""
@@ -249,6 +251,9 @@ def main(argv: list[str] | None = None) -> int:
                         "[LOW, HIGH] deg (TrainingConfig.vergence_start; default: kept)")
     p.add_argument("--wide-not-in-reward", action="store_true",
                    help="the wide scale feeds the policy only (AgentConfig.wide_in_reward)")
+    p.add_argument("--wide-rate-gain", type=float, default=None,
+                   help="AgentConfig.wide_rate_gain (default: 100/9, the patch-count ratio; "
+                        "1 = the wide GASSOM learns at the paper's scales' rates)")
     p.add_argument("--progress-every", type=int, default=5000)
     p.add_argument("--out", type=Path, required=True, help="the run folder")
     a = p.parse_args(argv)
@@ -259,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
     spec = InProcessSpec(a.env, a.saccades, a.seed, a.frames, a.world, a.checkpoints,
                          a.eval_draws, a.wide_scale, a.greedy_average, a.progress_every,
                          tuple(a.vergence_start) if a.vergence_start else None,
-                         not a.wide_not_in_reward)
+                         not a.wide_not_in_reward, a.wide_rate_gain)
     if (a.out / "summary.json").exists():
         p.error(f"{a.out} holds a finished run (summary.json); choose another --out")
     try:
