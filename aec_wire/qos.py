@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["CLOCK_QOS", "COMMAND_QOS", "FRAME_QOS", "LATCHED_QOS"]
+__all__ = ["CLOCK_QOS", "COMMAND_QOS", "FRAME_QOS", "LATCHED_QOS", "TF_QOS"]
 
 
 def _reliable(depth: int, durability: DurabilityPolicy = DurabilityPolicy.VOLATILE) -> QoSProfile:
@@ -26,5 +26,8 @@ COMMAND_QOS = _reliable(10)
 # /clock: reliable publisher (compatible with rclpy's best-effort time-source subscription and
 # with reliable recorders).
 CLOCK_QOS = _reliable(10)
-# State that changes rarely (/head/scene): late joiners get the current value.
+# State that changes rarely (/head/scene, robot_description, /tf_static): late joiners get the
+# current value (robot_state_publisher and tf2's static broadcaster offer the same).
 LATCHED_QOS = _reliable(1, DurabilityPolicy.TRANSIENT_LOCAL)
+# /tf: tf2's TransformBroadcaster profile (reliable, keep-last 100), which tf2 listeners expect.
+TF_QOS = _reliable(100)

@@ -9,9 +9,9 @@ from __future__ import annotations
 __all__ = [
     "ANAGLYPH", "CLOCK", "EYES", "FIXATION", "GROUND_TRUTH_FIXATION_POINT",
     "GROUND_TRUTH_JOINT_STATES", "HEAD_COMMAND", "JOINT_STATES", "RANDOMIZE_SCENE", "REWARD",
-    "SALIENCY_IMAGE", "SALIENCY_MAP", "SALIENCY_RESPONSES", "SCALAR_FPS", "SCALAR_REWARD",
-    "SCALAR_VERGENCE_ERROR", "SCENE", "VERGENCE_FEATURES", "VERGENCE_POLICY", "camera_info",
-    "depth", "image_raw",
+    "ROBOT_DESCRIPTION", "SALIENCY_IMAGE", "SALIENCY_MAP", "SALIENCY_RESPONSES", "SCALAR_FPS",
+    "SCALAR_REWARD", "SCALAR_VERGENCE_ERROR", "SCENE", "TF", "TF_STATIC", "VERGENCE_FEATURES",
+    "VERGENCE_POLICY", "camera_info", "depth", "image_raw",
 ]
 
 EYES = ("left", "right")
@@ -24,6 +24,11 @@ SCENE = "/head/scene"
 RANDOMIZE_SCENE = "/head/randomize_scene"  # std_srvs/Trigger service
 GROUND_TRUTH_JOINT_STATES = "/head/ground_truth/joint_states"
 GROUND_TRUTH_FIXATION_POINT = "/head/ground_truth/fixation_point"
+# The robot model, as robot_state_publisher names it: the URDF (std_msgs/String) under a
+# relative name (it follows the node's namespace); the transforms absolute, by tf2's convention.
+ROBOT_DESCRIPTION = "robot_description"
+TF = "/tf"
+TF_STATIC = "/tf_static"
 
 
 def _eye(eye: str, what: str) -> str:

@@ -2,7 +2,8 @@
 lock-step stalls (same stamp, same pixels), so a subscriber that connected late still gets it.
 
 Per frame, in this order: ``/clock``, both eyes' ``image_raw``, ``/head/joint_states`` (the pose
-the frame was rendered at), then ``camera_info``, the scene (when it changed), ground truth and
+the frame was rendered at, as the URDF's joints: ``eyes_tilt``, ``left_eye_pan``,
+``right_eye_pan``), then ``camera_info``, the scene (when it changed), ground truth and
 optional depth, each only while it has a subscriber (ground truth and depth are computed only
 then). What the lock-step answer waits for (the eyes, the pose) goes out first, so the learners
 start on the frame while the head finishes it.
@@ -23,7 +24,7 @@ from aec_wire import topics
 from aec_wire.messages import camera_info_msg, frame_stamp, image_cdr, joint_state_msg
 from aec_wire.qos import CLOCK_QOS, FRAME_QOS, LATCHED_QOS
 from sim_head.head import HeadSimulator
-from sim_head.kinematics import JOINT_NAMES
+from sim_head.kinematics import JOINT_NAMES, urdf_joint_positions
 
 __all__ = ["EYE_FRAMES", "HEAD_FRAME", "POSE_FIELDS", "FrameOutput"]
 
@@ -84,11 +85,8 @@ class FrameOutput:
         self._clock_msg.clock = stamp
         for eye, pixels in (("left", left), ("right", right)):
             self._images[eye] = image_cdr(pixels, stamp=stamp, frame_id=EYE_FRAMES[eye])
-        pose = self._sim.pose
-        joint_state_msg(
-            {n: getattr(pose, f) for n, f in POSE_FIELDS.items()},
-            stamp=stamp, frame_id=HEAD_FRAME, out=self._joint_msg,
-        )
+        joint_state_msg(urdf_joint_positions(self._sim.pose), stamp=stamp, frame_id=HEAD_FRAME,
+                        out=self._joint_msg)  # fmt: skip
         self._send_lockstep_inputs()
         for eye in EYE_FRAMES:
             self._infos[eye].header.stamp = stamp

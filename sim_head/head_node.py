@@ -19,6 +19,12 @@ What a frame publishes, in which order: :mod:`sim_head.head_frames`. Invalid par
 commands (non-finite, unknown joints, mismatched lengths, off-grid or stale stamps) are dropped
 with a warning and targets beyond the limits are clamped with a warning. Nothing crashes the node.
 
+Joint states name the URDF's joints (``eyes_tilt``, ``left_eye_pan``, ``right_eye_pan``), so
+``robot_state_publisher`` can place the eyes; commands name iCub's degrees of freedom
+(``eyes_tilt``, ``eyes_version``, ``eyes_vergence``; :mod:`sim_head.kinematics` converts).
+With ``publish_tf`` (default) the node also publishes ``robot_description`` and, where
+``tf2_msgs`` is installed, ``/tf_static`` and ``/tf`` (:mod:`sim_head.head_tf`).
+
 ``/head/randomize_scene`` (std_srvs/Trigger) changes the scene from the next rendered frame on,
 at most once per rendered frame: a repeated call before that frame (a client whose reply was
 lost asks again) answers with the scene already chosen. In lock-step, where the next frame
@@ -26,7 +32,7 @@ waits for the requester's answer, repeating a request is therefore safe.
 
 QoS (see :mod:`aec_wire.qos`): frame topics reliable keep-last 5 (a lost frame would stall
 lock-step; one frame is in flight), commands reliable keep-last 10, ``/head/scene`` transient
-local, so late joiners learn the current scene.
+local, so late joiners learn the current scene; ``robot_description`` and ``/tf_static`` too.
 """
 
 from __future__ import annotations
@@ -63,8 +69,10 @@ from aec_wire.spin import init_stoppable, spin_events
 from sim_head.head import HeadConfig, HeadSimulator
 from sim_head.head_frames import POSE_FIELDS, FrameOutput
 from sim_head.head_params import HeadNodeConfig
-from sim_head.kinematics import JOINT_NAMES, HeadPose
+from sim_head.head_tf import TF_AVAILABLE, RobotModelOutput
+from sim_head.kinematics import JOINT_NAMES, HeadPose, urdf_joint_positions
 from sim_head.lockstep import GAZE_JOINTS, LockStep
+from sim_head.urdf_model import urdf_path
 
 __all__ = ["HeadNode", "HeadNodeConfig", "main"]
 
@@ -99,6 +107,9 @@ class HeadNode(Node):
         self._scene_pending = True  # announce the start scene with frame 0
 
         self._out = FrameOutput(self, self.sim, publish_depth=cfg.publish_depth)
+        urdf = urdf_path()
+        # robot_state_publisher's job; left to it when it runs (publish_tf false)
+        self._robot = RobotModelOutput(self, urdf.read_text()) if cfg.publish_tf else None
         self._command_sub = self.create_subscription(
             JointState, topics.HEAD_COMMAND, self._on_command, COMMAND_QOS, raw=True
         )
@@ -121,6 +132,13 @@ class HeadNode(Node):
             f"mode={cfg.mode} renderer={cfg.renderer} seed={cfg.seed} split={cfg.scene_split}"
             + (f" lockstep_joints={list(cfg.lockstep_joints)}" if cfg.mode == "lockstep" else "")
         )
+        if cfg.publish_tf:
+            self.get_logger().info(
+                f"robot_description from {urdf}; "
+                + ("/tf_static and /tf from it" if TF_AVAILABLE else
+                   "no tf2_msgs installed: /tf and /tf_static not published (aec-recorder "
+                   "writes them into its bags)")
+            )
 
     def destroy_node(self) -> None:
         self.sim.close()
@@ -136,6 +154,8 @@ class HeadNode(Node):
         self._frame = frame
         scene, self._scene_pending = (self.sim.scene.label if self._scene_pending else None), False
         self._out.publish(frame, scene=scene)
+        if self._robot is not None:
+            self._robot.publish(frame_stamp(frame), urdf_joint_positions(self.sim.pose))
 
     def _apply_targets(self) -> None:
         """Move to the pending targets (clamped to the limits, with a warning)."""

@@ -69,6 +69,11 @@ class HeadNodeConfig:
     scene_split: str = param(
         "train", "texture set of the start scene and of /head/randomize_scene", choices=SPLITS
     )
+    publish_tf: bool = param(
+        True,
+        "publish the URDF on robot_description and its transforms on /tf_static and /tf (the "
+        "transforms only where tf2_msgs is installed); false when robot_state_publisher does",
+    )
 
     def __post_init__(self) -> None:
         check_config(self)  # the rules rclpy applies to the parameters, for configs built without ROS

@@ -15,12 +15,18 @@ The chain is iCub's: ``eyes_tilt`` rotates a platform carrying both eyes about t
 * ``eyes_version`` > 0 looks right and ``eyes_vergence`` > 0 converges, with iCub's coupling
   ``left_pan = Vs + Vg / 2`` and ``right_pan = Vs - Vg / 2``.
 
+Two name sets, one conversion (:func:`eye_yaws`, :func:`version_vergence`): commands, limits
+and the learners speak the iCub degrees of freedom ``JOINT_NAMES`` (tilt, version, vergence);
+joint *states* speak the URDF's joints ``URDF_JOINT_NAMES`` (tilt and the two eye pans), so
+``robot_state_publisher`` can place the eyes. :func:`dofs_from_joint_state` reads either.
+
 Camera optical frames follow the ROS convention: x right, y down, z forward.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,6 +35,7 @@ from sim_head.camera import CameraPose
 
 __all__ = [
     "JOINT_NAMES",
+    "URDF_JOINT_NAMES",
     "BASELINE_M",
     "HeadPose",
     "JointLimits",
@@ -36,6 +43,9 @@ __all__ = [
     "HEAD_VERGENCE_LIMITS_DEG",
     "VERGENCE_ACTIONS_DEG",
     "eye_yaws",
+    "version_vergence",
+    "urdf_joint_positions",
+    "dofs_from_joint_state",
     "clamp_pose",
     "eye_rotation",
     "camera_poses",
@@ -45,6 +55,8 @@ __all__ = [
 ]
 
 JOINT_NAMES: tuple[str, str, str] = ("eyes_tilt", "eyes_version", "eyes_vergence")
+# The URDF's moving joints (sim_head/urdf/icub_head.urdf), in the order joint states list them.
+URDF_JOINT_NAMES: tuple[str, str, str] = ("eyes_tilt", "left_eye_pan", "right_eye_pan")
 BASELINE_M = 0.068
 
 # Columns: the optical frame's x (right), y (down), z (forward) axes in an eye link frame
@@ -144,6 +156,42 @@ VERGENCE_ACTIONS_DEG: tuple[float, ...] = (-3.2, -1.6, -0.8, -0.4, -0.2, 0.0, 0.
 def eye_yaws(version: float, vergence: float) -> tuple[float, float]:
     """iCub coupling: ``(left_pan, right_pan) = (Vs + Vg/2, Vs - Vg/2)``, radians, > 0 right."""
     return version + 0.5 * vergence, version - 0.5 * vergence
+
+
+def version_vergence(left_pan: float, right_pan: float) -> tuple[float, float]:
+    """The inverse of :func:`eye_yaws`: ``(Vs, Vg) = ((left + right) / 2, left - right)``."""
+    return 0.5 * (left_pan + right_pan), left_pan - right_pan
+
+
+def urdf_joint_positions(pose: HeadPose) -> dict[str, float]:
+    """``{URDF joint name: position}`` of a pose, in ``URDF_JOINT_NAMES`` order (radians)."""
+    left, right = eye_yaws(pose.version, pose.vergence)
+    return dict(zip(URDF_JOINT_NAMES, (pose.tilt, left, right)))
+
+
+def dofs_from_joint_state(names: Sequence[str], positions: Sequence[float]) -> dict[str, float]:
+    """The degrees of freedom (``JOINT_NAMES`` keys) that a joint state's positions determine.
+
+    ``eyes_tilt`` is read as is; ``eyes_version`` and ``eyes_vergence`` come from both eye pans
+    (``URDF_JOINT_NAMES``). A state without both pans may name them directly: bags recorded
+    before joint states used the URDF's names, and the ground truth (``eyes_vergence`` only).
+    Missing degrees of freedom are missing keys; values are not checked for finiteness.
+
+    Raises
+    ------
+    ValueError
+        If ``names`` and ``positions`` differ in length.
+    """
+    if len(names) != len(positions):
+        msg = f"expected as many positions as names, got {len(names)} names and {len(positions)} positions"
+        raise ValueError(msg)
+    state = {str(n): float(p) for n, p in zip(names, positions)}
+    version, vergence = JOINT_NAMES[1:]
+    left, right = URDF_JOINT_NAMES[1:]
+    out = {n: state[n] for n in JOINT_NAMES if n in state}  # tilt; version/vergence if named
+    if left in state and right in state:
+        out[version], out[vergence] = version_vergence(state[left], state[right])
+    return out
 
 
 def clamp_pose(pose: HeadPose, limits: JointLimits = DEFAULT_LIMITS) -> tuple[HeadPose, tuple[str, ...]]:

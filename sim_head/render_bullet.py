@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import math
 import tempfile
-from importlib import resources
 from pathlib import Path
 
 import cv2
@@ -29,20 +28,16 @@ from pybullet_utils.bullet_client import BulletClient
 from scipy.spatial.transform import Rotation
 
 from sim_head.camera import CameraModel, CameraPose
-from sim_head.kinematics import BASELINE_M
+from sim_head.kinematics import BASELINE_M, URDF_JOINT_NAMES
 from sim_head.render_fast import RenderResult
 from sim_head.scene import Scene
+from sim_head.urdf_model import urdf_path
 
-__all__ = ["BulletRenderer", "urdf_path"]
+__all__ = ["BulletRenderer"]
 
 _COLLISION_HALF_THICKNESS = 0.005  # Bullet pads thinner boxes to its 1 mm margin
 _LINKS = ("left_camera_optical_frame", "right_camera_optical_frame")
-_JOINTS = ("eyes_tilt", "left_eye_pan", "right_eye_pan")
-
-
-def urdf_path() -> Path:
-    """Path of the packaged head URDF (68 mm baseline)."""
-    return Path(str(resources.files("sim_head") / "urdf" / "icub_head.urdf"))
+_JOINTS = URDF_JOINT_NAMES
 
 
 class BulletRenderer:

@@ -68,6 +68,16 @@ def test_build_installs_every_executable_and_the_manifests(install):
     assert (ROOT / "ros_ws/src/aec_wire/aec_wire").resolve() == ROOT / "aec_wire"
 
 
+def test_the_urdf_is_installed_and_found_through_the_ament_index(install):
+    installed = install / "sim_head/share/sim_head/urdf/icub_head.urdf"
+    assert installed.read_text() == (ROOT / "sim_head/urdf/icub_head.urdf").read_text()
+    proc = _sourced(install, f"{sys.executable} -c 'from sim_head.urdf_model import urdf_path; "
+                             "print(urdf_path())'", cwd=install)  # fmt: skip
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    assert Path(out.strip()) == installed
+
+
 def test_the_package_graph_is_acyclic_and_declares_every_imported_package():
     """aec_wire <- sim_head <- aec_nodes: each package.xml declares the repository packages its
     modules import, and none declares one above it."""

@@ -98,8 +98,9 @@ def _write_run(root: Path, rng: np.random.Generator, depth_topic: bool = True) -
             e = v_shape(d, **V_TRUE) + rng.normal(0, 0.002)
             e_avg.append(e)
             disparity.append(d)
-            bag.joints("/head/joint_states", frame, ["eyes_tilt", "eyes_version", "eyes_vergence"],
-                       [0.0, 0.0, ideal + math.radians(d)])  # fmt: skip
+            vergence = ideal + math.radians(d)  # the head's joint states: tilt, both eye pans
+            bag.joints("/head/joint_states", frame, ["eyes_tilt", "left_eye_pan", "right_eye_pan"],
+                       [0.0, vergence / 2, -vergence / 2])  # fmt: skip
             bag.joints("/head/ground_truth/joint_states", frame, ["eyes_vergence"], [ideal])
             levels = 2 ** (1 + fix % 8)  # fixation-dependent grey-level spread -> entropy
             left = rng.integers(0, levels, (H, W)).astype(np.uint8)
@@ -348,6 +349,29 @@ def test_fig11_in_process_without_recorded_depth(tmp_path) -> None:
     assert fig.values["normalised_dd"] == pytest.approx(1.0)
     # fig5/6 need a policy checkpoint too: said so, not faked
     assert "vergence policy" in ev.figures["fig5_rmse"].skipped
+
+
+@pytest.mark.parametrize("names", [("eyes_tilt", "left_eye_pan", "right_eye_pan"),
+                                   ("eyes_tilt", "eyes_version", "eyes_vergence")],
+                         ids=["urdf-joints", "old-names"])
+def test_streams_read_joint_states_of_today_and_of_old_bags(tmp_path, names) -> None:
+    """Joint states name the URDF's joints (eye pans); bags recorded before named the degrees of
+    freedom: both give the same vergence error."""
+    bag = _Bag(tmp_path / "bag")
+    version, ideal = 0.2, 0.1
+    vergences = [0.05, 0.1, 0.16]
+    for frame, vergence in enumerate(vergences):
+        left, right = version + vergence / 2, version - vergence / 2
+        values = [0.01, left, right] if "left_eye_pan" in names else [0.01, version, vergence]
+        bag.joints("/head/joint_states", frame, list(names), values)
+        bag.joints("/head/ground_truth/joint_states", frame, ["eyes_vergence"], [ideal])
+        bag.image("/aec/reward", frame, np.array([[-1.0, 1.0, 1.0, 1.0]], np.float32))
+    bag.joints("/head/joint_states", 3, list(names), [0.0, 0.1])  # lengths differ: skipped
+    bag.joints("/head/ground_truth/joint_states", 3, ["eyes_vergence"], [ideal])
+    bag.close()
+    streams = read_streams(tmp_path / "bag")
+    assert streams.verg_frames.tolist() == [0, 1, 2]
+    np.testing.assert_allclose(streams.vergence_error, np.array(vergences) - ideal, atol=1e-15)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

@@ -177,7 +177,7 @@ def test_node_forwards_graph_topics_to_a_websocket_client(ros) -> None:
             pubs["/aec/reward"].publish(array_to_image(
                 np.array([[-0.25, 0.2, 0.25, 0.3]], np.float32), stamp=stamp))  # fmt: skip
             pubs["/head/left/image_raw"].publish(array_to_image(eye, stamp=stamp))
-            joints.publish(joint_state_msg({"eyes_vergence": 0.12}, stamp=stamp))
+            joints.publish(joint_state_msg({"left_eye_pan": 0.07, "right_eye_pan": -0.05}, stamp=stamp))
             truth.publish(joint_state_msg({"eyes_vergence": 0.1}, stamp=stamp))
             ros.spin_once(timeout_sec=0.02)
 

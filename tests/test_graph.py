@@ -23,6 +23,7 @@ pytest.importorskip("sim_head.head")
 
 from aec_nodes.state import load_state  # noqa: E402
 from aec_nodes.tools.launch import descendants  # noqa: E402  (pids below a process)
+from sim_head.kinematics import dofs_from_joint_state  # noqa: E402
 from helpers import FPF, FRAMES, PER_SCENE, ROOT, GraphRun, children  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -90,6 +91,12 @@ def test_graph_runs_cleanly_and_records_every_topic_with_consistent_stamps(runs)
     assert not children(run.tag), "a node outlived the launcher"
     topics = _read_bag(run.bag)
     assert TABLE_TOPICS <= set(topics), f"missing {TABLE_TOPICS - set(topics)}"
+    # the robot model: the URDF once, TF for every recorded joint state (derived by the recorder
+    # where no tf2_msgs exists; tests/test_tf.py checks the transforms themselves)
+    assert len(topics["/robot_description"]) == 1 and len(topics["/tf_static"]) == 1
+    tf_stamps = [m.transforms[0].header.stamp for _, m in topics["/tf"]]
+    tf_frames = [(t.sec * 10**9 + t.nanosec) // 40_000_000 for t in tf_stamps]
+    assert tf_frames == _frames(topics["/head/joint_states"])
     per_frame = {t: _frames(topics[t]) for t in PER_FRAME}
     for topic, frames in per_frame.items():
         assert [s % 40_000_000 for s, _ in topics[topic]] == [0] * len(frames), topic
@@ -139,8 +146,9 @@ def test_saccades_every_fixation_and_scenes_on_schedule(runs) -> None:
     assert scenes[:3] == [(0, "train/0"), (period, "train/1"), (2 * period, "train/2")]
     assert all(f % period == 0 and name == f"train/{f // period}" for f, name in scenes)
     # the gaze moves at saccades only: version changes between frames k and k+1 only at k = 9 mod 10
-    joints = {f: dict(zip(m.name, m.position)) for f, (_, m) in zip(_frames(topics["/head/joint_states"]), topics["/head/joint_states"])}
-    moved = [f for f in sorted(joints) if f + 1 in joints and joints[f + 1]["eyes_version"] != joints[f]["eyes_version"]]
+    joints = {f: dofs_from_joint_state(m.name, m.position) for f, (_, m) in zip(_frames(topics["/head/joint_states"]), topics["/head/joint_states"])}
+    # (version = the mean of the eye pans, which vergence moves every frame: equal to rounding)
+    moved = [f for f in sorted(joints) if f + 1 in joints and abs(joints[f + 1]["eyes_version"] - joints[f]["eyes_version"]) > 1e-12]
     assert moved and all(f % FPF == FPF - 1 for f in moved)
 
 

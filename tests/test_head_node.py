@@ -23,12 +23,19 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Image, JointState  # noqa: E402
-from std_msgs.msg import Header  # noqa: E402
+from std_msgs.msg import Header, String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 from aec_wire import messages, qos  # noqa: E402
 from sim_head.head_node import HeadNode, HeadNodeConfig, main  # noqa: E402
-from sim_head.kinematics import DEFAULT_LIMITS  # noqa: E402
+from sim_head.head_tf import TF_AVAILABLE  # noqa: E402
+from sim_head.kinematics import (  # noqa: E402
+    DEFAULT_LIMITS,
+    URDF_JOINT_NAMES,
+    dofs_from_joint_state,
+    eye_yaws,
+)
+from sim_head.urdf_model import UrdfModel, urdf_path  # noqa: E402
 
 pytestmark = pytest.mark.ros
 TIMEOUT = 10.0
@@ -148,7 +155,7 @@ VERGENCE_ONLY = {"lockstep_joints": ["eyes_vergence"], "stall_timeout": 0.5}
 
 
 def _vergence(joints: JointState) -> float:
-    return joints.position[list(joints.name).index("eyes_vergence")]
+    return dofs_from_joint_state(joints.name, joints.position)["eyes_vergence"]
 
 
 def test_vergence_command_changes_the_stamped_images(ros_graph):
@@ -177,11 +184,41 @@ def test_lockstep_renders_the_next_frame_only_after_every_awaited_joint(ros_grap
     client.command(0, eyes_tilt=0.0, eyes_version=0.02)
     frame, _, _, joints = client.next_frame()
     assert frame == 1
-    np.testing.assert_allclose(joints.position, [0.0, 0.02, 0.05])
+    # joint states name the URDF's joints: tilt, left pan = Vs + Vg/2, right pan = Vs - Vg/2
+    assert tuple(joints.name) == URDF_JOINT_NAMES
+    np.testing.assert_allclose(joints.position, [0.0, 0.02 + 0.025, 0.02 - 0.025])
     for k in range(1, 4):
         assert client.nothing_new(0.05, after=k)
         client.command(k, eyes_tilt=0.0, eyes_version=0.02, eyes_vergence=0.05)
         assert client.next_frame()[0] == k + 1
+
+
+def _latched(head: HeadNode, topic: str, kind=String) -> queue.Queue:
+    """A subscriber of a latched topic that joins after its message went out (on the head's
+    running executor)."""
+    node = rclpy.create_node("late_joiner", context=head.context)
+    got: queue.Queue = queue.Queue()
+    node.create_subscription(kind, topic, got.put, qos.LATCHED_QOS)
+    head.executor.add_node(node)
+    return got
+
+
+def test_robot_description_reaches_late_joiners_and_names_the_joint_states(ros_graph):
+    head, client = ros_graph(VERGENCE_ONLY)
+    _, _, _, joints = client.next_frame()
+    description = _latched(head, "/robot_description").get(timeout=TIMEOUT)
+    assert description.data == urdf_path().read_text()
+    # robot_state_publisher places a joint only if the state names it: every moving joint is there
+    assert UrdfModel(description.data).moving_joints == tuple(joints.name) == URDF_JOINT_NAMES
+    tf_publishers = head.count_publishers("/tf") + head.count_publishers("/tf_static")
+    assert tf_publishers == (2 if TF_AVAILABLE else 0)  # no tf2_msgs: the recorder derives them
+
+
+def test_publish_tf_false_leaves_the_robot_model_to_robot_state_publisher(ros_graph):
+    head, client = ros_graph({**VERGENCE_ONLY, "publish_tf": False})
+    client.next_frame()
+    assert head.count_publishers("/robot_description") == 0
+    assert head.count_publishers("/tf") == 0
 
 
 def _count_ground_truth(head) -> list[int]:
@@ -232,7 +269,8 @@ def test_gaze_is_awaited_only_on_the_last_frame_of_each_fixation(ros_graph):
     client.command(2, eyes_tilt=0.01, eyes_version=0.02)
     frame, _, _, joints = client.next_frame()
     assert frame == 3
-    np.testing.assert_allclose(joints.position, [0.01, 0.02, 0.05])
+    assert dofs_from_joint_state(joints.name, joints.position) == pytest.approx(
+        {"eyes_tilt": 0.01, "eyes_version": 0.02, "eyes_vergence": 0.05})
     client.command(3, eyes_vergence=0.04)
     assert client.next_frame()[0] == 4
 
@@ -293,8 +331,8 @@ def test_targets_beyond_the_limits_are_clamped_with_a_warning(ros_graph, capfd):
     client.command(0, eyes_tilt=-5.0, eyes_version=5.0, eyes_vergence=-1.0)
     frame, _, _, joints = client.next_frame()
     assert frame == 1
-    expected = [DEFAULT_LIMITS.tilt[0], DEFAULT_LIMITS.version[1], DEFAULT_LIMITS.vergence[0]]
-    np.testing.assert_allclose(joints.position, expected)
+    pans = eye_yaws(DEFAULT_LIMITS.version[1], DEFAULT_LIMITS.vergence[0])
+    np.testing.assert_allclose(joints.position, [DEFAULT_LIMITS.tilt[0], *pans])
     err = capfd.readouterr().err
     assert "beyond the joint limits" in err and "eyes_version" in err
 

@@ -23,7 +23,13 @@ from aec_wire.messages import (  # noqa: E402
     stamp_to_frame,
 )
 from aec_wire.qos import COMMAND_QOS, FRAME_QOS  # noqa: E402
-from sim_head.kinematics import R_LINK_TO_OPTICAL, eye_rotation, gimbal_angles  # noqa: E402
+from sim_head.kinematics import (  # noqa: E402
+    R_LINK_TO_OPTICAL,
+    HeadPose,
+    eye_rotation,
+    gimbal_angles,
+    urdf_joint_positions,
+)
 
 pytestmark = pytest.mark.ros
 
@@ -38,6 +44,13 @@ def _landing(u: float, v: float, pose: dict) -> dict:
     ray = np.array([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], 1.0])
     pan, tilt = gimbal_angles(rot @ R_LINK_TO_OPTICAL @ ray)
     return {"eyes_tilt": tilt, "eyes_version": pan - 0.5 * vergence}
+
+
+def _head_state(pose: dict) -> dict:
+    """The joint positions the head publishes for a pose given by its degrees of freedom (the
+    URDF's joints: tilt and both eye pans)."""
+    return urdf_joint_positions(HeadPose(pose.get("eyes_tilt", 0.0), pose.get("eyes_version", 0.0),
+                                         pose["eyes_vergence"]))  # fmt: skip
 
 
 def _probe(executor, name: str = "probe"):
@@ -94,7 +107,7 @@ class _SchedulerRig:
         """What the head sends per frame: camera_info (unless ``info`` is false), joint states."""
         if info:
             self.info.publish(camera_info_msg(K, width=320, height=240, frame_id="left", stamp=stamp))
-        self.joints.publish(joint_state_msg(pose, stamp=stamp))
+        self.joints.publish(joint_state_msg(_head_state(pose), stamp=stamp))
 
     def send_saccade_frame(self, pose: dict, stamp, *, info: bool = True) -> None:
         """A frame with a uniform saliency map of the same stamp."""
@@ -190,7 +203,7 @@ def test_scheduler_holds_gaze_saccades_to_the_salient_pixel_and_changes_scenes(r
     for frame in range(4):
         stamp = frame_stamp(frame)
         info.publish(camera_info_msg(K, width=320, height=240, frame_id="left", stamp=stamp))
-        joints.publish(joint_state_msg(pose, stamp=stamp))
+        joints.publish(joint_state_msg(_head_state(pose), stamp=stamp))
         if frame % 2 == 1:
             s = np.zeros((240, 320), np.float32)
             s[peak] = 1.0
@@ -199,7 +212,8 @@ def test_scheduler_holds_gaze_saccades_to_the_salient_pixel_and_changes_scenes(r
         cmd = dict(zip(commands[-1].name, commands[-1].position))
         assert stamp_to_frame(commands[-1].header.stamp) == frame
         if frame == 0:
-            assert cmd == {"eyes_tilt": 0.01, "eyes_version": -0.02}
+            # the gaze read from the eye pans (version = mean pan: exact to rounding)
+            assert cmd == pytest.approx({"eyes_tilt": 0.01, "eyes_version": -0.02}, abs=1e-15)
         elif frame == 1:
             assert cmd == pytest.approx(_landing(peak[1], peak[0], pose), abs=1e-12)
             pose = {**pose, "eyes_tilt": cmd["eyes_tilt"], "eyes_version": cmd["eyes_version"]}
@@ -282,8 +296,8 @@ def test_scheduler_scene_change_waits_for_the_service_instead_of_keeping_the_sce
     rig.resend_until_commanded(pose, stamp)  # the repeat retries the scene change
     assert calls == [1]
     assert [stamp_to_frame(c.header.stamp) for c in rig.commands] == [0]
-    assert dict(zip(rig.commands[0].name, rig.commands[0].position)) == {
-        "eyes_tilt": 0.01, "eyes_version": -0.02}
+    assert dict(zip(rig.commands[0].name, rig.commands[0].position)) == pytest.approx({
+        "eyes_tilt": 0.01, "eyes_version": -0.02}, abs=1e-15)
 
 
 def _unspun_scene_service(ros, calls: list[int]):
@@ -414,7 +428,7 @@ def test_vergence_policy_keeps_commands_in_its_range(ros, spin_until) -> None:
     features = np.zeros((1, 1296), np.float32)
     for frame, vergence in enumerate((hi + 0.2, lo - 0.2)):  # a head far outside the range
         stamp = frame_stamp(frame)
-        joints.publish(joint_state_msg({"eyes_vergence": vergence}, stamp=stamp))
+        joints.publish(joint_state_msg(_head_state({"eyes_vergence": vergence}), stamp=stamp))
         rew.publish(array_to_image(np.array([[-0.5, 0.4, 0.5, 0.6, 0.5]], np.float32), stamp=stamp))
         feat.publish(array_to_image(features, stamp=stamp))
         spin_until(ros, lambda: len(commands) > frame)
@@ -470,7 +484,7 @@ def test_vergence_policy_commands_current_plus_the_chosen_action(ros, spin_until
     vergence = 0.1
     for frame in range(3):
         stamp = frame_stamp(frame)
-        joints.publish(joint_state_msg({"eyes_tilt": 0.0, "eyes_vergence": vergence}, stamp=stamp))
+        joints.publish(joint_state_msg(_head_state({"eyes_vergence": vergence}), stamp=stamp))
         rew.publish(array_to_image(np.array([[-0.5, 0.4, 0.5, 0.6, 0.5]], np.float32), stamp=stamp))
         feat.publish(array_to_image(rng.standard_normal((1, 1296)).astype(np.float32) / 30, stamp=stamp))
         spin_until(ros, lambda: len(commands) > frame and len(policy) > frame)

@@ -39,6 +39,18 @@ def test_topic_selection_and_decimation() -> None:
     assert cfg.decimation("/x/image_raw", "std_msgs/msg/String") == 1
 
 
+def test_derive_tf_choice() -> None:
+    import importlib.util
+
+    from aec_nodes.tools.recorder import Recorder
+
+    no_tf2 = importlib.util.find_spec("tf2_msgs") is None
+    assert _config(derive_tf="auto").derives_tf() == no_tf2  # no live /tf can exist then
+    assert _config(derive_tf="on").derives_tf() and not _config(derive_tf="off").derives_tf()
+    with pytest.raises(ValueError, match=r"expected derive_tf in \['auto', 'on', 'off'\]"):
+        Recorder._validate(_config(all_topics=True, derive_tf="sometimes"))
+
+
 def test_qos_survives_bag_round_trip() -> None:
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 

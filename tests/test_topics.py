@@ -11,9 +11,10 @@ import pytest
 from aec_wire import topics
 
 ROOT = Path(__file__).resolve().parents[1]
-TOPIC = re.compile(r"^/(clock|head/[\w/]+|aec/[\w/]+)$")
+TOPIC = re.compile(r"^/(clock|tf|tf_static|head/[\w/]+|aec/[\w/]+)$")
+RELATIVE = {"robot_description"}  # robot_state_publisher's name: follows the node's namespace
 USERS = sorted([*(ROOT / "aec_nodes/nodes").glob("*.py"), *(ROOT / "aec_nodes/tools").glob("*.py"),
-                ROOT / "sim_head/head_node.py", ROOT / "aec_nodes/experiment.py",
+                ROOT / "sim_head/head_node.py", ROOT / "sim_head/head_tf.py", ROOT / "aec_nodes/experiment.py",
                 ROOT / "aec_nodes/evaluation/streams.py"])
 
 
@@ -37,7 +38,8 @@ def test_eye_topics_and_their_errors():
         topics.image_raw("middle")
 
 
-def test_names_are_distinct_absolute_topics():
+def test_names_are_distinct_and_absolute_but_robot_description():
     names = [getattr(topics, n) for n in topics.__all__ if n.isupper() and n != "EYES"]
     assert len(set(names)) == len(names)
-    assert all(TOPIC.match(n) for n in names), names
+    assert all(TOPIC.match(n) or n in RELATIVE for n in names), names
+    assert topics.ROBOT_DESCRIPTION in RELATIVE and {topics.TF, topics.TF_STATIC} == {"/tf", "/tf_static"}

@@ -14,7 +14,8 @@ every complete record of a truncated file into a new indexed file (the original 
 ``<file>.truncated``).
 
 Modules: :mod:`~aec_nodes.bagio.writer`, :mod:`~aec_nodes.bagio.reader`,
-:mod:`~aec_nodes.bagio.recovery`, and :mod:`~aec_nodes.bagio.common` for what they share.
+:mod:`~aec_nodes.bagio.recovery`, :mod:`~aec_nodes.bagio.tf` (TFMessage CDR for bags without a
+live ``/tf``), and :mod:`~aec_nodes.bagio.common` for what they share.
 """
 
 from aec_nodes.bagio.common import (
@@ -28,10 +29,13 @@ from aec_nodes.bagio.common import (
 )
 from aec_nodes.bagio.reader import BagReader
 from aec_nodes.bagio.recovery import ReindexResult, reindex
+from aec_nodes.bagio.tf import DERIVE_TF, TF_TYPE, tf_message_cdr
 from aec_nodes.bagio.writer import BagWriter
 
 __all__ = [
     "BAG_VERSION",
+    "DERIVE_TF",
+    "TF_TYPE",
     "BagError",
     "BagReader",
     "BagSummary",
@@ -42,4 +46,5 @@ __all__ = [
     "bag_files",
     "jazzy_typestore",
     "reindex",
+    "tf_message_cdr",
 ]

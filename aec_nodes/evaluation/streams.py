@@ -17,6 +17,7 @@ from aec_nodes.evaluation.config import EvalConfig, EvaluationError
 from aec_nodes.evaluation.metrics import disparity_difference, vergence_demand
 from aec_wire import topics
 from aec_wire.messages import FRAME_PERIOD_NS, MessageFormatError, image_to_array, stamp_to_ns
+from sim_head.kinematics import JOINT_NAMES, dofs_from_joint_state, eye_yaws
 from sim_head.textures import window_entropy
 
 __all__ = ["TOPICS", "Streams", "decode_image", "read_streams", "stamp_frame"]
@@ -25,6 +26,7 @@ T_LEFT, T_RIGHT = topics.image_raw("left"), topics.image_raw("right")
 T_JOINTS, T_TRUTH = topics.JOINT_STATES, topics.GROUND_TRUTH_JOINT_STATES
 T_REWARD, T_FIXATION, T_SALIENCY = topics.REWARD, topics.FIXATION, topics.SALIENCY_MAP
 T_DEPTH, T_INFO, T_SCENE = topics.depth("left"), topics.camera_info("left"), topics.SCENE
+VERSION, VERGENCE = JOINT_NAMES[1:]
 TOPICS = (T_LEFT, T_RIGHT, T_JOINTS, T_TRUTH, T_REWARD, T_FIXATION, T_SALIENCY, T_DEPTH, T_INFO,
           T_SCENE)  # fmt: skip
 
@@ -53,12 +55,14 @@ def decode_image(msg: Any) -> np.ndarray:
         raise EvaluationError(str(err)) from err
 
 
-def _joint(msg: Any, name: str) -> float | None:
-    names = list(msg.name)
-    if name not in names:
-        return None
-    i = names.index(name)
-    return float(msg.position[i]) if i < len(msg.position) else None
+def _dofs(msg: Any) -> dict[str, float]:
+    """The degrees of freedom a decoded JointState gives (the URDF's joints, or the names of
+    bags recorded before the head published them: :func:`sim_head.kinematics.dofs_from_joint_state`);
+    {} for a message whose names and positions do not pair up."""
+    try:
+        return dofs_from_joint_state(list(msg.name), list(msg.position))
+    except ValueError:
+        return {}
 
 
 @dataclass
@@ -158,15 +162,15 @@ def read_streams(path: Path | str, cfg: EvalConfig | None = None) -> Streams:
                     if row.size >= 4:
                         reward[frame] = row[:4].astype(np.float32)
                 elif topic == T_JOINTS:
-                    verg, vers = _joint(msg, "eyes_vergence"), _joint(msg, "eyes_version")
-                    if verg is not None:
-                        current[frame] = verg
-                        if vers is not None:
-                            yaw[frame] = vers + 0.5 * verg
+                    dofs = _dofs(msg)
+                    if VERGENCE in dofs:
+                        current[frame] = dofs[VERGENCE]
+                        if VERSION in dofs:
+                            yaw[frame] = eye_yaws(dofs[VERSION], dofs[VERGENCE])[0]
                 elif topic == T_TRUTH:
-                    verg = _joint(msg, "eyes_vergence")
-                    if verg is not None:
-                        ideal[frame] = verg
+                    dofs = _dofs(msg)
+                    if VERGENCE in dofs:
+                        ideal[frame] = dofs[VERGENCE]
                 elif topic == T_FIXATION:
                     p = msg.point
                     fixations[frame] = (float(p.y), float(p.x), int(round(p.z)))

@@ -33,6 +33,7 @@ from aec_wire.messages import (
     stamp_to_frame,
 )
 from aec_wire.params import param
+from sim_head.kinematics import dofs_from_joint_state
 
 __all__ = [
     "Checkpointer",
@@ -84,16 +85,23 @@ def receive_image(
 def receive_joints(
     node: Node, topic: str, data: bytes, names: Sequence[str]
 ) -> tuple[int, tuple[float, ...], Time] | None:
-    """A serialized ``sensor_msgs/JointState`` of ``topic`` -> (frame, positions of ``names``,
-    stamp); None, after a warning, for a message without them or with non-finite ones."""
+    """A serialized ``sensor_msgs/JointState`` of ``topic`` -> (frame, values of the degrees of
+    freedom ``names`` (``sim_head.kinematics.JOINT_NAMES``), stamp); None, after a warning, for
+    a message that does not determine them (:func:`~sim_head.kinematics.dofs_from_joint_state`:
+    the URDF's joints, or the old names) or gives non-finite ones."""
     try:
         msg = parse_joint_state(data)
         frame = stamp_to_frame(msg.header.stamp)
-        listed = list(msg.name)
-        values = tuple(float(msg.position[listed.index(n)]) for n in names)
-    except (MessageFormatError, ValueError, IndexError) as exc:
+        dofs = dofs_from_joint_state(msg.name, msg.position)
+    except (MessageFormatError, ValueError) as exc:
         node.get_logger().warning(f"dropping {topic}: expected {', '.join(names)}: {exc}")
         return None
+    missing = [n for n in names if n not in dofs]
+    if missing:
+        node.get_logger().warning(
+            f"dropping {topic} frame {frame}: its joints {msg.name} do not give {missing}")
+        return None
+    values = tuple(dofs[n] for n in names)
     if not all(map(math.isfinite, values)):
         node.get_logger().warning(f"dropping {topic} frame {frame}: {values}")
         return None

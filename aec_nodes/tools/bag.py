@@ -14,7 +14,7 @@ import time
 from datetime import datetime, timezone
 from typing import Any
 
-from aec_nodes.bagio import BagError, BagReader, BagSummary, reindex
+from aec_nodes.bagio import DERIVE_TF, BagError, BagReader, BagSummary, reindex
 from aec_wire.topics import CLOCK
 
 __all__ = ["format_info", "main"]
@@ -105,6 +105,7 @@ def _record(ns: argparse.Namespace) -> int:
         Parameter("discovery_period", value=ns.discovery_period),
         Parameter("flush_interval", value=ns.flush_interval),
         Parameter("use_sim_time", value=ns.use_sim_time),
+        Parameter("derive_tf", value=ns.derive_tf),
     ]
     if ns.topics:
         overrides.append(Parameter("topics", value=list(ns.topics)))
@@ -289,6 +290,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="seconds between looks for new topics")
     p.add_argument("--flush-interval", type=float, default=1.0, metavar="SEC",
                    help="flush to disk every SEC seconds: at most this is lost on SIGKILL")
+    p.add_argument("--derive-tf", choices=DERIVE_TF, default="auto",
+                   help="write /tf and /tf_static from /head/joint_states and robot_description "
+                        "(auto: when tf2_msgs is not installed)")
     p.set_defaults(func=_record)
     return parser
 

@@ -44,6 +44,7 @@ from aec_wire.messages import (
 )
 from aec_wire.qos import FRAME_QOS
 from aec_wire import topics
+from sim_head.kinematics import JOINT_NAMES, dofs_from_joint_state
 
 __all__ = [
     "DEFAULT_IMAGE_TOPICS",
@@ -54,6 +55,7 @@ __all__ = [
     "main",
 ]
 
+VERGENCE = JOINT_NAMES[2]
 DEFAULT_IMAGE_TOPICS = (topics.image_raw("left"), topics.image_raw("right"), topics.ANAGLYPH,
                         topics.SALIENCY_IMAGE)  # fmt: skip
 SCALAR_TOPICS: dict[str, tuple[str, ...]] = {
@@ -155,9 +157,13 @@ class FoxgloveBridgeConfig:
     fps_period: float = param(1.0, "seconds between frames/s updates", low=0.05, high=60.0)
 
 
-def _joint(msg: JointState, name: str) -> float | None:
-    names = list(msg.name)
-    return float(msg.position[names.index(name)]) if name in names else None
+def _vergence(msg: JointState) -> float | None:
+    """The vergence a JointState gives (both eye pans, or ``eyes_vergence`` as the ground
+    truth names it), else None."""
+    try:
+        return dofs_from_joint_state(list(msg.name), list(msg.position)).get(VERGENCE)
+    except ValueError:
+        return None
 
 
 class FoxgloveBridgeNode(Node):
@@ -231,7 +237,7 @@ class FoxgloveBridgeNode(Node):
         self.bridge.log_scalars(topics.SCALAR_REWARD, values, stamp_to_ns(msg.header.stamp))
 
     def _on_joints(self, slot: str, msg: JointState) -> None:
-        verg = _joint(msg, "eyes_vergence")
+        verg = _vergence(msg)
         try:
             frame = stamp_to_frame(msg.header.stamp)
         except MessageFormatError:

@@ -9,6 +9,12 @@ and stamped with the receive time of the node clock: sim time under ``use_sim_ti
 ``/clock`` of the head), wall time otherwise. Camera images can be decimated for long runs; the 32FC1 arrays of
 ``/aec/*`` are not camera images and stay complete unless ``decimate_topics`` says otherwise.
 
+TF (``derive_tf``): where nobody can publish ``/tf`` (no ``tf2_msgs``: a pip-only ROS; the
+``auto`` default), the recorder writes ``/tf`` and ``/tf_static`` itself, from the recorded
+``tf_joint_states`` and the URDF on ``robot_description``, as robot_state_publisher would have
+published them (:mod:`aec_nodes.tools.tf_recording`); each only if selected, like any topic.
+With ``on`` a live ``/tf`` or ``/tf_static`` is not recorded, so a bag has one source of each.
+
 SIGINT/SIGTERM (or ``destroy_node``, e.g. in a composed graph) close the bag cleanly (index +
 metadata.yaml). After SIGKILL, everything flushed (every ``flush_interval`` seconds) is
 recovered by ``aec-bag reindex <bag>``.
@@ -17,6 +23,7 @@ recovered by ``aec-bag reindex <bag>``.
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import re
 import sys
 import time
@@ -50,8 +57,12 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
+from std_msgs.msg import String
 
-from aec_nodes.bagio import BagError, BagWriter
+from aec_nodes.bagio import DERIVE_TF, BagError, BagWriter
+from aec_nodes.tools.tf_recording import TfRecording
+from aec_wire import topics as graph_topics
+from aec_wire.qos import LATCHED_QOS, TF_QOS
 from aec_wire.spin import init_stoppable, spin_events
 
 __all__ = [
@@ -166,6 +177,14 @@ class RecorderConfig:
     discovery_period: float
     flush_interval: float
     queue_depth: int
+    derive_tf: str = "auto"
+    tf_joint_states: str = graph_topics.JOINT_STATES
+
+    def derives_tf(self) -> bool:
+        """Whether /tf and /tf_static come from the joint states (``auto``: without tf2_msgs)."""
+        if self.derive_tf == "auto":
+            return importlib.util.find_spec("tf2_msgs") is None
+        return self.derive_tf == "on"
 
     def selects(self, topic: str) -> bool:
         """Whether ``topic`` is to be recorded."""
@@ -202,6 +221,15 @@ class Recorder(Node):
         self._received: dict[str, int] = {}
         self._subs: dict[str, Any] = {}
         self._skipped: set[str] = set()
+        self.tf: TfRecording | None = None
+        if cfg.derives_tf() and (cfg.selects(graph_topics.TF) or cfg.selects(graph_topics.TF_STATIC)):
+            self.tf = TfRecording(
+                self.writer, tf=cfg.selects(graph_topics.TF),
+                tf_static=cfg.selects(graph_topics.TF_STATIC), tf_qos=[qos_to_bag(TF_QOS)],
+                static_qos=[qos_to_bag(LATCHED_QOS)], warn=self.get_logger().warning,
+            )  # fmt: skip
+            self.create_subscription(String, graph_topics.ROBOT_DESCRIPTION, self._on_description,
+                                     LATCHED_QOS)  # fmt: skip
         try:
             self._discover()
         except BaseException:
@@ -275,12 +303,26 @@ class Recorder(Node):
                 "subscription keep-last depth; deep so a busy recorder does not drop frames",
                 integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)],
             ),
+            derive_tf=value(
+                "derive_tf",
+                "auto",
+                "write /tf and /tf_static derived from tf_joint_states and robot_description: "
+                "'auto' (when tf2_msgs is not installed, so no live /tf exists), 'on' (live ones "
+                "are then not recorded), 'off'",
+            ),
+            tf_joint_states=value(
+                "tf_joint_states",
+                graph_topics.JOINT_STATES,
+                "the recorded sensor_msgs/JointState topic that derived /tf comes from",
+            ),
         )
 
     @staticmethod
     def _validate(cfg: RecorderConfig) -> None:
         if not (cfg.all_topics or cfg.topics or cfg.regex):
             raise ValueError("nothing to record: set 'all', 'topics' or 'regex'")
+        if cfg.derive_tf not in DERIVE_TF:
+            raise ValueError(f"expected derive_tf in {list(DERIVE_TF)}, got {cfg.derive_tf!r}")
         for name in ("regex", "exclude", "decimate_topics"):
             try:
                 re.compile(getattr(cfg, name))
@@ -295,6 +337,10 @@ class Recorder(Node):
             if topic in self._subs or topic in self._skipped:
                 continue
             if not self.config.selects(topic):
+                continue
+            if self.tf is not None and topic in (graph_topics.TF, graph_topics.TF_STATIC):
+                self.get_logger().info(f"not recording the live {topic}: derived (derive_tf)")
+                self._skipped.add(topic)
                 continue
             self._subscribe(topic, types)
 
@@ -324,14 +370,18 @@ class Recorder(Node):
         every = self.config.decimation(topic, msgtype)
         self.counts[topic] = 0
         self._received[topic] = 0
+        derive = self.tf if topic == self.config.tf_joint_states else None
 
         def on_message(data: bytes) -> None:
             seen = self._received[topic]
             self._received[topic] = seen + 1
             if seen % every:
                 return
-            self.writer.write(conn, self.get_clock().now().nanoseconds, data)
+            now = self.get_clock().now().nanoseconds
+            self.writer.write(conn, now, data)
             self.counts[topic] += 1
+            if derive is not None:
+                derive.joint_state(data, now)
 
         self._subs[topic] = self.create_subscription(
             cls,
@@ -343,6 +393,10 @@ class Recorder(Node):
         note = f", keeping 1 in {every}" if every > 1 else ""
         log.info(f"subscribed to {topic} [{msgtype}]{note}")
 
+    def _on_description(self, msg: String) -> None:
+        assert self.tf is not None
+        self.tf.description(msg.data, self.get_clock().now().nanoseconds)
+
     def destroy_node(self) -> None:
         """Close the bag, then destroy the node (whoever spins it, the bag is finished)."""
         self.close()
@@ -353,9 +407,10 @@ class Recorder(Node):
         if self.writer.storage is None:
             return
         self.writer.close()
-        total = sum(self.counts.values())
+        counts = {**self.counts, **({t: n for t, n in self.tf.counts.items() if n} if self.tf else {})}
+        total = sum(counts.values())
         print(
-            f"[recorder] wrote {total} messages on {len(self.counts)} topics to {self.writer.path}",
+            f"[recorder] wrote {total} messages on {len(counts)} topics to {self.writer.path}",
             flush=True,
         )
 

@@ -24,6 +24,8 @@
        driver, the rigs and the offline evaluation use -->
   <exec_depend>aec_wire</exec_depend>
   <exec_depend>sim_head</exec_depend>
+  <!-- train_head.launch.py robot_state_publisher:=true -->
+  <exec_depend>robot_state_publisher</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

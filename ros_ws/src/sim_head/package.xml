@@ -6,7 +6,8 @@
   <description>
     Simulated iCub-like stereo head (PyBullet scene, fast homography renderer, ground truth) and
     its ROS 2 node: /clock, stereo images with camera_info, joint states, ground truth, joint
-    commands, scene randomisation; lock-step and 25 Hz real-time modes.
+    commands, scene randomisation, robot_description and TF from its URDF; lock-step and 25 Hz
+    real-time modes.
   </description>
   <maintainer email="aec-head@example.org">aec-head maintainers</maintainer>
   <license>Apache-2.0</license>
@@ -18,6 +19,10 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <!-- /tf and /tf_static are published only where tf2_msgs imports (no wheel of it exists);
+       ament_index_python finds share/sim_head/urdf -->
+  <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <!-- aec_wire: the message conversions, QoS, parameter and spin helpers the head node uses. -->
   <exec_depend>aec_wire</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

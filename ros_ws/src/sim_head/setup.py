@@ -1,5 +1,8 @@
 """ament_python package ``sim_head``; the python package is a symlink to the repository's
-top-level ``sim_head/`` so colcon builds the same code the venv runs (nothing is copied in git)."""
+top-level ``sim_head/`` so colcon builds the same code the venv runs (nothing is copied in git).
+The head URDF is installed to ``share/sim_head/urdf``."""
+
+from glob import glob
 
 from setuptools import find_packages, setup
 
@@ -13,6 +16,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),
+        # the URDF where robot_state_publisher launch files look (sim_head.urdf_model.urdf_path)
+        (f"share/{package_name}/urdf", glob(f"{package_name}/urdf/*.urdf")),
     ],
     install_requires=["setuptools"],
     zip_safe=False,

@@ -1,10 +1,16 @@
 """ros2 launch aec_nodes train_head.launch.py [saccades:=lbaim] [seed:=0] [record:=true]
+    [robot_state_publisher:=false]
 
 The equivalent of ``aec-launch ros_ws/graphs/train_head.yaml`` for a real ROS 2 Jazzy install
 (colcon-built ``ros_ws``): the simulated head, the four aec nodes and the recorder, with the
 parameters of ``share/aec_nodes/params/train_head.yaml``, use_sim_time included (true for the
 recorder, the one node that reads a clock). Launch arguments override the saccade policy, the
 seed of every node and whether to record.
+
+TF: by default the head publishes ``robot_description``, ``/tf_static`` and ``/tf`` itself
+(from ``share/sim_head/urdf/icub_head.urdf``). With ``robot_state_publisher:=true``,
+robot_state_publisher does, from the same URDF and ``/head/joint_states`` (the URDF's joint
+names), and the head's ``publish_tf`` is off, so each topic has one publisher.
 """
 
 from pathlib import Path
@@ -20,7 +26,9 @@ from launch_ros.parameter_descriptions import ParameterValue
 
 def generate_launch_description() -> LaunchDescription:
     params = str(Path(get_package_share_directory("aec_nodes")) / "params" / "train_head.yaml")
+    urdf = Path(get_package_share_directory("sim_head")) / "urdf" / "icub_head.urdf"
     seed = ParameterValue(LaunchConfiguration("seed"), value_type=int)
+    with_rsp = LaunchConfiguration("robot_state_publisher")
 
     def node(package: str, executable: str, name: str, **extra) -> Node:
         # use_sim_time per node from the params file (only the recorder reads a clock)
@@ -36,6 +44,8 @@ def generate_launch_description() -> LaunchDescription:
                                   description="random | itti | aim | gbaim | lbaim"),
             DeclareLaunchArgument("seed", default_value="0", description="seed of every node"),
             DeclareLaunchArgument("record", default_value="true", description="run the recorder"),
+            DeclareLaunchArgument("robot_state_publisher", default_value="false",
+                                  description="TF from robot_state_publisher instead of the head"),
             node("aec_nodes", "recorder", "recorder"),
             node("aec_nodes", "encoder", "encoder", seed=seed),
             node("aec_nodes", "saliency", "saliency", kind=LaunchConfiguration("saccades")),
@@ -43,6 +53,13 @@ def generate_launch_description() -> LaunchDescription:
             node("aec_nodes", "saccade_scheduler", "saccade_scheduler", seed=seed),
             # frame 0 waits for the recorder only when there is one (params: start_after_node)
             node("sim_head", "sim_head_node", "sim_head", seed=seed, start_after_node=IfElseSubstitution(
-                LaunchConfiguration("record"), if_value="recorder", else_value="")),
+                LaunchConfiguration("record"), if_value="recorder", else_value=""),
+                publish_tf=ParameterValue(IfElseSubstitution(with_rsp, if_value="false", else_value="true"),
+                                          value_type=bool)),
+            # stamps /tf with the joint states' (sim) stamps; its clock only stamps /tf_static
+            Node(package="robot_state_publisher", executable="robot_state_publisher",
+                 name="robot_state_publisher", output="screen", condition=IfCondition(with_rsp),
+                 parameters=[{"robot_description": urdf.read_text(), "use_sim_time": True}],
+                 remappings=[("joint_states", "/head/joint_states")]),
         ]
     )
