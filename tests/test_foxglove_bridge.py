@@ -17,10 +17,13 @@ rclpy = pytest.importorskip("rclpy")
 
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import Image, JointState  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
 
 from aec_wire.messages import array_to_image, frame_stamp, joint_state_msg  # noqa: E402
 from aec_wire.qos import FRAME_QOS  # noqa: E402
 from aec_nodes.tools.foxglove_bridge import FoxgloveBridge, FoxgloveBridgeNode  # noqa: E402
+from aec_wire.qos import LATCHED_QOS  # noqa: E402
+from sim_head.urdf_model import Transform, urdf_path  # noqa: E402
 
 
 class WsClient:
@@ -120,7 +123,7 @@ def test_server_advertises_channels_and_sends_images_and_scalars() -> None:
         assert client.response.startswith("HTTP/1.1 101")
         assert "foxglove.sdk.v1" in client.response
         chans = client.channels({"/aec/viz/anaglyph", "/aec/scalars/reward",
-                                 "/aec/scalars/vergence_error", "/aec/scalars/fps"})  # fmt: skip
+                                 "/aec/scalars/vergence_error", "/aec/scalars/fps", "/tf"})  # fmt: skip
         assert chans["/aec/viz/anaglyph"]["schemaName"] == "foxglove.RawImage"
         assert chans["/aec/scalars/reward"]["encoding"] == "json"
         client.send_json({"op": "subscribe", "subscriptions": [
@@ -137,6 +140,15 @@ def test_server_advertises_channels_and_sends_images_and_scalars() -> None:
             "/aec/viz/anaglyph", width=8, height=6, encoding="rgb8", step=24, data=rgb,
             stamp_ns=stamp))  # fmt: skip
         assert rgb in payload[13:]  # protobuf carries the pixel bytes verbatim
+        # /tf as foxglove.FrameTransforms (protobuf: strings and doubles verbatim)
+        tf = chans["/tf"]
+        assert tf["schemaName"] == "foxglove.FrameTransforms" and tf["encoding"] == "protobuf"
+        client.send_json({"op": "subscribe", "subscriptions": [{"id": 9, "channelId": tf["id"]}]})
+        record = Transform("eyes_tilt_link", "left_eye", (0.0, 0.034, 0.0), (0.0, 0.0, -0.0998, 0.995))
+        _, payload = client.until(_data(9), lambda: bridge.log_transforms([record], stamp))
+        assert struct.unpack_from("<Q", payload, 5)[0] == stamp
+        for piece in (b"eyes_tilt_link", b"left_eye", struct.pack("<d", 0.034), struct.pack("<d", 0.995)):
+            assert piece in payload[13:], piece
         with pytest.raises(ValueError, match="image topics"):
             bridge.log_image("/nope", width=1, height=1, encoding="mono8", step=1, data=b"x",
                              stamp_ns=0)  # fmt: skip
@@ -158,16 +170,19 @@ def test_node_forwards_graph_topics_to_a_websocket_client(ros) -> None:
             for t in ("/aec/reward", "/head/left/image_raw")}  # fmt: skip
     joints = probe.create_publisher(JointState, "/head/joint_states", FRAME_QOS)
     truth = probe.create_publisher(JointState, "/head/ground_truth/joint_states", FRAME_QOS)
+    probe.create_publisher(String, "/robot_description", LATCHED_QOS).publish(
+        String(data=urdf_path().read_text()))  # before the bridge subscribes: latched
     client = WsClient(node.bridge.port)
     try:
         chans = client.channels({"/head/left/image_raw", "/aec/scalars/reward",
-                                 "/aec/scalars/vergence_error", "/aec/scalars/fps"},
+                                 "/aec/scalars/vergence_error", "/aec/scalars/fps", "/tf"},
                                 lambda: ros.spin_once(timeout_sec=0.01))  # fmt: skip
         client.send_json({"op": "subscribe", "subscriptions": [
             {"id": 1, "channelId": chans["/aec/scalars/reward"]["id"]},
             {"id": 2, "channelId": chans["/aec/scalars/vergence_error"]["id"]},
             {"id": 3, "channelId": chans["/head/left/image_raw"]["id"]},
-            {"id": 4, "channelId": chans["/aec/scalars/fps"]["id"]}]})  # fmt: skip
+            {"id": 4, "channelId": chans["/aec/scalars/fps"]["id"]},
+            {"id": 5, "channelId": chans["/tf"]["id"]}]})  # fmt: skip
         eye = np.arange(12, dtype=np.uint8).reshape(3, 4) * 20
         frame = [0]
 
@@ -186,7 +201,7 @@ def test_node_forwards_graph_topics_to_a_websocket_client(ros) -> None:
         def want(op: int, p: bytes) -> bool:
             if op == 2 and p[0] == 1:
                 got.setdefault(struct.unpack_from("<I", p, 1)[0], p[13:])
-            return set(got) >= {1, 2, 3, 4}
+            return set(got) >= {1, 2, 3, 4, 5}
 
         client.until(want, publish_frame, timeout=20.0)
         assert json.loads(got[1]) == pytest.approx(
@@ -195,5 +210,9 @@ def test_node_forwards_graph_topics_to_a_websocket_client(ros) -> None:
         assert eye.tobytes() in got[3]
         fps = json.loads(got[4])
         assert fps["frames_per_s"] > 0 and fps["frame"] >= 1
+        # the moving and the fixed joints of the URDF, the eyes 34 mm either side of the head
+        for piece in (b"eyes_tilt_link", b"left_eye", b"right_camera_optical_frame",
+                      struct.pack("<d", 0.034), struct.pack("<d", -0.034)):  # fmt: skip
+            assert piece in got[5], piece
     finally:
         client.close()

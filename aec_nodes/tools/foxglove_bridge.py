@@ -10,7 +10,11 @@ A Foxglove WebSocket server (``foxglove-sdk``, subprotocol ``foxglove.sdk.v1``) 
 - ``/aec/scalars/vergence_error``: JSON ``{vergence_error_deg}`` per frame (joint states minus
   ground truth, paired by stamp),
 - ``/aec/scalars/fps``: JSON ``{frames_per_s, frame}`` once per ``fps_period`` seconds of wall
-  time, from the left eye's frame stamps.
+  time, from the left eye's frame stamps,
+- ``/tf`` (``transforms``): ``foxglove.FrameTransforms`` per ``/head/joint_states`` message, the
+  URDF's moving and fixed joints computed from the ``robot_description`` it subscribes to
+  (:class:`sim_head.urdf_model.UrdfModel`, as robot_state_publisher would), so the 3D panel
+  places the camera frames (the eye images name them) without ``tf2_msgs``.
 
 Message times are the frames' sim-time stamps, so Foxglove's plots share the graph's time axis.
 :class:`FoxgloveBridge` is the server side (its methods take plain values, no messages);
@@ -27,10 +31,11 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import foxglove
-from foxglove.channels import RawImageChannel
-from foxglove.messages import RawImage, Timestamp
+from foxglove.channels import FrameTransformsChannel, RawImageChannel
+from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, RawImage, Timestamp, Vector3
 from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import String
 
 from aec_wire.params import declare_config, param
 from aec_wire.spin import spin_node
@@ -42,9 +47,10 @@ from aec_wire.messages import (
     stamp_to_frame,
     stamp_to_ns,
 )
-from aec_wire.qos import FRAME_QOS
+from aec_wire.qos import FRAME_QOS, LATCHED_QOS
 from aec_wire import topics
 from sim_head.kinematics import JOINT_NAMES, dofs_from_joint_state
+from sim_head.urdf_model import Transform, UrdfError, UrdfModel
 
 __all__ = [
     "DEFAULT_IMAGE_TOPICS",
@@ -95,6 +101,7 @@ class FoxgloveBridge:
             topic: foxglove.Channel(topic, schema=_schema(fields), context=self._context)
             for topic, fields in SCALAR_TOPICS.items()
         }
+        self._tf = FrameTransformsChannel(topics.TF, context=self._context)
         try:
             self._server = foxglove.start_server(name=name, host=host, port=port,
                                                  context=self._context)  # fmt: skip
@@ -127,6 +134,17 @@ class FoxgloveBridge:
                        height=height, encoding=encoding, step=step, data=bytes(data))  # fmt: skip
         self._images[topic].log(msg, log_time=int(stamp_ns))
 
+    def log_transforms(self, transforms: Sequence[Transform], stamp_ns: int) -> None:
+        """Send parent-from-child transforms on ``/tf``, each stamped ``stamp_ns``."""
+        sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+        msg = FrameTransforms(transforms=[
+            FrameTransform(timestamp=Timestamp(sec, nsec), parent_frame_id=t.parent,
+                           child_frame_id=t.child,
+                           translation=Vector3(**dict(zip("xyz", t.translation))),
+                           rotation=Quaternion(**dict(zip("xyzw", t.rotation))))
+            for t in transforms])  # fmt: skip
+        self._tf.log(msg, log_time=int(stamp_ns))
+
     def log_scalars(self, topic: str, values: Mapping[str, float], stamp_ns: int) -> None:
         """Send one JSON record of numbers on a :data:`SCALAR_TOPICS` channel."""
         fields = SCALAR_TOPICS.get(topic)
@@ -155,6 +173,7 @@ class FoxgloveBridgeConfig:
     image_topics: tuple[str, ...] = param(list(DEFAULT_IMAGE_TOPICS), "sensor_msgs/Image topics to serve")
     scalars: bool = param(True, "serve reward, vergence error and frames/s")
     fps_period: float = param(1.0, "seconds between frames/s updates", low=0.05, high=60.0)
+    transforms: bool = param(True, "serve /tf from robot_description and /head/joint_states")
 
 
 def _vergence(msg: JointState) -> float | None:
@@ -192,6 +211,11 @@ class FoxgloveBridgeNode(Node):
                     Image, topics.image_raw("left"), self._count_frame, FRAME_QOS
                 )
             self._fps_timer = self.create_timer(self.cfg.fps_period, self._on_fps_timer)
+        self._model: UrdfModel | None = None
+        if self.cfg.transforms:
+            self.create_subscription(String, topics.ROBOT_DESCRIPTION, self._on_description,
+                                     LATCHED_QOS)  # fmt: skip
+            self.create_subscription(JointState, topics.JOINT_STATES, self._on_transforms, FRAME_QOS)
 
     def _on_image(self, topic: str, msg: Image) -> None:
         try:
@@ -244,6 +268,20 @@ class FoxgloveBridgeNode(Node):
             return
         if verg is not None:
             self._verg.put(frame, slot, (verg, stamp_to_ns(msg.header.stamp)))
+
+    def _on_description(self, msg: String) -> None:
+        try:
+            self._model = UrdfModel(msg.data)
+        except UrdfError as exc:
+            self.get_logger().warning(f"not serving /tf: robot_description unusable: {exc}")
+
+    def _on_transforms(self, msg: JointState) -> None:
+        """The joint state's transforms (and the fixed ones) on /tf, once a model is known."""
+        if self._model is None or len(msg.name) != len(msg.position):
+            return
+        positions = {n: p for n, p in zip(msg.name, msg.position) if math.isfinite(p)}
+        transforms = self._model.transforms(positions) + self._model.static_transforms()
+        self.bridge.log_transforms(transforms, stamp_to_ns(msg.header.stamp))
 
     def _on_vergence(self, frame: int, got: dict) -> None:
         (current, stamp), (ideal, _) = got["current"], got["ideal"]
