@@ -91,6 +91,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--vergence-start", type=float, nargs=3, metavar=("SHARE", "LOW", "HIGH"),
                    help="head: after SHARE of the saccades set the vergence uniform in "
                         "[LOW, HIGH] deg (TrainingConfig.vergence_start; the paper keeps it)")
+    p.add_argument("--vergence-kick", type=float, nargs=2, metavar=("SHARE", "AMPLITUDE"),
+                   help="after SHARE of the saccades change the vergence by up to +-AMPLITUDE "
+                        "rig units (TrainingConfig.vergence_kick; the paper keeps it)")
     p.add_argument("--wide-scale", type=int, default=None, metavar="FACTOR",
                    help="a fourth, wide vergence scale down-sampled by FACTOR (even; "
                         "AgentConfig.wide_scale; 0 = the paper's three scales)")
@@ -137,17 +140,21 @@ def main(argv: list[str] | None = None) -> int:
             progress_every=args.progress_every, reset_on_scene=args.reset_on_scene,
             fresh_disparity=tuple(args.fresh_disparity) if args.fresh_disparity else None,
             vergence_start=tuple(args.vergence_start) if args.vergence_start else None,
+            vergence_kick=tuple(args.vergence_kick) if args.vergence_kick else None,
             **({} if args.eval_draws is None else {"eval_draws": args.eval_draws}),
         )
     except ValueError as exc:
         p.error(str(exc))
     try:
         rig = make_rig(args.env, seed=args.seed, world=args.world, **rig_kwargs)
+        # the tests run on a rig of their own, so checkpoints do not change what is learned
+        eval_rig = make_rig(args.env, seed=args.seed, world=args.world, **rig_kwargs)
     except ValueError as exc:  # e.g. an unknown world, or one of another env
         p.error(str(exc))
     agent = AecAgent(agent_cfg, seed=args.seed)
     chooser = SaccadeChooser(args.saccades, np.random.default_rng([args.seed, 1]), rig=rig)
-    trainer = Trainer(rig, agent, cfg, saccades=chooser, log=sys.stderr)
+    trainer = Trainer(rig, agent, cfg, saccades=chooser, seed=args.seed, log=sys.stderr,
+                      eval_rig=eval_rig)
     checkpoints = trainer.run()
 
     frames = [c.frame for c in checkpoints]

@@ -109,6 +109,7 @@ class InProcessSpec:
     vergence_start: tuple[float, float, float] | None = None
     wide_in_reward: bool = True
     wide_rate_gain: float | None = None  # None: AgentConfig's default (the patch-count ratio)
+    vergence_kick: tuple[float, float] | None = None
 
     @property
     def name(self) -> str:
@@ -131,7 +132,8 @@ class InProcessSpec:
         return TrainingConfig(frames=self.frames, n_checkpoints=self.checkpoints,
                               eval_conditions=None, final_eval_conditions=None,
                               progress_every=0, eval_draws=self.eval_draws,
-                              vergence_start=self.vergence_start)
+                              vergence_start=self.vergence_start,
+                              vergence_kick=self.vergence_kick)
 
 
 def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
@@ -148,7 +150,9 @@ def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
     rig = RecordingRig(make_rig(spec.env, seed=spec.seed, world=spec.world))
     agent = AecAgent(agent_cfg, seed=spec.seed)
     chooser = SaccadeChooser(spec.policy, np.random.default_rng([spec.seed, 1]), rig=rig)
-    trainer = Trainer(rig, agent, cfg, saccades=chooser, seed=spec.seed, log=None)
+    # the tests run on a rig of their own, so checkpoints do not change what is learned
+    trainer = Trainer(rig, agent, cfg, saccades=chooser, seed=spec.seed, log=None,
+                      eval_rig=make_rig(spec.env, seed=spec.seed, world=spec.world))
     if (out / "summary.json").exists():
         raise FileExistsError(f"{out} holds a finished run (summary.json); choose another --out")
     out.mkdir(parents=True, exist_ok=True)
@@ -249,6 +253,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--vergence-start", type=float, nargs=3, metavar=("SHARE", "LOW", "HIGH"),
                    help="head: after SHARE of the saccades set the vergence uniform in "
                         "[LOW, HIGH] deg (TrainingConfig.vergence_start; default: kept)")
+    p.add_argument("--vergence-kick", type=float, nargs=2, metavar=("SHARE", "AMPLITUDE"),
+                   help="after SHARE of the saccades change the vergence by up to +-AMPLITUDE "
+                        "rig units (TrainingConfig.vergence_kick; default: kept)")
     p.add_argument("--wide-not-in-reward", action="store_true",
                    help="the wide scale feeds the policy only (AgentConfig.wide_in_reward)")
     p.add_argument("--wide-rate-gain", type=float, default=None,
@@ -264,7 +271,8 @@ def main(argv: list[str] | None = None) -> int:
     spec = InProcessSpec(a.env, a.saccades, a.seed, a.frames, a.world, a.checkpoints,
                          a.eval_draws, a.wide_scale, a.greedy_average, a.progress_every,
                          tuple(a.vergence_start) if a.vergence_start else None,
-                         not a.wide_not_in_reward, a.wide_rate_gain)
+                         not a.wide_not_in_reward, a.wide_rate_gain,
+                         tuple(a.vergence_kick) if a.vergence_kick else None)
     if (a.out / "summary.json").exists():
         p.error(f"{a.out} holds a finished run (summary.json); choose another --out")
     try:

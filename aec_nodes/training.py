@@ -69,6 +69,13 @@ class TrainingConfig:
         the active-efficient-coding labs' simulators draw a fresh vergence per stimulus. So
         training also starts fixations at the joint's lower limit, where the test's
         (0.5 m, 0 deg) condition starts. Head only (the rig needs a ``pose``).
+    vergence_kick : None (the paper) or (share, amplitude): after that share of the saccades
+        the vergence is moved by a change drawn uniform in [-amplitude, amplitude] rig units
+        (deg or px; the joint limits apply), without the ground truth. Once vergence works a
+        saccade leaves errors that are mostly small, and large ones mostly of one sign
+        (over-convergence after a saccade from a near surface to the background); the kick
+        gives both signs of large errors equal weight, and at the lower limit it leaves the eyes
+        there, where the Fig. 5 test's (0.5 m, 0 deg) condition starts.
     """
 
     frames: int = 100_000
@@ -83,6 +90,7 @@ class TrainingConfig:
     reset_on_scene: bool = False
     fresh_disparity: tuple[float, float] | None = None
     vergence_start: tuple[float, float, float] | None = None
+    vergence_kick: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         for name in ("frames", "frames_per_fixation", "fixations_per_scene", "n_checkpoints",
@@ -102,6 +110,12 @@ class TrainingConfig:
             if not (0.0 < share <= 1.0 and lo <= hi):
                 msg = ("The 'vergence_start' parameter of TrainingConfig must be (share, low, "
                        f"high) with 0 < share <= 1 and low <= high. Got {self.vergence_start}.")
+                raise ValueError(msg)
+        if self.vergence_kick is not None:
+            share, amplitude = self.vergence_kick
+            if not (0.0 < share <= 1.0 and amplitude > 0):
+                msg = ("The 'vergence_kick' parameter of TrainingConfig must be (share, "
+                       f"amplitude) with 0 < share <= 1 and amplitude > 0. Got {self.vergence_kick}.")
                 raise ValueError(msg)
 
     def checkpoint_frames(self) -> list[int]:
@@ -144,6 +158,10 @@ class Trainer:
     saccades : SaccadeChooser (default: random saccades, seeded from ``seed``).
     seed : seeds the saccade chooser when it is created here, and the ``fresh_disparity`` draws.
     log : stream for progress lines (None = silent).
+    eval_rig : a second rig of the same construction for the Fig. 5 tests (None = test on
+        ``rig``, which then gets a fresh training scene and fixation afterwards). With it a
+        checkpoint leaves the training run untouched: the same frames are learned with and
+        without checkpoints, as in the ROS graph, whose checkpoints are tested offline.
     """
 
     rig: StereoRig
@@ -152,6 +170,7 @@ class Trainer:
     saccades: SaccadeChooser | None = None
     seed: int = 0
     log: TextIO | None = sys.stdout
+    eval_rig: StereoRig | None = None
     frame_: int = field(default=0, init=False)
     checkpoints_: list[Checkpoint] = field(default_factory=list, init=False)
     fixation_errors_: list[tuple[int, float]] = field(default_factory=list, init=False)
@@ -164,6 +183,7 @@ class Trainer:
                                            rig=self.rig)
         self._disparity_rng = np.random.default_rng([self.seed, 2])
         self._vergence_rng = np.random.default_rng([self.seed, 3])
+        self._kick_rng = np.random.default_rng([self.seed, 4])
         if self.config.vergence_start is not None and not hasattr(self.rig, "pose"):
             raise ValueError("expected a head rig (with a pose) for TrainingConfig.vergence_start")
         self._actions = np.asarray(self.rig.vergence_actions, dtype=np.float64)
@@ -198,6 +218,10 @@ class Trainer:
             if self._vergence_rng.random() < share:
                 angle = self._vergence_rng.uniform(lo, hi)
                 self.rig.apply_vergence_delta(angle - math.degrees(self.rig.pose.vergence))
+        if self.config.vergence_kick is not None:
+            share, amplitude = self.config.vergence_kick
+            if self._kick_rng.random() < share:
+                self.rig.apply_vergence_delta(self._kick_rng.uniform(-amplitude, amplitude))
 
     def frame_step(self) -> FrameRecord:
         """One frame: (saccade/scene change at a fixation start,) render, learn, act."""
@@ -217,13 +241,16 @@ class Trainer:
         return rec
 
     def evaluate(self, max_conditions: int | None) -> Checkpoint:
-        """Fig. 5 test now; the rig gets a fresh training scene and fixation afterwards."""
+        """Fig. 5 test now, on ``eval_rig`` (training goes on as if untested) or else on the
+        training rig, which then gets a fresh training scene and fixation."""
         t0 = time.perf_counter()
-        ev = evaluate_vergence(self.agent, self.rig, np.random.default_rng(self.config.eval_seed),
+        rig = self.rig if self.eval_rig is None else self.eval_rig
+        ev = evaluate_vergence(self.agent, rig, np.random.default_rng(self.config.eval_seed),
                                max_conditions=max_conditions, draws=self.config.eval_draws)
-        self.rig.randomize_scene("train")
-        self.saccades.reset()
-        self._start_fixation = True
+        if self.eval_rig is None:
+            self.rig.randomize_scene("train")
+            self.saccades.reset()
+            self._start_fixation = True
         cp = Checkpoint(self.frame_, ev.rmse, ev, time.perf_counter() - t0)
         self.checkpoints_.append(cp)
         return cp

@@ -58,6 +58,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="train with NacConfig.greedy_average (then 'raw' is the averaged policy)")
     p.add_argument("--vergence-start", type=float, nargs=3, default=None,
                    metavar=("SHARE", "LOW", "HIGH"), help="TrainingConfig.vergence_start")
+    p.add_argument("--vergence-kick", type=float, nargs=2, default=None,
+                   metavar=("SHARE", "AMPLITUDE"), help="TrainingConfig.vergence_kick")
     p.add_argument("--save-agents", action="store_true",
                    help="also save the agent at every reading (OUT/agents/TAG-FRAME.npz)")
     p.add_argument("--out", type=Path, default=Path("runs/diagnose_head"))
@@ -78,7 +80,8 @@ def main(argv: list[str] | None = None) -> int:
     cfg = TrainingConfig(frames=a.frames, n_checkpoints=1, progress_every=0,
                          eval_seed=a.eval_seed, eval_draws=a.eval_draws,
                          vergence_start=None if a.vergence_start is None
-                         else tuple(a.vergence_start))
+                         else tuple(a.vergence_start),
+                         vergence_kick=None if a.vergence_kick is None else tuple(a.vergence_kick))
     chooser = SaccadeChooser(a.saccades, np.random.default_rng([a.seed, 1]), rig=rig)
     trainer = Trainer(rig, agent, cfg, saccades=chooser, log=None)
     nacs = agent.policy.nac
@@ -93,6 +96,7 @@ def main(argv: list[str] | None = None) -> int:
         + ([f"wide{a.wide_scale}"] if a.wide_scale else [])
         + ([f"avg{a.greedy_average:g}"] if a.greedy_average is not None else [])
         + (["vstart" + "-".join(f"{x:g}" for x in a.vergence_start)] if a.vergence_start else [])
+        + (["kick" + "-".join(f"{x:g}" for x in a.vergence_kick)] if a.vergence_kick else [])
     )
     a.out.mkdir(parents=True, exist_ok=True)
     rows = []

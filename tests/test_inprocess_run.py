@@ -64,13 +64,14 @@ def test_an_in_process_run_trains_exactly_like_the_driver(tmp_path):
                       TrainingConfig(frames=60, n_checkpoints=2, eval_conditions=None,
                                      progress_every=0),
                       saccades=SaccadeChooser("lbaim", np.random.default_rng([2, 1]), rig=rig),
-                      log=None)
+                      seed=2, log=None, eval_rig=make_rig("head", seed=2))
     plain = {str(cp.frame): cp.rmse for cp in trainer.run()}
     assert summary["rmse_curve"] == plain
     assert json.loads((tmp_path / "r" / "summary.json").read_text())["rmse_curve"] == plain
     rows = (tmp_path / "r" / "fixations.csv").read_text().splitlines()
-    # fixations at frames 10, 20 (after a saccade), then the checkpoint at 30, then 40, 50
-    assert [int(r.split(",")[0]) for r in rows[1:]] == [10, 20, 40, 50]
+    # fixations after a saccade at frames 10-50 (the checkpoint at 30 is tested on a rig of
+    # its own, so the training rig's saccade there is kept)
+    assert [int(r.split(",")[0]) for r in rows[1:]] == [10, 20, 30, 40, 50]
     for r in rows[1:]:
         d, sacc, final = (float(x) for x in r.split(",")[1:4])
         assert all(map(math.isfinite, (d, sacc, final)))

@@ -395,7 +395,7 @@ def test_make_rig_one_surface_test_only_for_pairs():
 def test_bench_learning_pairs_planes_sets_the_clutter_of_the_generated_pairs(tmp_path,
                                                                           monkeypatch):
     """``--pairs-planes 0`` leaves only the background (one disparity in every pixel), for the
-    training rig and the one-surface test rig alike."""
+    training rig, its evaluation rig and the one-surface test rig alike."""
     import aec_nodes.rigs as rigs
     from aec_nodes.rigs import pairs_rig_kwargs
     from sim_head.pairs_dataset import TsukubaLikePairs
@@ -416,7 +416,7 @@ def test_bench_learning_pairs_planes_sets_the_clutter_of_the_generated_pairs(tmp
     main(["--env", "pairs", "--pairs-planes", "0", "--frames", "10", "--checkpoints", "1",
           "--eval-conditions", "2", "--final-eval-conditions", "2", "--progress-every", "0",
           "--out", str(tmp_path)])
-    assert made == [0, 0]
+    assert made == [0, 0, 0]
     assert list(tmp_path.glob("learning_curve_pairs_random_zscore_planes0_seed0.csv"))
     with pytest.raises(SystemExit):  # argparse error: the option is for the pairs only
         main(["--env", "head", "--pairs-planes", "2"])
@@ -446,3 +446,59 @@ def test_vergence_start_sets_the_heads_vergence_after_a_share_of_the_saccades():
     with pytest.raises(ValueError, match="head rig"):
         Trainer(make_rig("synthetic", seed=0), AecAgent(seed=0),
                 TrainingConfig(frames=20, vergence_start=(0.5, 0.0, 10.0)), log=None)
+
+
+def test_with_an_eval_rig_checkpoints_leave_training_untouched():
+    """Tests on a second rig: the learned weights and the training errors are those of a run
+    tested only at the end, as in the graph (checkpoints tested offline). Tested on the
+    training rig instead, each checkpoint gives it a new scene, and the run changes."""
+    def run(n_checkpoints, separate):
+        cfg = TrainingConfig(frames=60, frames_per_fixation=10, fixations_per_scene=3,
+                             n_checkpoints=n_checkpoints, eval_conditions=None, progress_every=0)
+        trainer = Trainer(_rig(), AecAgent(SMALL, seed=0), cfg, log=None,
+                          eval_rig=_rig() if separate else None)
+        trainer.run()
+        return trainer.agent.policy.nac.theta_.copy(), trainer.fixation_errors_
+
+    theta_1, errors_1 = run(1, True)
+    theta_3, errors_3 = run(3, True)
+    np.testing.assert_array_equal(theta_1, theta_3)
+    assert errors_1 == errors_3
+    theta_shared, errors_shared = run(3, False)
+    assert errors_shared != errors_1
+
+
+def test_vergence_kick_moves_the_vergence_after_a_share_of_the_saccades():
+    """After about ``share`` of the saccades the vergence changes by up to +-amplitude, both
+    ways; within a fixation and at scene changes nothing is added."""
+    def errors_after_saccades(kick):
+        rig = _rig()
+        after, moved = [], [False]
+        saccade, delta = rig.saccade_to_pixel, rig.apply_vergence_delta
+
+        def saccade_to_pixel(u, v):
+            saccade(u, v)
+            moved[0] = True
+            after.append([rig.vergence_error(), None])
+
+        def apply_vergence_delta(d):
+            if moved[0]:  # the first change after a saccade: the kick (if any) or an action
+                after[-1][1] = d
+                moved[0] = False
+            delta(d)
+
+        rig.saccade_to_pixel, rig.apply_vergence_delta = saccade_to_pixel, apply_vergence_delta
+        cfg = TrainingConfig(frames=400, fixations_per_scene=40, n_checkpoints=1,
+                             progress_every=0, vergence_kick=kick)
+        Trainer(rig, AecAgent(SMALL, seed=0), cfg, seed=3, log=None).run()
+        return [d for _, d in after]
+
+    actions = set(_rig().vergence_actions)
+    plain = errors_after_saccades(None)
+    assert set(plain) <= actions  # only the policy's own actions
+    kicked = errors_after_saccades((0.5, 20.0))
+    extra = [d for d in kicked if d not in actions]
+    assert 0.25 * len(kicked) < len(extra) < 0.75 * len(kicked)
+    assert min(extra) < -5 and max(extra) > 5 and max(abs(d) for d in extra) <= 20
+    with pytest.raises(ValueError, match="vergence_kick"):
+        TrainingConfig(vergence_kick=(0.5, 0.0))
