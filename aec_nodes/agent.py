@@ -42,6 +42,11 @@ class AgentConfig:
     scaling : feature scaling of the pooled responses, "zscore" | "l2" | "none" (see
         :mod:`aec_nodes.features` and docs/deviations.md).
     scaler_rate, scaler_clip, scaler_cap : the running z-score's time constant, clip, norm cap.
+    scaler_per_scale : cap each scale's block of scaled features at ``scaler_cap / sqrt(k)``
+        (k scales) instead of the whole vector at ``scaler_cap``. At large vergence errors the
+        coarse scale's responses move furthest from their running mean, and under the one cap
+        its block, which no longer carries the error's sign, outweighs the wide scale's, which
+        does; per scale, each gets the same share.
     scaler_freeze_after : stop updating the running z-score once the encoder has learned from
         this many frames (0 = never: the statistics follow the inputs throughout). Once vergence
         works the inputs' statistics collapse around zero disparity, and a drifting scaler
@@ -77,6 +82,7 @@ class AgentConfig:
     scaler_clip: float = 5.0
     scaler_cap: float = 1.0
     scaler_freeze_after: int = 0
+    scaler_per_scale: bool = False
     reward: str = "error"
     wide_scale: int = 12
     wide_in_reward: bool = True
@@ -147,6 +153,7 @@ class AgentConfig:
         d = json.loads(text)
         d.setdefault("wide_scale", 0)  # files from before the option had the paper's scales
         d.setdefault("wide_rate_gain", 1.0)  # and before the gain, the wide scale learned at 1
+        d.setdefault("scaler_per_scale", False)
         g = dict(d["gassom"])
         g["map_shape"] = tuple(g["map_shape"])
         return cls(gassom=GassomConfig(**g), nac=NacConfig(**d["nac"]),
@@ -217,6 +224,7 @@ class AecEncoder:
         self.scaler = RunningScaler(
             config.nac.n_features, config.scaling, rate=config.scaler_rate,
             clip=config.scaler_clip, cap=config.scaler_cap,
+            blocks=len(config.scale_names) if config.scaler_per_scale else 1,
         )
         self.n_frames_ = 0
 

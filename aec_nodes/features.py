@@ -28,6 +28,9 @@ class RunningScaler:
         the initial value.
     clip : z-scores are clipped to +-clip.
     cap : after dividing by sqrt(n_features), vectors longer than ``cap`` are shrunk to it.
+    blocks : 1, or the number of equal consecutive blocks (one per scale) that are each shrunk
+        to at most ``cap / sqrt(blocks)`` instead, so that no scale's block outweighs the
+        others in the policy's input (the whole vector then stays within ``cap`` too).
 
     Attributes
     ----------
@@ -43,6 +46,7 @@ class RunningScaler:
         rate: float = 1e-3,
         clip: float = 5.0,
         cap: float = 1.0,
+        blocks: int = 1,
     ) -> None:
         if mode not in SCALINGS:
             raise ValueError(f"expected mode in {SCALINGS}, got {mode!r}")
@@ -53,6 +57,10 @@ class RunningScaler:
         self.rate = float(rate)
         self.clip = float(clip)
         self.cap = float(cap)
+        if not (isinstance(blocks, int) and blocks >= 1 and self.n_features % blocks == 0):
+            raise ValueError(f"expected blocks to be an int >= 1 dividing {self.n_features}, "
+                             f"got {blocks!r}")
+        self.blocks = blocks
         self.mean_ = np.zeros(self.n_features)
         self.var_ = np.zeros(self.n_features)
         self.count_ = 0
@@ -84,6 +92,12 @@ class RunningScaler:
             return (f / n if n > 0 else f).astype(np.float32)
         z = (f - self.mean_) / np.sqrt(self.var_ + 1e-12)
         z = np.clip(z, -self.clip, self.clip) / np.sqrt(self.n_features)
+        if self.blocks > 1:
+            per_block = z.reshape(self.blocks, -1)
+            norms = np.linalg.norm(per_block, axis=1, keepdims=True)
+            limit = self.cap / np.sqrt(self.blocks)
+            per_block *= np.minimum(1.0, limit / np.maximum(norms, 1e-300))
+            return z.astype(np.float32)
         n = np.linalg.norm(z)
         if n > self.cap:
             z *= self.cap / n

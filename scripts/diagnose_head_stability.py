@@ -60,6 +60,8 @@ def main(argv: list[str] | None = None) -> int:
                    metavar=("SHARE", "LOW", "HIGH"), help="TrainingConfig.vergence_start")
     p.add_argument("--vergence-kick", type=float, nargs=2, default=None,
                    metavar=("SHARE", "AMPLITUDE"), help="TrainingConfig.vergence_kick")
+    p.add_argument("--scaler-per-scale", action="store_true",
+                   help="AgentConfig.scaler_per_scale: cap each scale's features separately")
     p.add_argument("--save-agents", action="store_true",
                    help="also save the agent at every reading (OUT/agents/TAG-FRAME.npz)")
     p.add_argument("--out", type=Path, default=Path("runs/diagnose_head"))
@@ -76,7 +78,8 @@ def main(argv: list[str] | None = None) -> int:
     nac = NacConfig(**{k: v for k, v in (("discount", a.discount), ("actor_rate", a.actor_rate),
                                          ("greedy_average", a.greedy_average)) if v is not None})
     agent = AecAgent(AgentConfig.with_policy(nac, scaler_freeze_after=a.scaler_freeze_after,
-                                             wide_scale=a.wide_scale), seed=a.seed)
+                                             wide_scale=a.wide_scale,
+                                             scaler_per_scale=a.scaler_per_scale), seed=a.seed)
     cfg = TrainingConfig(frames=a.frames, n_checkpoints=1, progress_every=0,
                          eval_seed=a.eval_seed, eval_draws=a.eval_draws,
                          vergence_start=None if a.vergence_start is None
@@ -96,6 +99,7 @@ def main(argv: list[str] | None = None) -> int:
         + ([f"wide{a.wide_scale}"] if a.wide_scale else [])
         + ([f"avg{a.greedy_average:g}"] if a.greedy_average is not None else [])
         + (["vstart" + "-".join(f"{x:g}" for x in a.vergence_start)] if a.vergence_start else [])
+        + (["perscale"] if a.scaler_per_scale else [])
         + (["kick" + "-".join(f"{x:g}" for x in a.vergence_kick)] if a.vergence_kick else [])
     )
     a.out.mkdir(parents=True, exist_ok=True)

@@ -37,6 +37,33 @@ def test_scaler_learns_until_freeze_after_frames_then_stops():
         AgentConfig(**SMALL, scaler_freeze_after=-1)
 
 
+def test_per_scale_cap_gives_each_scale_the_same_share_of_a_long_vector():
+    """``blocks=k``: a block far from its running mean (the coarse scale at a large vergence
+    error) is shrunk to cap / sqrt(k); a quiet block keeps its size; with blocks=1 the one
+    cap shrinks both alike, so the loud block keeps its lead."""
+    from aec_nodes.features import RunningScaler
+
+    def scaled(blocks):
+        sc = RunningScaler(8, blocks=blocks, clip=100.0)
+        rng = np.random.default_rng(0)
+        for _ in range(2000):
+            sc.update(rng.standard_normal(8))
+        f = np.array([40.0, 40, 40, 40, 0.5, 0.5, 0.5, 0.5])  # loud first block, quiet second
+        return sc.transform(f).astype(np.float64)
+
+    one, two = scaled(1), scaled(2)
+    assert np.linalg.norm(one) == pytest.approx(1.0, rel=1e-5)
+    assert np.linalg.norm(one[:4]) > 20 * np.linalg.norm(one[4:])
+    assert np.linalg.norm(two[:4]) == pytest.approx(1 / np.sqrt(2), rel=1e-5)
+    quiet = np.linalg.norm(two[4:])
+    assert 0.05 < quiet < 1 / np.sqrt(2)  # not blown up to the cap, only kept
+    assert np.linalg.norm(two[4:]) > 10 * np.linalg.norm(one[4:])
+    with pytest.raises(ValueError, match="blocks"):
+        RunningScaler(8, blocks=3)
+    agent = AecAgent(AgentConfig(scaler_per_scale=True), seed=0)
+    assert agent.encoder.scaler.blocks == 4
+
+
 class _Still:
     def step(self, left, right, *, new_fixation, learn=True, greedy=False):
         return 5, None  # the "0" action: errors stay the initial ones
