@@ -288,3 +288,19 @@ def test_recorder_bag_of_the_head_node_holds_tf_matching_its_joint_states(ros_do
         poses[frame] = HeadPose(dofs["eyes_tilt"], dofs["eyes_version"], dofs["eyes_vergence"])
     assert len(set(poses.values())) >= 2, "the head never moved"
     _check_bag_tf(bag, poses)
+
+
+def test_head_tf_messages_carry_the_records(model) -> None:
+    """What the head publishes on /tf where tf2_msgs exists: one TransformStamped per record."""
+    pytest.importorskip("rclpy")
+    from builtin_interfaces.msg import Time
+
+    from sim_head.head_tf import transform_msgs
+
+    records = model.transforms(urdf_joint_positions(POSES[1])) + model.static_transforms()
+    msgs = transform_msgs(records, Time(sec=3, nanosec=40_000_000))
+    assert [(m.header.frame_id, m.child_frame_id) for m in msgs] == [(r.parent, r.child) for r in records]
+    for m, r in zip(msgs, records):
+        t, q = m.transform.translation, m.transform.rotation
+        assert (t.x, t.y, t.z) == r.translation and (q.x, q.y, q.z, q.w) == r.rotation
+        assert (m.header.stamp.sec, m.header.stamp.nanosec) == (3, 40_000_000)
