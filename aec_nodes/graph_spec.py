@@ -7,6 +7,7 @@ file format is described in the launcher's docstring.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import os
 import re
 from collections.abc import Mapping, Sequence
@@ -17,6 +18,7 @@ from typing import Any
 import yaml
 
 from aec_nodes.checkpoints import newest_checkpoint
+from aec_wire.topics import check_namespace
 
 __all__ = [
     "GraphError",
@@ -25,6 +27,7 @@ __all__ = [
     "apply_initial_state",
     "apply_overrides",
     "graph_document",
+    "in_namespace",
     "load_graph",
     "ros_params_document",
 ]
@@ -47,10 +50,12 @@ class NodeSpec:
 
 @dataclass(frozen=True)
 class GraphSpec:
-    """A whole graph: its name and its nodes in start order."""
+    """A whole graph: its name, its nodes in start order and the ROS namespace they all run
+    in (``/``: the root, where the topics are ``/head/...``; ``/a``: ``/a/head/...``)."""
 
     name: str
     nodes: tuple[NodeSpec, ...]
+    namespace: str = "/"
 
     def node(self, name: str) -> NodeSpec:
         """Return the node called ``name`` or raise GraphError naming the known nodes."""
@@ -65,8 +70,18 @@ class GraphSpec:
         return tuple(spec.name for spec in self.nodes)
 
 
+def _node_key(key: str) -> str:
+    """The node name a params-file section is for: ``node``, ``/node`` or ``/**/node`` (the
+    wildcard form, which matches the node in any namespace, as ros2 launch needs)."""
+    for prefix in ("/**/", "/"):
+        if key.startswith(prefix):
+            return key[len(prefix):]
+    return key
+
+
 def _read_params_file(path: Path) -> dict[str, dict[str, Any]]:
-    """``{node: {param: value}}`` of a ROS 2 params file (``node: {ros__parameters: ...}``)."""
+    """``{node: {param: value}}`` of a ROS 2 params file (``node: {ros__parameters: ...}``,
+    the key also ``/**/node``)."""
     if not path.is_file():
         raise GraphError(f"params_file {path} does not exist")
     with path.open() as fh:
@@ -78,7 +93,7 @@ def _read_params_file(path: Path) -> dict[str, dict[str, Any]]:
         ):
             msg = f"{path}: expected '{node}: {{ros__parameters: {{...}}}}', got {section!r}"
             raise GraphError(msg)
-        out[str(node)] = dict(section["ros__parameters"])
+        out[_node_key(str(node))] = dict(section["ros__parameters"])
     return out
 
 
@@ -114,7 +129,17 @@ def _parse_graph(doc: Any, source: str) -> GraphSpec:
         )
     if not nodes:
         raise GraphError(f"{source}: expected at least one node, got none")
-    return GraphSpec(name=str(doc.get("graph", Path(source).stem)), nodes=tuple(nodes))
+    graph = GraphSpec(name=str(doc.get("graph", Path(source).stem)), nodes=tuple(nodes))
+    return in_namespace(graph, doc.get("namespace") or "/", source=source)
+
+
+def in_namespace(graph: GraphSpec, namespace: str, *, source: str = "--namespace") -> GraphSpec:
+    """``graph`` with all its nodes in ``namespace`` (absolute: ``/``, ``/robot1``)."""
+    try:
+        check_namespace(namespace)
+    except ValueError as err:
+        raise GraphError(f"{source}: {err}") from None
+    return dataclasses.replace(graph, namespace=namespace)
 
 
 def load_graph(path: str | os.PathLike[str]) -> GraphSpec:
@@ -130,18 +155,16 @@ def apply_overrides(graph: GraphSpec, overrides: Sequence[str]) -> GraphSpec:
     """Return a copy of ``graph`` with ``node.param=value`` overrides (value parsed as YAML)."""
     nodes = {spec.name: copy.deepcopy(spec.params) for spec in graph.nodes}
     for item in overrides:
-        match = re.fullmatch(r"([A-Za-z_][\w]*)\.([A-Za-z_][\w.]*)=(.*)", item)
+        # parameter names may hold dots and slashes: qos_overrides./head/command.publisher.depth
+        match = re.fullmatch(r"([A-Za-z_][\w]*)\.([A-Za-z_][\w./]*)=(.*)", item)
         if match is None:
             raise GraphError(f"expected --set node.param=value, got {item!r}")
         node, param, raw = match.groups()
         graph.node(node)  # raises with the known names
         nodes[node][param] = yaml.safe_load(raw) if raw != "" else ""
-    return GraphSpec(
-        graph.name,
-        tuple(
-            NodeSpec(s.name, s.module, s.cls, nodes[s.name], s.composable) for s in graph.nodes
-        ),
-    )
+    return dataclasses.replace(graph, nodes=tuple(
+        NodeSpec(s.name, s.module, s.cls, nodes[s.name], s.composable) for s in graph.nodes
+    ))  # fmt: skip
 
 
 def apply_initial_state(graph: GraphSpec, state_dir: str | os.PathLike[str]) -> GraphSpec:
@@ -164,11 +187,16 @@ def apply_initial_state(graph: GraphSpec, state_dir: str | os.PathLike[str]) -> 
     return apply_overrides(graph, overrides)
 
 
-def ros_params_document(nodes: Sequence[NodeSpec]) -> dict[str, Any]:
-    """The ROS 2 ``--params-file`` document for ``nodes``; sim time unless a node's params set
-    ``use_sim_time`` (the training graph's: only the recorder reads a clock)."""
+def ros_params_document(nodes: Sequence[NodeSpec], namespace: str = "/") -> dict[str, Any]:
+    """The ROS 2 ``--params-file`` document for ``nodes`` in ``namespace``; sim time unless a
+    node's params set ``use_sim_time`` (the training graph's: only the recorder reads a clock).
+
+    Sections are keyed by the node name in the root namespace and by the fully qualified name
+    (``/a/encoder``) in another: a bare ``encoder`` section only matches ``/encoder``."""
+    prefix = "" if check_namespace(namespace) == "/" else namespace + "/"
     return {
-        spec.name: {"ros__parameters": {"use_sim_time": True, **spec.params}} for spec in nodes
+        prefix + spec.name: {"ros__parameters": {"use_sim_time": True, **spec.params}}
+        for spec in nodes
     }
 
 
@@ -177,6 +205,7 @@ def graph_document(graph: GraphSpec, nodes: Sequence[NodeSpec] | None = None) ->
     nodes = graph.nodes if nodes is None else nodes
     return {
         "graph": graph.name,
+        **({"namespace": graph.namespace} if graph.namespace != "/" else {}),
         "nodes": {
             s.name: {"module": s.module, "class": s.cls, "params": s.params,
                      "composable": s.composable}

@@ -3,9 +3,21 @@ that imports rclpy)."""
 
 from __future__ import annotations
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+import copy
+from typing import TYPE_CHECKING, Any
 
-__all__ = ["CLOCK_QOS", "COMMAND_QOS", "FRAME_QOS", "LATCHED_QOS", "TF_QOS"]
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos_overriding_options import QoSOverridingOptions
+
+if TYPE_CHECKING:
+    from rclpy.node import Node
+    from rclpy.publisher import Publisher
+    from rclpy.subscription import Subscription
+
+__all__ = [
+    "CLOCK_QOS", "COMMAND_QOS", "FRAME_QOS", "LATCHED_QOS", "OVERRIDABLE", "TF_QOS",
+    "make_publisher", "make_subscription",
+]
 
 
 def _reliable(depth: int, durability: DurabilityPolicy = DurabilityPolicy.VOLATILE) -> QoSProfile:
@@ -31,3 +43,31 @@ CLOCK_QOS = _reliable(10)
 LATCHED_QOS = _reliable(1, DurabilityPolicy.TRANSIENT_LOCAL)
 # /tf: tf2's TransformBroadcaster profile (reliable, keep-last 100), which tf2 listeners expect.
 TF_QOS = _reliable(100)
+
+# The graph's publishers and subscriptions declare read-only parameters
+# ``qos_overrides.<resolved topic>.<publisher|subscription>.<policy>`` for history, depth and
+# reliability, so a user changes a profile at start-up without code
+# (``-p qos_overrides./head/left/image_raw.subscription.depth:=1``), as with rclcpp nodes.
+OVERRIDABLE = QoSOverridingOptions.with_default_policies()
+
+
+def make_publisher(
+    node: Node, msg_type: Any, topic: str, qos: QoSProfile, **kwargs: Any
+) -> Publisher:
+    """``node.create_publisher`` with QoS overrides by parameter (:data:`OVERRIDABLE`).
+
+    rclpy writes the overrides into the profile it is given, so it gets a copy: a shared
+    profile such as :data:`FRAME_QOS` would otherwise carry one topic's override to every
+    later publisher and subscription of the process (all the nodes of a composed graph).
+    """
+    return node.create_publisher(msg_type, topic, copy.copy(qos),
+                                 qos_overriding_options=OVERRIDABLE, **kwargs)  # fmt: skip
+
+
+def make_subscription(
+    node: Node, msg_type: Any, topic: str, callback: Any, qos: QoSProfile, **kwargs: Any
+) -> Subscription:
+    """``node.create_subscription`` with QoS overrides by parameter, on a copy of ``qos``
+    (see :func:`make_publisher`)."""
+    return node.create_subscription(msg_type, topic, callback, copy.copy(qos),
+                                    qos_overriding_options=OVERRIDABLE, **kwargs)  # fmt: skip

@@ -11,6 +11,7 @@ start on the frame while the head finishes it.
 
 from __future__ import annotations
 
+import functools
 import time
 from typing import Any
 
@@ -22,7 +23,7 @@ from std_msgs.msg import Header
 
 from aec_wire import topics
 from aec_wire.messages import camera_info_msg, frame_stamp, image_cdr, joint_state_msg
-from aec_wire.qos import CLOCK_QOS, FRAME_QOS, LATCHED_QOS
+from aec_wire.qos import CLOCK_QOS, FRAME_QOS, LATCHED_QOS, make_publisher
 from sim_head.head import HeadSimulator
 from sim_head.kinematics import JOINT_NAMES, urdf_joint_positions
 
@@ -46,7 +47,7 @@ class FrameOutput:
     def __init__(self, node: Node, sim: HeadSimulator, *, publish_depth: bool) -> None:
         self._sim = sim
         self._publish_depth = publish_depth
-        pub = node.create_publisher
+        pub = functools.partial(make_publisher, node)
         self._clock_pub = pub(ClockMsg, topics.CLOCK, CLOCK_QOS)
         self._image_pubs = {eye: pub(Image, topics.image_raw(eye), FRAME_QOS) for eye in EYE_FRAMES}
         self._info_pubs = {eye: pub(CameraInfo, topics.camera_info(eye), FRAME_QOS)

@@ -64,7 +64,7 @@ from aec_wire.messages import (
 )
 from aec_wire.params import declare_config
 from aec_wire.params import parameters_help as params_help
-from aec_wire.qos import COMMAND_QOS
+from aec_wire.qos import COMMAND_QOS, make_subscription
 from aec_wire.spin import init_stoppable, spin_events
 from sim_head.head import HeadConfig, HeadSimulator
 from sim_head.head_frames import POSE_FIELDS, FrameOutput
@@ -110,9 +110,10 @@ class HeadNode(Node):
         urdf = urdf_path()
         # robot_state_publisher's job; left to it when it runs (publish_tf false)
         self._robot = RobotModelOutput(self, urdf.read_text()) if cfg.publish_tf else None
-        self._command_sub = self.create_subscription(
-            JointState, topics.HEAD_COMMAND, self._on_command, COMMAND_QOS, raw=True
+        self._command_sub = make_subscription(
+            self, JointState, topics.HEAD_COMMAND, self._on_command, COMMAND_QOS, raw=True
         )
+        self._command_topic = self._command_sub.topic_name  # resolved: for the log lines
         self.create_service(Trigger, topics.RANDOMIZE_SCENE, self._on_randomize_scene)
 
         self._frame = -1  # index of the last published frame; -1 before frame 0
@@ -191,12 +192,16 @@ class HeadNode(Node):
     def _awaited_missing(self) -> list[str]:
         """Topics of ``start_after_topics`` that ``start_after_node`` (if set) does not
         subscribe to yet."""
-        name = self.config.start_after_node
-        if not name:
+        awaited = self.config.start_after_node
+        if not awaited:
             return []
+        namespace, _, name = awaited.rpartition("/") if awaited.startswith("/") else (
+            self.get_namespace(), "", awaited)  # fmt: skip
+        namespace = namespace or "/"
         return [
             topic for topic in self.config.start_after_topics
-            if not any(i.node_name == name for i in self.get_subscriptions_info_by_topic(topic))
+            if not any(i.node_name == name and i.node_namespace == namespace
+                       for i in self.get_subscriptions_info_by_topic(topic))
         ]  # fmt: skip
 
     def _check_stall(self) -> None:
@@ -213,16 +218,16 @@ class HeadNode(Node):
                 state = f"not yet on {missing_topics}" if missing_topics else "subscribed"
                 node = f" and node {awaited!r} on {list(self.config.start_after_topics)} ({state})"
             self.get_logger().warning(
-                f"lock-step not started after {waited:.1f} s: waiting for a /head/command "
+                f"lock-step not started after {waited:.1f} s: waiting for a {self._command_topic} "
                 f"publisher ({commanders} connected) and a subscriber of the eyes or "
-                f"/head/joint_states{node} before publishing frame 0"
+                f"{topics.resolve_for(self, topics.JOINT_STATES)}{node} before publishing frame 0"
             )
             self._out.sent_at = time.monotonic()
             return
         stamp = frame_stamp(self._frame)
         self.get_logger().warning(
             f"lock-step stalled {waited:.1f} s at frame {self._frame} "
-            f"(t={stamp.sec}.{stamp.nanosec:09d}): no /head/command stamped with it for "
+            f"(t={stamp.sec}.{stamp.nanosec:09d}): no {self._command_topic} stamped with it for "
             f"{missing} yet ({commanders} command publisher(s) connected); "
             f"re-publishing frame {self._frame} unchanged"
             + (" (a saccade scheduler with hold_every_frame false answers the gaze only on each "
@@ -240,11 +245,11 @@ class HeadNode(Node):
             # Only lock-step reads the stamp; in real time the latest command wins.
             frame = stamp_to_frame(msg.header.stamp) if lockstep else self._frame
         except (JointCommandError, MessageFormatError) as err:
-            self.get_logger().warning(f"dropped /head/command: {err}")
+            self.get_logger().warning(f"dropped {self._command_topic}: {err}")
             return
         reason = LockStep.drop_reason(frame, self._frame) if lockstep else None
         if reason is not None:
-            self.get_logger().warning(f"dropped /head/command {reason}")
+            self.get_logger().warning(f"dropped {self._command_topic} {reason}")
             return
         self._targets.update(targets)
         if lockstep and self._lockstep.answer(self._frame, targets):

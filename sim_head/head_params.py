@@ -4,6 +4,7 @@ node's read-only ROS parameters, checked with or without ROS."""
 from __future__ import annotations
 
 import dataclasses
+import re
 
 from aec_wire import topics
 from aec_wire.params import check_config, param
@@ -54,14 +55,16 @@ class HeadNodeConfig:
     )
     start_after_node: str = param(
         "",
-        "lock-step: frame 0 also waits until the node of this name subscribes to every topic of "
-        "start_after_topics ('recorder': the bag then holds every frame from 0; '' = no wait)",
+        "lock-step: frame 0 also waits until the node of this name (in the head's namespace, or "
+        "a fully qualified /ns/name) subscribes to every topic of start_after_topics "
+        "('recorder': the bag then holds every frame from 0; '' = no wait)",
     )
     start_after_topics: tuple[str, ...] = param(
         (topics.image_raw("left"), topics.HEAD_COMMAND),
-        "lock-step, with start_after_node: the topics it must subscribe to before frame 0 (a "
-        "recorder subscribes to /head/command only once a commander publishes it, so waiting "
-        "for that keeps the first frames' commands in the bag)",
+        "lock-step, with start_after_node: the topics it must subscribe to before frame 0, "
+        "relative ones in the head's namespace (a recorder subscribes to head/command only "
+        "once a commander publishes it, so waiting for that keeps the first frames' commands "
+        "in the bag)",
     )
     publish_depth: bool = param(
         False, "also publish /head/{left,right}/depth (32FC1, metres; ground truth)"
@@ -100,8 +103,16 @@ class HeadNodeConfig:
             raise ValueError(msg)
         object.__setattr__(self, "lockstep_joints", joints)
         names = tuple(self.start_after_topics)
-        if not all(isinstance(t, str) and t.startswith("/") for t in names):
-            msg = ("The 'start_after_topics' parameter must list absolute topic names. "
-                   f"Got {list(names)}.")
+        try:
+            for name in names:
+                topics.resolve(name)
+        except ValueError:
+            msg = ("The 'start_after_topics' parameter must list ROS topic names "
+                   f"(e.g. head/command). Got {list(names)}.")
+            raise ValueError(msg) from None
+        node = self.start_after_node
+        if node and not re.fullmatch(r"(/[A-Za-z_]\w*)*/?[A-Za-z_]\w*", node):
+            msg = ("The 'start_after_node' parameter must be a node name or a fully qualified "
+                   f"/namespace/name. Got {node!r}.")
             raise ValueError(msg)
         object.__setattr__(self, "start_after_topics", names)

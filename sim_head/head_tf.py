@@ -24,7 +24,7 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from aec_wire import topics
-from aec_wire.qos import LATCHED_QOS, TF_QOS
+from aec_wire.qos import LATCHED_QOS, TF_QOS, make_publisher
 from sim_head.urdf_model import Transform, UrdfModel
 
 try:  # a ROS install's message package; no wheel of it exists
@@ -61,13 +61,13 @@ class RobotModelOutput:
 
     def __init__(self, node: Node, urdf: str) -> None:
         self.model = UrdfModel(urdf)
-        self._description_pub = node.create_publisher(String, topics.ROBOT_DESCRIPTION, LATCHED_QOS)
+        self._description_pub = make_publisher(node, String, topics.ROBOT_DESCRIPTION, LATCHED_QOS)
         self._description_pub.publish(String(data=urdf))
         self._tf_pub = None
         if TF_AVAILABLE:
-            self._static_pub = node.create_publisher(TFMessage, topics.TF_STATIC, LATCHED_QOS)
+            self._static_pub = make_publisher(node, TFMessage, topics.TF_STATIC, LATCHED_QOS)
             self._static_pub.publish(TFMessage(transforms=transform_msgs(self.model.static_transforms(), Time())))
-            self._tf_pub = node.create_publisher(TFMessage, topics.TF, TF_QOS)
+            self._tf_pub = make_publisher(node, TFMessage, topics.TF, TF_QOS)
 
     def publish(self, stamp: Time, positions: Mapping[str, float]) -> None:
         """``/tf`` of the moving joints at ``positions`` (URDF joint names, rad), while

@@ -44,7 +44,8 @@ def children(tag: str) -> list[int]:
 class GraphRun:
     """One launcher process on a graph written to ``tmp``; ``tag`` finds its children."""
 
-    def __init__(self, tmp: Path, seed: int = 0, *extra: str, composed: bool = False) -> None:
+    def __init__(self, tmp: Path, seed: int = 0, *extra: str, composed: bool = False,
+                 namespace: str | None = None) -> None:
         self.tmp = tmp
         self.bag = tmp / "bag"
         self.ckpt = tmp / "ckpt"
@@ -66,7 +67,8 @@ class GraphRun:
         self.log = (tmp / "launch.log").open("w")
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "aec_nodes.tools.launch", str(path)]
-            + (["--composed"] if composed else []),
+            + (["--composed"] if composed else [])
+            + (["--namespace", namespace] if namespace else []),
             stdout=self.log, stderr=subprocess.STDOUT, cwd=ROOT,
         )  # fmt: skip
 

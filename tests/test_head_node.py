@@ -435,12 +435,15 @@ def test_out_of_range_parameters_are_refused_by_their_descriptors(ros_domain_id,
 
 def test_config_built_without_ros_applies_the_same_rules():
     HeadNodeConfig(mode="realtime", lockstep_joints=())  # nothing awaited in real time: fine
+    # relative names resolve in the head's namespace; a node may be named fully qualified
+    HeadNodeConfig(start_after_topics=("head/command", "/clock"), start_after_node="/a/recorder")
     for bad, reason in [
         ({"renderer": "vulkan"}, "'renderer' parameter must be one of"),
         ({"seed": -3}, "'seed' parameter must be in [0, inf]"),
         ({"stall_timeout": 1e4}, "'stall_timeout' parameter must be in [0.05, 3600.0]"),
         ({"lockstep_joints": ()}, "at least one joint in lockstep mode"),
-        ({"start_after_topics": ("head/command",)}, "absolute topic names"),
+        ({"start_after_topics": ("head//command",)}, "must list ROS topic names"),
+        ({"start_after_node": "rec order"}, "'start_after_node' parameter must be a node name"),
         ({"lockstep_joints": ("eyes_tilt", "eyes_version"), "frames_per_fixation": 10},
          "a joint besides the gaze joints"),
     ]:

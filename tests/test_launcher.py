@@ -17,6 +17,7 @@ from aec_nodes.graph_spec import (
     GraphError,
     apply_initial_state,
     apply_overrides,
+    in_namespace,
     load_graph,
     ros_params_document,
 )
@@ -128,6 +129,35 @@ def test_params_document_enables_sim_time_for_every_node(tmp_path: Path) -> None
     }
 
 
+def test_a_namespace_comes_from_the_graph_file_or_the_command_line(tmp_path: Path) -> None:
+    path = tmp_path / "g.yaml"
+    path.write_text(yaml.safe_dump({"graph": "t", "namespace": "/r1", "nodes": {"a": {"module": "m"}}}))
+    graph = load_graph(path)
+    assert graph.namespace == "/r1"
+    assert in_namespace(graph, "/r2/x").namespace == "/r2/x"
+    assert apply_overrides(graph, ["a.k=1"]).namespace == "/r1"  # overrides keep it
+    assert load_graph(_write_graph(tmp_path, {"a": {"module": "m"}})).namespace == "/"
+    for bad in ("r1", "/r1/", "/1r"):
+        with pytest.raises(GraphError, match="expected an absolute ROS namespace"):
+            in_namespace(graph, bad)
+
+
+def test_params_document_keys_nodes_by_their_full_name_in_a_namespace(tmp_path: Path) -> None:
+    """A bare ``a:`` section matches only /a (rcl), so a namespaced graph needs /r1/a."""
+    graph = load_graph(_write_graph(tmp_path, {"a": {"module": "m", "params": {"k": 3}}}))
+    assert list(ros_params_document(graph.nodes, "/r1")) == ["/r1/a"]
+
+
+def test_params_file_sections_may_use_the_any_namespace_wildcard(tmp_path: Path) -> None:
+    (tmp_path / "p.yaml").write_text(yaml.safe_dump({"/**/a": {"ros__parameters": {"k": 4}},
+                                                     "/b": {"ros__parameters": {"k": 5}}}))
+    path = tmp_path / "g.yaml"
+    path.write_text(yaml.safe_dump({"graph": "t", "params_file": "p.yaml",
+                                    "nodes": {"a": {"module": "m"}, "b": {"module": "m"}}}))
+    graph = load_graph(path)
+    assert graph.node("a").params == {"k": 4} and graph.node("b").params == {"k": 5}
+
+
 def test_sigterm_stops_every_node_and_prefixes_output(dummy_graph: Path) -> None:
     proc = _launch(dummy_graph)
     pids = _wait_pids(dummy_graph.parent, ("a", "b"))
@@ -215,3 +245,42 @@ def test_ros_parameters_reach_a_real_rclpy_node(
     out, _ = proc.communicate(timeout=30)
     assert proc.returncode == 0, out
     assert "[probe] name=probe gain=2.5 sim=True" in out
+
+
+@pytest.mark.ros
+def test_namespace_and_a_qos_override_reach_a_real_rclpy_node(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, ros_domain_id: int
+) -> None:
+    """--namespace: the node runs in /ns1, finds its parameter section, resolves the graph's
+    relative names there, and a qos_overrides parameter (--set, through the params file the
+    launcher writes) sets its publisher's depth."""
+    (tmp_path / "ns_node.py").write_text(
+        textwrap.dedent(
+            """
+            import rclpy
+            from rclpy.node import Node
+            from std_msgs.msg import String
+            from aec_wire import topics
+            from aec_wire.qos import FRAME_QOS, make_publisher
+            rclpy.init()
+            node = Node("default_name")
+            gain = node.declare_parameter("gain", 0.0).value
+            pub = make_publisher(node, String, topics.REWARD, FRAME_QOS)
+            print(f"fqn={node.get_fully_qualified_name()} gain={gain} topic={pub.topic_name} "
+                  f"depth={pub.qos_profile.depth}", flush=True)
+            node.destroy_node()
+            rclpy.shutdown()
+            """
+        )
+    )
+    monkeypatch.setenv("PYTHONPATH", f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    graph = _write_graph(tmp_path, {"probe": {"module": "ns_node", "params": {"gain": 1.5}}})
+    proc = _launch(graph, "--namespace", "/ns1",
+                   "--set", "probe.qos_overrides./ns1/aec/reward.publisher.depth=2")  # fmt: skip
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0, out
+    assert "[probe] fqn=/ns1/probe gain=1.5 topic=/ns1/aec/reward depth=2" in out, out
+    assert "in namespace /ns1" in out
+    bad = _launch(graph, "--namespace", "ns1")
+    out, _ = bad.communicate(timeout=30)
+    assert bad.returncode == 2 and "expected an absolute ROS namespace" in out

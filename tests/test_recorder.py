@@ -39,6 +39,18 @@ def test_topic_selection_and_decimation() -> None:
     assert cfg.decimation("/x/image_raw", "std_msgs/msg/String") == 1
 
 
+def test_all_in_a_namespace_records_that_graph_only() -> None:
+    """Two graphs on one domain, /a and /b: each recorder's ``all`` keeps to its own graph
+    (and the shared /clock and /tf); in the root namespace ``all`` is everything."""
+    cfg = _config(all_topics=True, namespace="/a", exclude="^/rosout$")
+    assert cfg.selects("/a/head/left/image_raw") and cfg.selects("/clock") and cfg.selects("/tf")
+    assert not cfg.selects("/b/head/left/image_raw") and not cfg.selects("/head/joint_states")
+    assert not cfg.selects("/ab/aec/reward") and not cfg.selects("/rosout")
+    assert _config(all_topics=True).selects("/b/head/left/image_raw")
+    named = _config(topics=("/b/aec/reward",), namespace="/a")  # named topics: any namespace
+    assert named.selects("/b/aec/reward")
+
+
 def test_derive_tf_choice() -> None:
     import importlib.util
 

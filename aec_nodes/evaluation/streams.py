@@ -22,10 +22,13 @@ from sim_head.textures import window_entropy
 
 __all__ = ["TOPICS", "Streams", "decode_image", "read_streams", "stamp_frame"]
 
-T_LEFT, T_RIGHT = topics.image_raw("left"), topics.image_raw("right")
-T_JOINTS, T_TRUTH = topics.JOINT_STATES, topics.GROUND_TRUTH_JOINT_STATES
-T_REWARD, T_FIXATION, T_SALIENCY = topics.REWARD, topics.FIXATION, topics.SALIENCY_MAP
-T_DEPTH, T_INFO, T_SCENE = topics.depth("left"), topics.camera_info("left"), topics.SCENE
+# The names a graph in the root namespace records (``/head/...``, ``/aec/...``).
+T_LEFT, T_RIGHT, T_JOINTS, T_TRUTH, T_REWARD, T_FIXATION, T_SALIENCY, T_DEPTH, T_INFO, T_SCENE = (
+    topics.resolve(name) for name in (
+        topics.image_raw("left"), topics.image_raw("right"), topics.JOINT_STATES,
+        topics.GROUND_TRUTH_JOINT_STATES, topics.REWARD, topics.FIXATION, topics.SALIENCY_MAP,
+        topics.depth("left"), topics.camera_info("left"), topics.SCENE)
+)  # fmt: skip
 VERSION, VERGENCE = JOINT_NAMES[1:]
 TOPICS = (T_LEFT, T_RIGHT, T_JOINTS, T_TRUTH, T_REWARD, T_FIXATION, T_SALIENCY, T_DEPTH, T_INFO,
           T_SCENE)  # fmt: skip

@@ -39,7 +39,8 @@ def build_nodes(graph: GraphSpec) -> list[Node]:
             msg = f"node {spec.name!r}: expected a 'class' to compose, got none"
             raise GraphError(msg)
         cls = getattr(importlib.import_module(spec.module), spec.cls)
-        node = cls()
+        # the graph file's namespace (aec-launch also passes it as -r __ns:=, which wins)
+        node = cls(**({"namespace": graph.namespace} if graph.namespace != "/" else {}))
         if node.get_name() != spec.name:
             msg = (
                 f"node {spec.name!r}: {spec.module}.{spec.cls} names itself "

@@ -40,7 +40,7 @@ from aec_nodes.state import rng_state, set_rng_state
 from aec_wire import topics
 from aec_wire.messages import image_cdr
 from aec_wire.params import declare_config, param
-from aec_wire.qos import FRAME_QOS
+from aec_wire.qos import FRAME_QOS, make_publisher, make_subscription
 from aec_wire.spin import spin_node
 from aec_wire.stamp_joiner import StampJoiner
 
@@ -86,15 +86,15 @@ class EncoderNode(Node):
         self.checkpoints.start()
         self._last_frame = self.checkpoints.frames - 1  # the frame before the first one expected
 
-        self._features_pub = self.create_publisher(Image, topics.VERGENCE_FEATURES, FRAME_QOS)
-        self._reward_pub = self.create_publisher(Image, topics.REWARD, FRAME_QOS)
-        self._responses_pub = self.create_publisher(Image, topics.SALIENCY_RESPONSES, FRAME_QOS)
+        self._features_pub = make_publisher(self, Image, topics.VERGENCE_FEATURES, FRAME_QOS)
+        self._reward_pub = make_publisher(self, Image, topics.REWARD, FRAME_QOS)
+        self._responses_pub = make_publisher(self, Image, topics.SALIENCY_RESPONSES, FRAME_QOS)
         self._sent: dict[str, bytes] = {}  # the last serialized message of each output
         self._joiner = StampJoiner(("left", "right"), self._on_pair, self._on_repeat)
         for side in ("left", "right"):
-            self.create_subscription(Image, topics.image_raw(side),
-                                     lambda data, side=side: self._on_image(side, data),
-                                     FRAME_QOS, raw=True)  # fmt: skip
+            make_subscription(self, Image, topics.image_raw(side),
+                              lambda data, side=side: self._on_image(side, data),
+                              FRAME_QOS, raw=True)  # fmt: skip
 
     def _state_parts(self) -> dict:
         node = {"subset_rng": rng_state(self._subset_rng), "frames": self.checkpoints.frames}

@@ -54,7 +54,7 @@ from aec_nodes.saccades import (
 from aec_wire import topics
 from aec_wire.messages import joint_state_msg, stamp_to_frame
 from aec_wire.params import declare_config, param
-from aec_wire.qos import COMMAND_QOS, FRAME_QOS
+from aec_wire.qos import COMMAND_QOS, FRAME_QOS, make_publisher, make_subscription
 from aec_wire.spin import spin_node
 from aec_wire.stamp_joiner import StampJoiner
 
@@ -128,16 +128,17 @@ class SaccadeSchedulerNode(Node):
         # re-sends the frame it waits for (lock-step) or camera_info arrives
         self._waiting = PeerWait(self)
         self._command = JointState()
-        self._command_pub = self.create_publisher(JointState, topics.HEAD_COMMAND, COMMAND_QOS)
-        self._fixation_pub = self.create_publisher(PointStamped, topics.FIXATION, FRAME_QOS)
+        self._command_pub = make_publisher(self, JointState, topics.HEAD_COMMAND, COMMAND_QOS)
+        self._fixation_pub = make_publisher(self, PointStamped, topics.FIXATION, FRAME_QOS)
         self._scene_client = self.create_client(Trigger, self.cfg.randomize_service)
         self._scene = SceneClient(self, self._scene_client, self.cfg.scene_service_timeout)
         self._last_frame = -1  # last frame answered (or being answered)
         self._joiner = StampJoiner(("joints", "saliency"), self._on_saccade_frame, self._resend)
-        self.create_subscription(JointState, topics.JOINT_STATES, self._on_joints, FRAME_QOS, raw=True)
-        self.create_subscription(CameraInfo, topics.camera_info("left"), self._on_info, FRAME_QOS,
-                                 raw=True)  # fmt: skip
-        self.create_subscription(Image, topics.SALIENCY_MAP, self._on_saliency, FRAME_QOS, raw=True)
+        make_subscription(self, JointState, topics.JOINT_STATES, self._on_joints, FRAME_QOS,
+                          raw=True)
+        make_subscription(self, CameraInfo, topics.camera_info("left"), self._on_info, FRAME_QOS,
+                          raw=True)  # fmt: skip
+        make_subscription(self, Image, topics.SALIENCY_MAP, self._on_saliency, FRAME_QOS, raw=True)
 
     def _on_info(self, data: bytes) -> None:
         self._info = data  # parsed by _intrinsics, on saccade frames only (it comes every frame)

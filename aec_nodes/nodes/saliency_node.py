@@ -27,7 +27,7 @@ from aec_nodes.saliency import KINDS, VARIANTS, SaliencyConfig, make_saliency
 from aec_wire import topics
 from aec_wire.messages import image_cdr
 from aec_wire.params import declare_config, param
-from aec_wire.qos import FRAME_QOS
+from aec_wire.qos import FRAME_QOS, make_publisher, make_subscription
 from aec_wire.spin import spin_node
 
 __all__ = ["SaliencyNodeConfig", "SaliencyNode", "main"]
@@ -62,16 +62,16 @@ class SaliencyNode(Node):
         )
         self._shape = (self.cfg.image_height, self.cfg.image_width)
         self._centre = (self.cfg.image_height // 2, self.cfg.image_width // 2)
-        self._pub = self.create_publisher(Image, topics.SALIENCY_MAP, FRAME_QOS)
+        self._pub = make_publisher(self, Image, topics.SALIENCY_MAP, FRAME_QOS)
         self._out: bytes | None = None  # the last map sent, serialized
         self._last_frame = -1
         if self.cfg.kind in BINOCULAR:
-            self.create_subscription(
-                Image, topics.SALIENCY_RESPONSES, self._on_responses, FRAME_QOS, raw=True
+            make_subscription(
+                self, Image, topics.SALIENCY_RESPONSES, self._on_responses, FRAME_QOS, raw=True
             )
         else:
-            self.create_subscription(
-                Image, topics.image_raw("left"), self._on_left, FRAME_QOS, raw=True
+            make_subscription(
+                self, Image, topics.image_raw("left"), self._on_left, FRAME_QOS, raw=True
             )
 
     def _on_responses(self, data: bytes) -> None:

@@ -31,7 +31,7 @@ from aec_nodes.nodes.common import (
 from aec_wire import topics
 from aec_wire.messages import image_cdr, joint_state_msg
 from aec_wire.params import declare_config, param
-from aec_wire.qos import COMMAND_QOS, FRAME_QOS
+from aec_wire.qos import COMMAND_QOS, FRAME_QOS, make_publisher, make_subscription
 from aec_wire.spin import spin_node
 from aec_wire.stamp_joiner import StampJoiner
 from sim_head.kinematics import HEAD_VERGENCE_LIMITS_DEG, VERGENCE_ACTIONS_DEG
@@ -93,15 +93,15 @@ class VergencePolicyNode(Node):
             self.checkpoints.frames = int(initial["node"]["frames"])
         self.checkpoints.start()
 
-        self._command_pub = self.create_publisher(JointState, topics.HEAD_COMMAND, COMMAND_QOS)
-        self._policy_pub = self.create_publisher(Image, topics.VERGENCE_POLICY, FRAME_QOS)
+        self._command_pub = make_publisher(self, JointState, topics.HEAD_COMMAND, COMMAND_QOS)
+        self._policy_pub = make_publisher(self, Image, topics.VERGENCE_POLICY, FRAME_QOS)
         self._command, self._policy_msg = JointState(), b""
         self._joiner = StampJoiner(("features", "reward", "joints"), self._on_frame, self._on_repeat)
-        self.create_subscription(Image, topics.VERGENCE_FEATURES, self._on_features, FRAME_QOS,
-                                 raw=True)  # fmt: skip
-        self.create_subscription(Image, topics.REWARD, self._on_reward, FRAME_QOS, raw=True)
-        self.create_subscription(JointState, topics.JOINT_STATES, self._on_joints, FRAME_QOS,
-                                 raw=True)  # fmt: skip
+        make_subscription(self, Image, topics.VERGENCE_FEATURES, self._on_features, FRAME_QOS,
+                          raw=True)  # fmt: skip
+        make_subscription(self, Image, topics.REWARD, self._on_reward, FRAME_QOS, raw=True)
+        make_subscription(self, JointState, topics.JOINT_STATES, self._on_joints, FRAME_QOS,
+                          raw=True)  # fmt: skip
 
     def _state_parts(self) -> dict:
         return {"policy": self.policy.state_dict(), "node": {"frames": self.checkpoints.frames}}

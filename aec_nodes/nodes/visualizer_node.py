@@ -29,7 +29,7 @@ from aec_wire.params import declare_config, param
 from aec_wire.spin import spin_node
 from aec_wire.stamp_joiner import StampJoiner
 from aec_wire.messages import MessageFormatError, image_to_array, stamp_to_frame
-from aec_wire.qos import FRAME_QOS
+from aec_wire.qos import FRAME_QOS, make_publisher, make_subscription
 from aec_wire import topics
 
 __all__ = ["VisualizerConfig", "VisualizerNode", "main", "rgb_image"]
@@ -77,20 +77,20 @@ class VisualizerNode(Node):
             self.get_logger().info("disabled (enabled:=false): publishing nothing")
             return
         if self.cfg.anaglyph:
-            self._anaglyph_pub = self.create_publisher(Image, topics.ANAGLYPH, FRAME_QOS)
+            self._anaglyph_pub = make_publisher(self, Image, topics.ANAGLYPH, FRAME_QOS)
             self._eyes = StampJoiner(("left", "right"), self._on_eyes)
             for side in ("left", "right"):
-                self.create_subscription(
-                    Image, f"/head/{side}/image_raw",
-                    lambda msg, side=side: self._on_eye(side, msg), FRAME_QOS,
+                make_subscription(
+                    self, Image, topics.image_raw(side),
+                    lambda msg, side=side: self._on_eye(side, msg), FRAME_QOS
                 )  # fmt: skip
         if self.cfg.saliency:
-            self._saliency_pub = self.create_publisher(Image, topics.SALIENCY_IMAGE, FRAME_QOS)
+            self._saliency_pub = make_publisher(self, Image, topics.SALIENCY_IMAGE, FRAME_QOS)
             self._saccade = StampJoiner(("saliency", "fixation"), self._on_saccade)
-            self.create_subscription(Image, topics.SALIENCY_MAP, self._on_saliency, FRAME_QOS)
+            make_subscription(self, Image, topics.SALIENCY_MAP, self._on_saliency, FRAME_QOS)
             if self.cfg.wait_for_fixation:
-                self.create_subscription(
-                    PointStamped, topics.FIXATION, self._on_fixation, FRAME_QOS
+                make_subscription(
+                    self, PointStamped, topics.FIXATION, self._on_fixation, FRAME_QOS
                 )
 
     def _frame(self, topic: str, msg: Any) -> int | None:
@@ -101,13 +101,13 @@ class VisualizerNode(Node):
             return None
 
     def _on_eye(self, side: str, msg: Image) -> None:
-        frame = self._frame(f"/head/{side}/image_raw", msg)
+        frame = self._frame(topics.image_raw(side), msg)
         if frame is None or frame % self.cfg.anaglyph_every:
             return
         try:
             pixels = image_to_array(msg, encoding="mono8")
         except MessageFormatError as exc:
-            self.get_logger().warning(f"dropping /head/{side}/image_raw: {exc}")
+            self.get_logger().warning(f"dropping {topics.image_raw(side)}: {exc}")
             return
         self._eyes.put(frame, side, (pixels, msg.header.stamp))
 
@@ -128,10 +128,10 @@ class VisualizerNode(Node):
         try:
             sal = image_to_array(msg, encoding="32FC1")
         except MessageFormatError as exc:
-            self.get_logger().warning(f"dropping /aec/saliency_map: {exc}")
+            self.get_logger().warning(f"dropping {topics.SALIENCY_MAP}: {exc}")
             return
         if not np.all(np.isfinite(sal)):
-            self.get_logger().warning(f"dropping /aec/saliency_map frame {frame}: non-finite values")
+            self.get_logger().warning(f"dropping {topics.SALIENCY_MAP} frame {frame}: non-finite values")
             return
         if self.cfg.wait_for_fixation:
             self._saccade.put(frame, "saliency", (sal.copy(), msg.header.stamp))

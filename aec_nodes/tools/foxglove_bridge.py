@@ -47,7 +47,7 @@ from aec_wire.messages import (
     stamp_to_frame,
     stamp_to_ns,
 )
-from aec_wire.qos import FRAME_QOS, LATCHED_QOS
+from aec_wire.qos import FRAME_QOS, LATCHED_QOS, make_subscription
 from aec_wire import topics
 from sim_head.kinematics import JOINT_NAMES, dofs_from_joint_state
 from sim_head.urdf_model import Transform, UrdfError, UrdfModel
@@ -85,6 +85,8 @@ class FoxgloveBridge:
     host, port : where to listen; port 0 picks a free one (see :attr:`port`).
     image_topics : RawImage channels to create up front (clients see them advertised at once).
     name : server name shown in the app.
+    namespace : the graph's namespace; channels carry the names a node there resolves
+        (``/a/aec/scalars/reward``), and the ``log_*`` methods take either form.
     """
 
     def __init__(
@@ -94,12 +96,16 @@ class FoxgloveBridge:
         port: int = 8765,
         image_topics: Sequence[str] = DEFAULT_IMAGE_TOPICS,
         name: str = "aec-head",
+        namespace: str = "/",
     ) -> None:
+        self.namespace = topics.check_namespace(namespace)
         self._context = foxglove.Context()
-        self._images = {t: RawImageChannel(t, context=self._context) for t in image_topics}
+        self._images = {self._channel(t): RawImageChannel(self._channel(t), context=self._context)
+                        for t in image_topics}  # fmt: skip
+        self._scalar_fields = {self._channel(t): fields for t, fields in SCALAR_TOPICS.items()}
         self._scalars = {
             topic: foxglove.Channel(topic, schema=_schema(fields), context=self._context)
-            for topic, fields in SCALAR_TOPICS.items()
+            for topic, fields in self._scalar_fields.items()
         }
         self._tf = FrameTransformsChannel(topics.TF, context=self._context)
         try:
@@ -108,6 +114,13 @@ class FoxgloveBridge:
         except Exception as err:  # the SDK raises RuntimeError-like errors from Rust
             msg = f"cannot start the Foxglove server on {host}:{port}: {err}"
             raise RuntimeError(msg) from err
+
+    def _channel(self, topic: str) -> str:
+        """The channel name of ``topic`` (resolved in the namespace; unresolvable: as given)."""
+        try:
+            return topics.resolve(topic, self.namespace)
+        except ValueError:
+            return topic
 
     @property
     def port(self) -> int:
@@ -123,6 +136,7 @@ class FoxgloveBridge:
         stamp_ns: int, frame_id: str = "",
     ) -> None:  # fmt: skip
         """Send one image on ``topic`` (one of ``image_topics``) stamped ``stamp_ns``."""
+        topic = self._channel(topic)
         if topic not in self._images:
             raise ValueError(f"expected one of the image topics {self.image_topics}, got {topic!r}")
         if encoding not in _IMAGE_ENCODINGS:
@@ -147,9 +161,10 @@ class FoxgloveBridge:
 
     def log_scalars(self, topic: str, values: Mapping[str, float], stamp_ns: int) -> None:
         """Send one JSON record of numbers on a :data:`SCALAR_TOPICS` channel."""
-        fields = SCALAR_TOPICS.get(topic)
+        topic = self._channel(topic)
+        fields = self._scalar_fields.get(topic)
         if fields is None:
-            raise ValueError(f"expected a scalar topic in {tuple(SCALAR_TOPICS)}, got {topic!r}")
+            raise ValueError(f"expected a scalar topic in {tuple(self._scalars)}, got {topic!r}")
         unknown = set(values) - set(fields)
         if unknown:
             raise ValueError(f"expected fields of {topic} in {fields}, got {sorted(unknown)}")
@@ -191,31 +206,34 @@ class FoxgloveBridgeNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("foxglove_bridge", **kwargs)
         self.cfg = declare_config(self, FoxgloveBridgeConfig)
+        # channels are named by the resolved topics (namespace and remaps applied)
+        image_topics = [topics.resolve_for(self, t) for t in self.cfg.image_topics]
+        self._left = topics.resolve_for(self, topics.image_raw("left"))
         self.bridge = FoxgloveBridge(host=self.cfg.host, port=self.cfg.port,
-                                     image_topics=self.cfg.image_topics)  # fmt: skip
+                                     image_topics=image_topics,
+                                     namespace=self.get_namespace())  # fmt: skip
         self.get_logger().info(f"Foxglove WebSocket server on ws://{self.cfg.host}:{self.bridge.port}")
-        for topic in self.cfg.image_topics:
-            self.create_subscription(Image, topic, lambda m, t=topic: self._on_image(t, m), FRAME_QOS)
+        for topic in image_topics:
+            make_subscription(self, Image, topic, lambda m, t=topic: self._on_image(t, m),
+                              FRAME_QOS)  # fmt: skip
         self._frame_count = 0  # left-eye frames received, and the last one's index
         self._last_frame: int | None = None
         self._fps_from: tuple[float, int | None] = (time.monotonic(), None)
         if self.cfg.scalars:
-            self.create_subscription(Image, topics.REWARD, self._on_reward, FRAME_QOS)
+            make_subscription(self, Image, topics.REWARD, self._on_reward, FRAME_QOS)
             self._verg = StampJoiner(("current", "ideal"), self._on_vergence)
-            self.create_subscription(JointState, topics.JOINT_STATES,
-                                     lambda m: self._on_joints("current", m), FRAME_QOS)  # fmt: skip
-            self.create_subscription(JointState, topics.GROUND_TRUTH_JOINT_STATES,
-                                     lambda m: self._on_joints("ideal", m), FRAME_QOS)  # fmt: skip
-            if topics.image_raw("left") not in self.cfg.image_topics:
-                self.create_subscription(
-                    Image, topics.image_raw("left"), self._count_frame, FRAME_QOS
-                )
+            make_subscription(self, JointState, topics.JOINT_STATES,
+                              lambda m: self._on_joints("current", m), FRAME_QOS)  # fmt: skip
+            make_subscription(self, JointState, topics.GROUND_TRUTH_JOINT_STATES,
+                              lambda m: self._on_joints("ideal", m), FRAME_QOS)  # fmt: skip
+            if self._left not in image_topics:
+                make_subscription(self, Image, self._left, self._count_frame, FRAME_QOS)
             self._fps_timer = self.create_timer(self.cfg.fps_period, self._on_fps_timer)
         self._model: UrdfModel | None = None
         if self.cfg.transforms:
-            self.create_subscription(String, topics.ROBOT_DESCRIPTION, self._on_description,
-                                     LATCHED_QOS)  # fmt: skip
-            self.create_subscription(JointState, topics.JOINT_STATES, self._on_transforms, FRAME_QOS)
+            make_subscription(self, String, topics.ROBOT_DESCRIPTION, self._on_description,
+                              LATCHED_QOS)  # fmt: skip
+            make_subscription(self, JointState, topics.JOINT_STATES, self._on_transforms, FRAME_QOS)
 
     def _on_image(self, topic: str, msg: Image) -> None:
         try:
@@ -225,7 +243,7 @@ class FoxgloveBridgeNode(Node):
                                   frame_id=msg.header.frame_id)  # fmt: skip
         except ValueError as exc:
             self.get_logger().warning(f"not serving {topic}: {exc}", throttle_duration_sec=5.0)
-        if topic == topics.image_raw("left"):
+        if topic == self._left:
             self._count_frame(msg)
 
     def _count_frame(self, msg: Image) -> None:

@@ -5,6 +5,7 @@ ros2 launch is not available as a wheel, so this is the project's launcher. A gr
 
     graph: train_head
     params_file: ../src/aec_nodes/params/train_head.yaml   # optional, ROS --params-file format
+    namespace: /robot1                # optional (default /); --namespace overrides it
     nodes:
       sim_head:                       # node name (must be the node's default name when composed)
         module: sim_head.head_node    # run as ``python -m module --ros-args ...``
@@ -18,6 +19,12 @@ ros2 launch is not available as a wheel, so this is the project's launcher. A gr
 Parameters of a node = its section of ``params_file`` (path relative to the graph file; the same
 file the ros2 launch files of ``ros_ws/src/aec_nodes/launch`` load), updated by its inline
 ``params``, then by ``--set`` and ``--initial-state``.
+
+Namespace: every node starts with ``--ros-args -r __ns:=<namespace>`` (the composed process
+too), so its relative topic names (all of the graph's but ``/clock`` and ``/tf``) resolve under
+it: ``--namespace /a`` gives ``/a/head/joint_states`` and ``/a/aec/reward``, and two graphs in
+``/a`` and ``/b`` share a ROS domain without seeing each other's topics. The parameter sections
+the launcher writes are keyed by the nodes' fully qualified names (``/a/encoder``).
 
 Behaviour: every child runs in its own process group with ``ROS_AUTOMATIC_DISCOVERY_RANGE=
 LOCALHOST`` and one BLAS thread unless the caller set them (ROS_DOMAIN_ID is inherited); each child's output lines are
@@ -51,6 +58,7 @@ from aec_nodes.graph_spec import (
     apply_initial_state,
     apply_overrides,
     graph_document,
+    in_namespace,
     load_graph,
     ros_params_document,
 )
@@ -161,10 +169,15 @@ def _stop_all(children: Sequence[_Child], log) -> None:
         child.finish()
 
 
-def _node_argv(spec: NodeSpec, params_file: Path) -> list[str]:
+def _namespace_args(namespace: str) -> list[str]:
+    return [] if namespace == "/" else ["-r", f"__ns:={namespace}"]
+
+
+def _node_argv(spec: NodeSpec, params_file: Path, namespace: str = "/") -> list[str]:
     return [
         sys.executable, "-m", spec.module,
-        "--ros-args", "-r", f"__node:={spec.name}", "--params-file", str(params_file),
+        "--ros-args", "-r", f"__node:={spec.name}", *_namespace_args(namespace),
+        "--params-file", str(params_file),
     ]  # fmt: skip
 
 
@@ -197,7 +210,7 @@ def run_graph(graph: GraphSpec, *, composed: bool = False) -> int:
     env = child_env()
     with tempfile.TemporaryDirectory(prefix=f"aec-launch-{graph.name}-") as tmp:
         params_file = Path(tmp) / "params.yaml"
-        params_file.write_text(yaml.safe_dump(ros_params_document(graph.nodes)))
+        params_file.write_text(yaml.safe_dump(ros_params_document(graph.nodes, graph.namespace)))
         try:
             in_one = [s for s in graph.nodes if s.composable] if composed else []
             if in_one:
@@ -206,14 +219,17 @@ def run_graph(graph: GraphSpec, *, composed: bool = False) -> int:
                 graph_file.write_text(yaml.safe_dump(graph_document(graph, in_one), sort_keys=False))
                 argv = [
                     sys.executable, "-m", "aec_nodes.nodes.composed", str(graph_file),
-                    "--ros-args", "--params-file", str(params_file),
+                    "--ros-args", *_namespace_args(graph.namespace),
+                    "--params-file", str(params_file),
                 ]  # fmt: skip
                 children.append(_Child("composed", argv, env, out_lock))
             else:
                 separate = list(graph.nodes)
             for spec in separate:
-                children.append(_Child(spec.name, _node_argv(spec, params_file), env, out_lock))
-            log(f"graph {graph.name!r}: started {', '.join(c.label for c in children)}")
+                children.append(_Child(spec.name, _node_argv(spec, params_file, graph.namespace),
+                                       env, out_lock))  # fmt: skip
+            where = f" in namespace {graph.namespace}" if graph.namespace != "/" else ""
+            log(f"graph {graph.name!r}{where}: started {', '.join(c.label for c in children)}")
             status = 0
             while not stop_requested[0]:
                 ended = [c for c in children if c.proc.poll() is not None]
@@ -244,6 +260,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("graph", type=Path, help="graph description (ros_ws/graphs/*.yaml)")
     parser.add_argument("--composed", action="store_true", help="all nodes on one executor")
     parser.add_argument(
+        "--namespace", metavar="NS",
+        help="ROS namespace of every node, e.g. /robot1 (default: the graph file's, else /)",
+    )  # fmt: skip
+    parser.add_argument(
         "--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE",
         help="override a node parameter (value parsed as YAML); repeatable",
     )  # fmt: skip
@@ -254,6 +274,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         graph = apply_overrides(load_graph(args.graph), args.overrides)
+        if args.namespace is not None:
+            graph = in_namespace(graph, args.namespace)
         if args.initial_state is not None:
             graph = apply_initial_state(graph, args.initial_state)
     except GraphError as exc:

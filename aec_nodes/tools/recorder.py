@@ -9,6 +9,11 @@ and stamped with the receive time of the node clock: sim time under ``use_sim_ti
 ``/clock`` of the head), wall time otherwise. Camera images can be decimated for long runs; the 32FC1 arrays of
 ``/aec/*`` are not camera images and stay complete unless ``decimate_topics`` says otherwise.
 
+Namespaces: ``topics`` and ``tf_joint_states`` may be relative and are resolved in the
+recorder's namespace (``aec-launch --namespace /a``: ``/a/head/joint_states``); ``all`` in a
+namespace records that graph's topics (under the namespace, plus ``/clock`` and ``/tf``), so two
+graphs on one domain each get their own bag.
+
 TF (``derive_tf``): where nobody can publish ``/tf`` (no ``tf2_msgs``: a pip-only ROS; the
 ``auto`` default), the recorder writes ``/tf`` and ``/tf_static`` itself, from the recorded
 ``tf_joint_states`` and the URDF on ``robot_description``, as robot_state_publisher would have
@@ -178,7 +183,9 @@ class RecorderConfig:
     flush_interval: float
     queue_depth: int
     derive_tf: str = "auto"
-    tf_joint_states: str = graph_topics.JOINT_STATES
+    tf_joint_states: str = graph_topics.resolve(graph_topics.JOINT_STATES)
+    namespace: str = "/"
+
 
     def derives_tf(self) -> bool:
         """Whether /tf and /tf_static come from the joint states (``auto``: without tf2_msgs)."""
@@ -187,9 +194,11 @@ class RecorderConfig:
         return self.derive_tf == "on"
 
     def selects(self, topic: str) -> bool:
-        """Whether ``topic`` is to be recorded."""
+        """Whether ``topic`` (a fully qualified name) is to be recorded. ``all`` means the
+        topics of the recorder's graph: in a namespace, those under it and the shared absolute
+        ones (``/clock``, ``/tf``), not another graph's of the same domain."""
         chosen = (
-            self.all_topics
+            (self.all_topics and graph_topics.in_namespace(topic, self.namespace))
             or topic in self.topics
             or bool(self.regex and re.search(self.regex, topic))
         )
@@ -253,13 +262,21 @@ class Recorder(Node):
 
         positive = [FloatingPointRange(from_value=0.0, to_value=1e9)]
         topics = self.declare_parameter(
-            "topics", Parameter.Type.STRING_ARRAY, desc("topic names to record")
+            "topics", Parameter.Type.STRING_ARRAY,
+            desc("topic names to record (relative ones in the recorder's namespace)"),
         ).value
+
+        def resolve(name: str) -> str:
+            # as rosbag2 does: relative names are expanded in the node's namespace, remaps applied
+            return graph_topics.resolve_for(self, name)
+
         return RecorderConfig(
+            namespace=self.get_namespace(),
             output=value("output", "", "bag directory to create; '' = bags/rosbag2_<time>")
             or default_output(),
-            all_topics=value("all", False, "record every topic of the graph"),
-            topics=tuple(topics or ()),
+            all_topics=value("all", False, "record every topic of the graph (in a namespace: the "
+                                               "topics under it, /clock and /tf)"),
+            topics=tuple(resolve(t) for t in topics or ()),
             regex=value("regex", "", "also record topics matching this regular expression"),
             exclude=value("exclude", "", "never record topics matching this regular expression"),
             image_decimation=value(
@@ -310,11 +327,11 @@ class Recorder(Node):
                 "'auto' (when tf2_msgs is not installed, so no live /tf exists), 'on' (live ones "
                 "are then not recorded), 'off'",
             ),
-            tf_joint_states=value(
+            tf_joint_states=resolve(value(
                 "tf_joint_states",
                 graph_topics.JOINT_STATES,
                 "the recorded sensor_msgs/JointState topic that derived /tf comes from",
-            ),
+            )),
         )
 
     @staticmethod

@@ -160,6 +160,17 @@ def _domain() -> str:
     return os.environ.get("ROS_DOMAIN_ID", "0")
 
 
+def _full_name(node: Any, topic: str) -> str:
+    """The topic as the graph lists it: a relative name (``aec/reward``) resolved like a node's
+    (``--ros-args -r __ns:=/a`` gives ``/a/aec/reward``)."""
+    from aec_wire.topics import resolve_for
+
+    try:
+        return resolve_for(node, topic)
+    except ValueError as err:
+        raise TopicError(str(err)) from None
+
+
 def _topics(node: Any, rclpy: Any, spin_time: float, wanted: str | None = None) -> dict:
     """Topic name -> types after discovery; returns early once ``wanted`` has appeared."""
     deadline = time.monotonic() + spin_time
@@ -376,6 +387,8 @@ def main(argv: list[str] | None = None) -> None:
     code = 0
     try:
         node = rclpy.create_node(f"aec_topic_{os.getpid()}")
+        if getattr(ns, "topic", None) is not None:
+            ns.topic = _full_name(node, ns.topic)
         code = ns.func(node, rclpy, ns)
     except TopicError as err:
         print(f"aec-topic: error: {err}", file=sys.stderr)

@@ -1,15 +1,16 @@
 """ros2 launch aec_nodes train_head.launch.py [saccades:=lbaim] [seed:=0] [record:=true]
-    [robot_state_publisher:=false]
+    [robot_state_publisher:=false] [namespace:=/robot1]
 
 The equivalent of ``aec-launch ros_ws/graphs/train_head.yaml`` for a real ROS 2 Jazzy install
 (colcon-built ``ros_ws``): the simulated head, the four aec nodes and the recorder, with the
 parameters of ``share/aec_nodes/params/train_head.yaml``, use_sim_time included (true for the
 recorder, the one node that reads a clock). Launch arguments override the saccade policy, the
-seed of every node and whether to record.
+seed of every node and whether to record; ``namespace`` puts every node (and so every topic
+but ``/clock`` and ``/tf``) under it, as ``aec-launch --namespace`` does.
 
 TF: by default the head publishes ``robot_description``, ``/tf_static`` and ``/tf`` itself
 (from ``share/sim_head/urdf/icub_head.urdf``). With ``robot_state_publisher:=true``,
-robot_state_publisher does, from the same URDF and ``/head/joint_states`` (the URDF's joint
+robot_state_publisher does, from the same URDF and ``head/joint_states`` (the URDF's joint
 names), and the head's ``publish_tf`` is off, so each topic has one publisher.
 """
 
@@ -29,12 +30,13 @@ def generate_launch_description() -> LaunchDescription:
     urdf = Path(get_package_share_directory("sim_head")) / "urdf" / "icub_head.urdf"
     seed = ParameterValue(LaunchConfiguration("seed"), value_type=int)
     with_rsp = LaunchConfiguration("robot_state_publisher")
+    namespace = LaunchConfiguration("namespace")
 
     def node(package: str, executable: str, name: str, **extra) -> Node:
         # use_sim_time per node from the params file (only the recorder reads a clock)
         return Node(
             package=package, executable=executable, name=name, output="screen",
-            parameters=[params, extra], **({} if name != "recorder" else {
+            namespace=namespace, parameters=[params, extra], **({} if name != "recorder" else {
                 "condition": IfCondition(LaunchConfiguration("record"))}),
         )  # fmt: skip
 
@@ -46,6 +48,8 @@ def generate_launch_description() -> LaunchDescription:
             DeclareLaunchArgument("record", default_value="true", description="run the recorder"),
             DeclareLaunchArgument("robot_state_publisher", default_value="false",
                                   description="TF from robot_state_publisher instead of the head"),
+            DeclareLaunchArgument("namespace", default_value="",
+                                  description="ROS namespace of every node, e.g. /robot1"),
             node("aec_nodes", "recorder", "recorder"),
             node("aec_nodes", "encoder", "encoder", seed=seed),
             node("aec_nodes", "saliency", "saliency", kind=LaunchConfiguration("saccades")),
@@ -59,7 +63,8 @@ def generate_launch_description() -> LaunchDescription:
             # stamps /tf with the joint states' (sim) stamps; its clock only stamps /tf_static
             Node(package="robot_state_publisher", executable="robot_state_publisher",
                  name="robot_state_publisher", output="screen", condition=IfCondition(with_rsp),
+                 namespace=namespace,
                  parameters=[{"robot_description": urdf.read_text(), "use_sim_time": True}],
-                 remappings=[("joint_states", "/head/joint_states")]),
+                 remappings=[("joint_states", "head/joint_states")]),
         ]
     )

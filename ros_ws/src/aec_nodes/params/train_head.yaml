@@ -1,12 +1,13 @@
 # Parameters of the default experiment (LBAIM saccades, simulated head, lock-step), one section
 # per node in ROS 2 --params-file format. Loaded by ros_ws/graphs/train_head.yaml (aec-launch)
-# and by launch/train_head.launch.py (ros2 launch): one source for both.
+# and by launch/train_head.launch.py (ros2 launch): one source for both. Sections are keyed
+# "/**/<node>" so they match the node in any namespace (a bare "<node>" matches only /<node>).
 # Sim time: only the recorder reads a clock (it stamps the bag with /clock's time). The four aec
 # nodes never read theirs (every output carries the stamp of the frame it derives from) and the
 # head is /clock's source, so they run with use_sim_time false and take no /clock message per
 # frame (measured: process graph +15 %, median of 4 alternating pairs). A node that starts
 # reading its clock must set use_sim_time: true here.
-sim_head:
+"/**/sim_head":
   ros__parameters:
     use_sim_time: false  # the head is the source of /clock
     renderer: fast
@@ -18,9 +19,10 @@ sim_head:
     start_after_node: recorder  # frame 0 once the recorder subscribes: the bag starts at frame 0
     # ... to a topic of every node: in a graph of processes the recorder can discover one node
     # seconds after the others, and a short run's bag then lacked that node's topics entirely
-    start_after_topics: [/head/left/image_raw, /head/command, /aec/vergence_features,
-                         /aec/saliency_map, /aec/vergence_policy, /aec/fixation]
-encoder:
+    # relative: resolved in the head's namespace (aec-launch --namespace)
+    start_after_topics: [head/left/image_raw, head/command, aec/vergence_features,
+                         aec/saliency_map, aec/vergence_policy, aec/fixation]
+"/**/encoder":
   ros__parameters:
     use_sim_time: false
     seed: 0
@@ -29,28 +31,28 @@ encoder:
     saliency_variant: paper
     checkpoint_dir: ""
     checkpoint_every_frames: 0
-saliency:
+"/**/saliency":
   ros__parameters:
     use_sim_time: false
     kind: lbaim
     variant: paper
     n_features: 25
     frames_per_fixation: 10
-vergence_policy:
+"/**/vergence_policy":
   ros__parameters:
     use_sim_time: false
     seed: 0
     frames_per_fixation: 10
     checkpoint_dir: ""
     checkpoint_every_frames: 0
-saccade_scheduler:
+"/**/saccade_scheduler":
   ros__parameters:
     use_sim_time: false
     seed: 0
     frames_per_fixation: 10
     fixations_per_scene: 30
     hold_every_frame: false  # answer the saccade frames only (sim_head.frames_per_fixation)
-recorder:
+"/**/recorder":
   ros__parameters:
     use_sim_time: true  # bag receive times in sim time
     output: bags/train_head
