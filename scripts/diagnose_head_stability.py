@@ -62,6 +62,9 @@ def main(argv: list[str] | None = None) -> int:
                    metavar=("SHARE", "AMPLITUDE"), help="TrainingConfig.vergence_kick")
     p.add_argument("--scaler-per-scale", action="store_true",
                    help="AgentConfig.scaler_per_scale: cap each scale's features separately")
+    p.add_argument("--fresh-disparity", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
+                   help="TrainingConfig.fresh_disparity (a ground-truth diagnostic: the error "
+                        "after every saccade uniform in [LOW, HIGH] deg)")
     p.add_argument("--save-agents", action="store_true",
                    help="also save the agent at every reading (OUT/agents/TAG-FRAME.npz)")
     p.add_argument("--out", type=Path, default=Path("runs/diagnose_head"))
@@ -84,7 +87,9 @@ def main(argv: list[str] | None = None) -> int:
                          eval_seed=a.eval_seed, eval_draws=a.eval_draws,
                          vergence_start=None if a.vergence_start is None
                          else tuple(a.vergence_start),
-                         vergence_kick=None if a.vergence_kick is None else tuple(a.vergence_kick))
+                         vergence_kick=None if a.vergence_kick is None else tuple(a.vergence_kick),
+                         fresh_disparity=None if a.fresh_disparity is None
+                         else tuple(a.fresh_disparity))
     chooser = SaccadeChooser(a.saccades, np.random.default_rng([a.seed, 1]), rig=rig)
     trainer = Trainer(rig, agent, cfg, saccades=chooser, log=None)
     nacs = agent.policy.nac
@@ -100,6 +105,7 @@ def main(argv: list[str] | None = None) -> int:
         + ([f"avg{a.greedy_average:g}"] if a.greedy_average is not None else [])
         + (["vstart" + "-".join(f"{x:g}" for x in a.vergence_start)] if a.vergence_start else [])
         + (["perscale"] if a.scaler_per_scale else [])
+        + (["fresh" + "-".join(f"{x:g}" for x in a.fresh_disparity)] if a.fresh_disparity else [])
         + (["kick" + "-".join(f"{x:g}" for x in a.vergence_kick)] if a.vergence_kick else [])
     )
     a.out.mkdir(parents=True, exist_ok=True)
