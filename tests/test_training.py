@@ -280,29 +280,36 @@ def test_reset_on_scene_uses_rig_reset():
     assert calls == [None]  # fixation 2 is a scene change; the one at 40 is the evaluation's
 
 
+def _first_changes_after_saccades(rig):
+    """Watch ``rig``: the list fills with (delta, vergence error after it) for the first
+    vergence change after each saccade (a fresh disparity, a kick, or the policy's action)."""
+    changes, moved = [], [False]
+    saccade, delta = rig.saccade_to_pixel, rig.apply_vergence_delta
+
+    def saccade_to_pixel(u, v):
+        saccade(u, v)
+        moved[0] = True
+
+    def apply_vergence_delta(d):
+        delta(d)
+        if moved[0]:
+            changes.append((d, rig.vergence_error()))
+            moved[0] = False
+
+    rig.saccade_to_pixel, rig.apply_vergence_delta = saccade_to_pixel, apply_vergence_delta
+    return changes
+
+
 def test_fresh_disparity_sets_the_error_after_every_saccade_only():
     """The diagnostic re-draws the vergence error right after each saccade (from the ground
     truth); scene changes and the policy's actions within a fixation leave it alone."""
     def run(fresh):
         rig = _rig()
-        after_saccade, moved = [], [False]
-        saccade, delta = rig.saccade_to_pixel, rig.apply_vergence_delta
-
-        def saccade_to_pixel(u, v):
-            saccade(u, v)
-            moved[0] = True
-
-        def apply_vergence_delta(d):
-            delta(d)
-            if moved[0]:  # the first vergence change after a saccade
-                after_saccade.append(rig.vergence_error())
-                moved[0] = False
-
-        rig.saccade_to_pixel, rig.apply_vergence_delta = saccade_to_pixel, apply_vergence_delta
+        changes = _first_changes_after_saccades(rig)
         cfg = TrainingConfig(frames=100, fixations_per_scene=5, n_checkpoints=1,
                              progress_every=0, fresh_disparity=fresh)
         Trainer(rig, AecAgent(SMALL, seed=0), cfg, log=None).run()
-        return after_saccade
+        return [error for _, error in changes]
 
     fresh = run((-12.0, -8.0))  # a range the untrained policy's first step cannot produce
     assert len(fresh) == 8 and all(-12.0 <= e <= -8.0 for e in fresh), fresh
@@ -473,25 +480,11 @@ def test_vergence_kick_moves_the_vergence_after_a_share_of_the_saccades():
     ways; within a fixation and at scene changes nothing is added."""
     def errors_after_saccades(kick):
         rig = _rig()
-        after, moved = [], [False]
-        saccade, delta = rig.saccade_to_pixel, rig.apply_vergence_delta
-
-        def saccade_to_pixel(u, v):
-            saccade(u, v)
-            moved[0] = True
-            after.append([rig.vergence_error(), None])
-
-        def apply_vergence_delta(d):
-            if moved[0]:  # the first change after a saccade: the kick (if any) or an action
-                after[-1][1] = d
-                moved[0] = False
-            delta(d)
-
-        rig.saccade_to_pixel, rig.apply_vergence_delta = saccade_to_pixel, apply_vergence_delta
+        changes = _first_changes_after_saccades(rig)
         cfg = TrainingConfig(frames=400, fixations_per_scene=40, n_checkpoints=1,
                              progress_every=0, vergence_kick=kick)
         Trainer(rig, AecAgent(SMALL, seed=0), cfg, seed=3, log=None).run()
-        return [d for _, d in after]
+        return [d for d, _ in changes]
 
     actions = set(_rig().vergence_actions)
     plain = errors_after_saccades(None)
