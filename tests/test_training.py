@@ -471,7 +471,7 @@ def test_with_an_eval_rig_checkpoints_leave_training_untouched():
     theta_3, errors_3 = run(3, True)
     np.testing.assert_array_equal(theta_1, theta_3)
     assert errors_1 == errors_3
-    theta_shared, errors_shared = run(3, False)
+    _, errors_shared = run(3, False)
     assert errors_shared != errors_1
 
 
