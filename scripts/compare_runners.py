@@ -1,0 +1,92 @@
+"""Where does a graph run part from the in-process driver's run of the same seed?
+
+``python scripts/compare_runners.py RUN_FOLDER [--frames N]`` reads the bag of a main-job run
+(``bags/<run>/``: its ``summary.json`` names the saccade policy and the seed), trains the
+in-process driver with the same policy and seed, and compares, frame by frame, the features the
+encoder published (``/aec/vergence_features``) and the reward (``/aec/reward``) with the
+driver's. It prints the frames that match and the first that does not, with the head's pose
+in both runs there.
+"""
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+from rosbags.highlevel import AnyReader
+
+from aec_nodes.agent import AecAgent, AgentConfig
+from aec_nodes.rigs import make_rig
+from aec_nodes.saccade_policy import SaccadeChooser
+from aec_nodes.training import Trainer, TrainingConfig
+from aec_wire import topics
+
+FRAME_NS = 40_000_000
+
+
+def _recorded(bag: Path) -> tuple[dict, dict, dict]:
+    features, rewards, joints = {}, {}, {}
+    wanted = {topics.resolve(topics.VERGENCE_FEATURES): features,
+              topics.resolve(topics.REWARD): rewards, topics.resolve(topics.JOINT_STATES): joints}
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic in wanted]
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, conn.msgtype)
+            frame = round((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+                          / FRAME_NS)
+            if conn.topic == topics.resolve(topics.JOINT_STATES):
+                joints[frame] = dict(zip(msg.name, np.round(msg.position, 6)))
+            else:
+                wanted[conn.topic][frame] = np.frombuffer(bytes(msg.data), np.float32)
+    return features, rewards, joints
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("run", type=Path, help="a main-job run folder (bags/<run>)")
+    p.add_argument("--frames", type=int, default=200, help="frames to compare (from 0)")
+    a = p.parse_args(argv)
+    try:
+        summary = json.loads((a.run / "summary.json").read_text())
+        saccades, seed, env = summary["saccades"], int(summary["seed"]), summary["env"]
+    except (OSError, KeyError, ValueError) as exc:
+        p.error(f"expected a run folder with a summary.json, got {a.run} ({exc})")
+    if a.frames < 1:
+        p.error(f"expected --frames >= 1, got {a.frames}")
+    features, rewards, joints = _recorded(a.run / "bag")
+    rig = make_rig(env, seed=seed)
+    agent = AecAgent(AgentConfig(), seed=seed)
+    chooser = SaccadeChooser(saccades, np.random.default_rng([seed, 1]), rig=rig)
+    trainer = Trainer(rig, agent, TrainingConfig(frames=a.frames, progress_every=0),
+                      saccades=chooser, seed=seed, log=None)
+    encode = agent.encoder.encode_frame
+    seen = {}
+
+    def spy(left, right, learn=True):
+        result, pending = encode(left, right, learn=learn)
+        if learn:
+            seen[trainer.frame_] = (result.pooled.copy(), result.reward, rig.pose)
+        return result, pending
+
+    agent.encoder.encode_frame = spy
+    for _ in range(min(a.frames, max(features, default=-1) + 1)):
+        frame = trainer.frame_
+        trainer.frame_step()
+        if frame not in features:
+            print(f"frame {frame}: not in the bag", file=sys.stderr)
+            return 1
+        pooled, reward, pose = seen[frame]
+        diff = float(np.abs(pooled - features[frame]).max())
+        if diff > 0:
+            print(f"identical: frames 0-{frame - 1}" if frame else "identical: none")
+            print(f"first difference: frame {frame}, features up to {diff:.3g} apart; reward "
+                  f"{reward!r} in-process, {float(rewards[frame][0])!r} in the graph")
+            print(f"pose in-process: {pose}; in the graph: {joints.get(frame)}")
+            return 0
+    print(f"identical: all {trainer.frame_} frames compared")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
