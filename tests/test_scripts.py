@@ -17,7 +17,9 @@ def test_script_help_runs(script):
     assert "usage:" in r.stdout
 
 
-def test_a_bad_option_exits_2():
-    r = subprocess.run([sys.executable, str(SCRIPTS[0]), "--no-such-option"],
+@pytest.mark.parametrize("script", SCRIPTS, ids=lambda p: p.name)
+def test_a_bad_option_exits_2_with_one_error_line(script):
+    r = subprocess.run([sys.executable, str(script), "--no-such-option"],
                        capture_output=True, text=True, timeout=120)
-    assert r.returncode == 2 and "unrecognized arguments" in r.stderr
+    errors = [line for line in r.stderr.splitlines() if ": error: " in line]
+    assert r.returncode == 2 and len(errors) == 1, r.stderr
