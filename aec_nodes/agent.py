@@ -152,7 +152,8 @@ class AgentConfig:
         """Inverse of :meth:`to_json`."""
         d = json.loads(text)
         d.setdefault("wide_scale", 0)  # files from before the option had the paper's scales
-        d.setdefault("wide_rate_gain", 1.0)  # and before the gain, the wide scale learned at 1
+        # before the gain the wide scale learned at 1 (three-scale files: no wide scale, no gain)
+        d.setdefault("wide_rate_gain", 1.0 if d["wide_scale"] else None)
         d.setdefault("scaler_per_scale", False)
         g = dict(d["gassom"])
         g["map_shape"] = tuple(g["map_shape"])

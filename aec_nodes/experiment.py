@@ -112,15 +112,11 @@ def evaluate_checkpoint(
     encoder: Path, policy: Path, *, seed: int, max_conditions: int | None
 ) -> tuple[float, str]:
     """Vergence RMSE (and its unit) of an encoder + policy checkpoint pair, in-process sim."""
-    from aec_nodes.agent import AecAgent
-    from aec_nodes.state import load_state
+    from aec_nodes.checkpoints import load_agent
     from aec_nodes.rigs import make_rig
     from aec_nodes.vergence_eval import evaluate_vergence
 
-    agent = AecAgent(seed=seed)
-    agent.load_state_dict(
-        {"encoder": load_state(encoder)["encoder"], "policy": load_state(policy)["policy"]}
-    )
+    agent = load_agent([encoder, policy])  # the configuration the files were saved with
     rig = make_rig("head", seed=seed)
     result = evaluate_vergence(
         agent, rig, np.random.default_rng(EVAL_SEED), max_conditions=max_conditions

@@ -156,9 +156,17 @@ def test_the_wide_scale_learns_per_frame_like_the_others():
     assert start - equalised > 4 * (start - ungained)
 
 
-def test_old_state_files_keep_the_wide_scale_learning_rate_they_trained_with():
+def test_old_state_files_keep_the_wide_scale_learning_rate_they_trained_with(tmp_path):
     d = json.loads(AgentConfig().to_json())
     del d["wide_rate_gain"]
     assert AgentConfig.from_json(json.dumps(d)).wide_rate_gain == 1.0
+    # a three-scale file from before the gain still loads into a fresh three-scale agent
+    paper = AgentConfig.with_policy(NacConfig(), wide_scale=0)
+    state = AecAgent(paper, seed=0).state_dict()
+    old = json.loads(str(state["encoder"]["config"]))
+    del old["wide_rate_gain"]
+    state["encoder"]["config"] = np.array(json.dumps(old))
+    save_state(tmp_path / "old.npz", state)
+    AecAgent(paper, seed=1).load_state_dict(load_state(tmp_path / "old.npz"))
     with pytest.raises(ValueError, match="wide_rate_gain"):
         AgentConfig(wide_rate_gain=0.0)
