@@ -198,6 +198,8 @@ def main(argv: list[str] | None = None) -> int:
                     + ([f"wide{args.wide_scale}"] if args.wide_scale else [])
                     + (["vstart{:g}_{:g}_{:g}".format(*args.vergence_start)]
                        if args.vergence_start else [])
+                    + (["kick{:g}_{:g}".format(*args.vergence_kick)] if args.vergence_kick else [])
+                    + ([f"gain{args.wide_rate_gain:g}"] if args.wide_rate_gain is not None else [])
                     + (["decrease"] if args.reward == "error_decrease" else [])
                     + ([f"planes{args.pairs_planes}"] if args.pairs_planes is not None else [])
                     + ([args.world] if args.world is not None else [])

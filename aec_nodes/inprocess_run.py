@@ -11,7 +11,7 @@ writes to ``--out``:
   ``runner: "in-process"``, ``world``, ``agent_config`` and per checkpoint ``median_abs`` and
   ``within_1`` (the robust figures);
 - ``fixations.csv``: one row per training fixation that follows a saccade (the first
-  fixation of a scene, and the one after a checkpoint's test, have none), for Figs. 7, 11 and
+  fixation of a scene has none; checkpoints are tested on a rig of their own), for Figs. 7, 11 and
   12: its first frame; ``disparity_difference``, the change of the vergence error that the
   saccade made (the vergence demand at the new target minus that at the last fixation, since
   a saccade keeps the vergence: Fig. 11's disparity difference, in rig units, signed);

@@ -19,6 +19,7 @@ from rosbags.highlevel import AnyReader
 from aec_nodes.agent import AecAgent, AgentConfig
 from aec_nodes.rigs import make_rig
 from aec_nodes.saccade_policy import SaccadeChooser
+from aec_nodes.state import load_state
 from aec_nodes.training import Trainer, TrainingConfig
 from aec_wire import topics
 
@@ -42,6 +43,14 @@ def _recorded(bag: Path) -> tuple[dict, dict, dict]:
     return features, rewards, joints
 
 
+def _run_config(run: Path) -> AgentConfig:
+    """The agent configuration the run's encoder saved (its first checkpoint), else the default."""
+    first = sorted((run / "checkpoints").glob("encoder_*.npz"))
+    if not first:
+        return AgentConfig()
+    return AgentConfig.from_json(str(np.asarray(load_state(first[0])["encoder"]["config"])))
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("run", type=Path, help="a main-job run folder (bags/<run>)")
@@ -56,7 +65,7 @@ def main(argv=None) -> int:
         p.error(f"expected --frames >= 1, got {a.frames}")
     features, rewards, joints = _recorded(a.run / "bag")
     rig = make_rig(env, seed=seed)
-    agent = AecAgent(AgentConfig(), seed=seed)
+    agent = AecAgent(_run_config(a.run), seed=seed)
     chooser = SaccadeChooser(saccades, np.random.default_rng([seed, 1]), rig=rig)
     trainer = Trainer(rig, agent, TrainingConfig(frames=a.frames, progress_every=0),
                       saccades=chooser, seed=seed, log=None)

@@ -91,7 +91,9 @@ def main(argv: list[str] | None = None) -> int:
                          fresh_disparity=None if a.fresh_disparity is None
                          else tuple(a.fresh_disparity))
     chooser = SaccadeChooser(a.saccades, np.random.default_rng([a.seed, 1]), rig=rig)
-    trainer = Trainer(rig, agent, cfg, saccades=chooser, log=None)
+    # the readings run on a rig of their own, so they do not change the training run
+    trainer = Trainer(rig, agent, cfg, saccades=chooser, seed=a.seed, log=None,
+                      eval_rig=make_rig("head", seed=a.seed, **rig_kwargs))
     nacs = agent.policy.nac
     emas = {r: nacs.theta_.copy() for r in a.averages}
     prev_scaler = copy.deepcopy(agent.encoder.scaler)
@@ -117,14 +119,14 @@ def main(argv: list[str] | None = None) -> int:
             theta = nacs.theta_
             for r, ema in emas.items():
                 nacs.theta_ = ema
-                readings[f"ema{r:g}"] = _score(agent, rig, a.eval_seed, a.eval_draws)
+                readings[f"ema{r:g}"] = _score(agent, trainer.eval_rig, a.eval_seed, a.eval_draws)
             nacs.theta_ = theta
             scaler = agent.encoder.scaler
             agent.encoder.scaler = prev_scaler
-            readings["prev_scaler"] = _score(agent, rig, a.eval_seed, a.eval_draws)
+            readings["prev_scaler"] = _score(agent, trainer.eval_rig, a.eval_seed, a.eval_draws)
             agent.encoder.scaler = scaler
             prev_scaler = copy.deepcopy(scaler)
-            # the trained policy last: Trainer.evaluate also gives the rig a fresh training scene
+            # the trained policy last (Trainer.evaluate, on the same evaluation rig)
             readings = {"raw": trainer.evaluate(None).evaluation, **readings}
             for name, ev in readings.items():
                 err = np.abs(ev.final_errors)

@@ -2,8 +2,9 @@
 
 ``python scripts/diagnose_scale_errors.py AGENT.npz [--fixations 12] [--errors -8 -4 0 4 8]``
 saccades a head rig (a training world the agent never saw, seed 7) to random fixations, sets
-the vergence error there to each value with the ground truth, and prints each scale's mean
-E_s (no learning). A scale whose error is flat in the vergence error gives the reward nothing
+the vergence error there to each value with the ground truth (skipping fixations where the
+joint limits do not allow it), and prints each scale's mean E_s (no learning) and how many
+fixations each column averages. A scale whose error is flat in the vergence error gives the reward nothing
 to climb; a trained agent's errors are lowest at 0 and rise on both sides.
 """
 
@@ -33,12 +34,18 @@ def main(argv=None) -> int:
         rig.saccade_to_pixel(float(rng.uniform(60, 260)), float(rng.uniform(60, 180)))
         for target in a.errors:
             rig.apply_vergence_delta(target - rig.vergence_error())
+            if abs(rig.vergence_error() - target) > 0.5:  # the joint limits did not allow it
+                continue
             result, _ = agent.encoder.encode_frame(*rig.render(), learn=False)
             for name, e in result.errors.items():
                 errors.setdefault(name, {}).setdefault(target, []).append(e)
     print("scale   " + " ".join(f"{t:+7.1f}" for t in a.errors) + "   (deg of vergence error)")
     for name, by_error in errors.items():
-        print(f"{name:7s} " + " ".join(f"{np.mean(by_error[t]):7.3f}" for t in a.errors))
+        print(f"{name:7s} " + " ".join(f"{np.mean(by_error[t]):7.3f}" if t in by_error
+                                        else "      -" for t in a.errors))
+    first = next(iter(errors.values()), {})
+    print("n       " + " ".join(f"{len(first.get(t, [])):7d}" for t in a.errors)
+          + "   (fixations where the joint limits allowed the error)")
     return 0
 
 
