@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     from aec_nodes.state import save_state
     from aec_nodes.rigs import make_rig
     from aec_nodes.saccade_policy import SACCADE_KINDS, SaccadeChooser
-    from aec_nodes.training import Trainer, TrainingConfig
+    from aec_nodes.training import Trainer, TrainingConfig, add_option_flags
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--frames", type=int, default=20000)
@@ -88,18 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scaler-freeze-after", type=int, default=None, metavar="FRAMES",
                    help="stop updating the feature scaler after this many frames "
                         "(AgentConfig.scaler_freeze_after; 0 = never)")
-    p.add_argument("--vergence-start", type=float, nargs=3, metavar=("SHARE", "LOW", "HIGH"),
-                   help="head: after SHARE of the saccades set the vergence uniform in "
-                        "[LOW, HIGH] deg (TrainingConfig.vergence_start; the paper keeps it)")
-    p.add_argument("--vergence-kick", type=float, nargs=2, metavar=("SHARE", "AMPLITUDE"),
-                   help="after SHARE of the saccades change the vergence by up to +-AMPLITUDE "
-                        "rig units (TrainingConfig.vergence_kick; the paper keeps it)")
-    p.add_argument("--wide-scale", type=int, default=None, metavar="FACTOR",
-                   help="a fourth, wide vergence scale down-sampled by FACTOR (even; "
-                        "AgentConfig.wide_scale; 0 = the paper's three scales)")
-    p.add_argument("--wide-rate-gain", type=float, default=None, metavar="GAIN",
-                   help="the wide GASSOM's learning rates times GAIN (AgentConfig.wide_rate_gain; "
-                        "default: 100/9, the patch-count ratio; 1 = as the paper's scales)")
+    add_option_flags(p)
     p.add_argument("--depth-range", type=float, nargs=2, metavar=("NEAR", "FAR"),
                    help="head only: depths (m) of the training planes (SceneConfig.depth_range)")
     p.add_argument("--eval-draws", type=int, default=None, metavar="K",

@@ -234,6 +234,7 @@ def _plot(path: Path, curve: dict[int, float], unit: str, title: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     from aec_nodes.saccade_policy import SACCADE_KINDS
+    from aec_nodes.training import add_option_flags
 
     p = argparse.ArgumentParser(prog="python -m aec_nodes.inprocess_run",
                                 description=__doc__.split("\n\n")[0])
@@ -246,21 +247,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--frames", type=int, default=100_000)
     p.add_argument("--checkpoints", type=int, default=10)
     p.add_argument("--eval-draws", type=int, default=1)
-    p.add_argument("--wide-scale", type=int, default=None,
-                   help="AgentConfig.wide_scale (default 12; 0 = the paper's three scales)")
     p.add_argument("--greedy-average", type=float, default=0.0,
                    help="NacConfig.greedy_average (0 = greedy actions from the current weights)")
-    p.add_argument("--vergence-start", type=float, nargs=3, metavar=("SHARE", "LOW", "HIGH"),
-                   help="head: after SHARE of the saccades set the vergence uniform in "
-                        "[LOW, HIGH] deg (TrainingConfig.vergence_start; default: kept)")
-    p.add_argument("--vergence-kick", type=float, nargs=2, metavar=("SHARE", "AMPLITUDE"),
-                   help="after SHARE of the saccades change the vergence by up to +-AMPLITUDE "
-                        "rig units (TrainingConfig.vergence_kick; default: kept)")
+    add_option_flags(p)
     p.add_argument("--wide-not-in-reward", action="store_true",
                    help="the wide scale feeds the policy only (AgentConfig.wide_in_reward)")
-    p.add_argument("--wide-rate-gain", type=float, default=None,
-                   help="AgentConfig.wide_rate_gain (default: 100/9, the patch-count ratio; "
-                        "1 = the wide GASSOM learns at the paper's scales' rates)")
     p.add_argument("--progress-every", type=int, default=5000)
     p.add_argument("--out", type=Path, required=True, help="the run folder")
     a = p.parse_args(argv)

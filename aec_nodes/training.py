@@ -291,6 +291,26 @@ class Trainer:
               file=self.log, flush=True)
 
 
+def add_option_flags(parser: Any) -> None:
+    """The options of the driver and the agent that ``bench_learning`` and ``inprocess_run``
+    both take, as command-line flags of ``parser`` (an ``argparse.ArgumentParser``); each is
+    None unless given, so the config's default applies."""
+    parser.add_argument("--vergence-start", type=float, nargs=3, metavar=("SHARE", "LOW", "HIGH"),
+                        help="head: after SHARE of the saccades set the vergence uniform in "
+                             "[LOW, HIGH] deg (TrainingConfig.vergence_start; the paper keeps it)")
+    parser.add_argument("--vergence-kick", type=float, nargs=2, metavar=("SHARE", "AMPLITUDE"),
+                        help="after SHARE of the saccades change the vergence by up to "
+                             "+-AMPLITUDE rig units (TrainingConfig.vergence_kick; the paper "
+                             "keeps it)")
+    parser.add_argument("--wide-scale", type=int, default=None, metavar="FACTOR",
+                        help="a fourth, wide vergence scale down-sampled by FACTOR (even; "
+                             "AgentConfig.wide_scale, default 12; 0 = the paper's three scales)")
+    parser.add_argument("--wide-rate-gain", type=float, default=None, metavar="GAIN",
+                        help="the wide GASSOM's learning rates times GAIN "
+                             "(AgentConfig.wide_rate_gain; default: 100/9, the patch-count "
+                             "ratio; 1 = as the paper's scales)")
+
+
 def default_agent(seed: int = 0, **config: Any) -> AecAgent:
     """An ``AecAgent`` with ``AgentConfig(**config)``."""
     return AecAgent(AgentConfig(**config), seed=seed)
