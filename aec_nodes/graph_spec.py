@@ -178,7 +178,11 @@ def apply_overrides(graph: GraphSpec, overrides: Sequence[str]) -> GraphSpec:
             raise GraphError(f"expected --set node.param=value, got {item!r}")
         node, param, raw = match.groups()
         graph.node(node)  # raises with the known names
-        nodes[node][param] = yaml.safe_load(raw) if raw != "" else ""
+        try:
+            nodes[node][param] = yaml.safe_load(raw) if raw != "" else ""
+        except yaml.YAMLError as err:
+            problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+            raise GraphError(f"--set {item!r}: the value is not YAML ({problem})") from None
     return dataclasses.replace(graph, nodes=tuple(
         dataclasses.replace(s, params=nodes[s.name]) for s in graph.nodes
     ))  # fmt: skip

@@ -18,7 +18,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 if TYPE_CHECKING:
     from rclpy.node import Node
 
-__all__ = ["check_config", "declare_config", "param", "parameters_help"]
+__all__ = ["check_config", "check_overrides", "declare_config", "param", "parameters_help"]
 
 C = TypeVar("C")
 _INT_MAX = 2**31 - 1
@@ -81,6 +81,29 @@ def declare_config(node: Node, cls: type[C]) -> C:
             raise ValueError(msg)
         values[f.name] = tuple(value) if isinstance(default, tuple) else value
     return cls(**values)
+
+
+def check_overrides(node: Node) -> None:
+    """Refuse parameters given to ``node`` (``--params-file``, ``-p``, overrides) that it never
+    declared; call it once the node has declared everything (its QoS overrides included).
+
+    rclpy keeps such values silently and the node runs without them, so a misspelt
+    ``--set encoder.wide_scael=0`` would train with the default.
+
+    Raises
+    ------
+    ValueError
+        Naming the undeclared parameters and the declared ones.
+    """
+    # rclpy has no public getter for the overrides a node was started with
+    given = getattr(node, "_parameter_overrides", {})
+    unknown = sorted(name for name in given if not node.has_parameter(name))
+    if unknown:
+        known = sorted(n for n in node.list_parameters([], 0).names
+                       if not n.startswith("qos_overrides."))  # fmt: skip
+        msg = (f"unknown parameter(s) {unknown} for node {node.get_name()}; it declares "
+               f"{', '.join(known)} (and qos_overrides.<topic>... of its topics)")  # fmt: skip
+        raise ValueError(msg)
 
 
 def check_config(cfg: Any) -> None:

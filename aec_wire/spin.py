@@ -3,17 +3,27 @@
 from __future__ import annotations
 
 import signal
+import sys
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-__all__ = ["init_stoppable", "spin_events", "spin_node"]
+from aec_wire.exit_status import BAD_PARAMETERS
+from aec_wire.params import check_overrides
+
+__all__ = ["START_ERRORS", "init_stoppable", "node_name_of", "refuse_start", "spin_events",
+           "spin_node"]  # fmt: skip
+
+START_ERRORS = (ValueError, ParameterException)
+"""What a node's constructor raises for parameters it refuses (rclpy's ranges and types, the
+config dataclasses' own rules, :func:`~aec_wire.params.check_overrides`)."""
 
 
 def init_stoppable(args: list[str] | None = None) -> threading.Event:
@@ -64,12 +74,37 @@ def spin_events(*nodes: Node, stop: threading.Event | None = None) -> None:
             executor.remove_node(node)
 
 
+def node_name_of(args: Sequence[str] | None, default: str) -> str:
+    """The node name a command line gives (``-r __node:=NAME``, as aec-launch starts nodes),
+    else ``default``; for messages printed before the node exists."""
+    for arg in sys.argv if args is None else args:
+        if arg.startswith(("__node:=", "__name:=")):
+            return arg.split(":=", 1)[1]
+    return default
+
+
+def refuse_start(name: str, err: BaseException) -> SystemExit:
+    """Print the one line saying why node ``name`` does not start; the exit to raise
+    (:data:`~aec_wire.exit_status.BAD_PARAMETERS`)."""
+    reason = " ".join(str(err).split())  # one line, whatever rclpy put in its message
+    print(f"{name}: invalid parameters, not starting: {reason}", file=sys.stderr, flush=True)
+    return SystemExit(BAD_PARAMETERS)
+
+
 def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> None:
-    """The standard node ``main``: init, spin until Ctrl-C/SIGTERM, destroy, shut down."""
+    """The standard node ``main``: init, spin until Ctrl-C/SIGTERM, destroy, shut down.
+
+    A node that refuses its parameters (:data:`START_ERRORS`, or parameters it never declared)
+    prints one line on stderr and the process exits with status 2.
+    """
     stop = init_stoppable(args)
     node = None
     try:
-        node = factory()
+        try:
+            node = factory()
+            check_overrides(node)
+        except START_ERRORS as err:
+            raise refuse_start(node_name_of(args, getattr(factory, "__name__", "node")), err) from None
         spin_events(node, stop=stop)
     except ExternalShutdownException:
         pass

@@ -25,8 +25,9 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from aec_wire.spin import init_stoppable, spin_events
 from aec_nodes.graph_spec import GraphError, GraphSpec, load_graph
+from aec_wire.params import check_overrides
+from aec_wire.spin import START_ERRORS, init_stoppable, refuse_start, spin_events
 
 __all__ = ["build_nodes", "main"]
 
@@ -49,6 +50,12 @@ def build_nodes(graph: GraphSpec) -> list[Node]:
             node.destroy_node()
             raise GraphError(msg)
         nodes.append(node)
+        try:
+            check_overrides(node)
+        except ValueError:
+            for made in nodes:
+                made.destroy_node()
+            raise
     return nodes
 
 
@@ -63,7 +70,11 @@ def main(args: Sequence[str] | None = None) -> int:
     stop = init_stoppable(argv)
     nodes: list[Node] = []
     try:
-        nodes = build_nodes(graph)
+        try:
+            nodes = build_nodes(graph)
+        except START_ERRORS as err:
+            # the node being built names itself in most messages; the graph names the process
+            raise refuse_start(f"composed graph {graph.name!r}", err) from None
         spin_events(*nodes, stop=stop)
     except ExternalShutdownException:
         pass

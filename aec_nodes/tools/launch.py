@@ -26,8 +26,11 @@ remapping).
 Behaviour: every child runs in its own process group with ``ROS_AUTOMATIC_DISCOVERY_RANGE=
 LOCALHOST`` and one BLAS thread unless the caller set them (ROS_DOMAIN_ID is inherited); each
 child's output lines are prefixed ``[node]``; Ctrl-C/SIGTERM stops all groups (SIGINT, then SIGTERM, then SIGKILL); when
-any child exits the rest are stopped and the launcher exits with status 1 if that child failed,
-else 0. Children also get SIGTERM if the launcher itself dies (``PR_SET_PDEATHSIG``), so no
+any child exits the rest are stopped and the launcher exits with status 0 if that child ended
+with 0, 2 if it refused its parameters, 3 if it was the recorder on a full disk (both with the
+child's reason as one ``aec-launch: error:`` line on stderr; :mod:`aec_wire.exit_status`), else
+1. Bad ``--set`` items (unknown node, value that is not YAML) are refused before anything
+starts, exit status 2. Children also get SIGTERM if the launcher itself dies (``PR_SET_PDEATHSIG``), so no
 orphans are left even after ``kill -9`` of the launcher.
 """
 
@@ -59,8 +62,9 @@ from aec_nodes.graph_spec import (
     load_graph,
     ros_params_document,
 )
+from aec_wire.exit_status import BAD_PARAMETERS, DISK_FULL, launcher_status
 
-__all__ = ["child_env", "descendants", "die_with_parent", "run_graph", "main"]
+__all__ = ["child_env", "descendants", "die_with_parent", "main", "run_graph"]
 
 _STOP_TIMEOUTS_S = (8.0, 3.0)  # after SIGINT, after SIGTERM; then SIGKILL
 _PR_SET_PDEATHSIG = 1
@@ -123,6 +127,7 @@ class _Child:
             env=env,
             preexec_fn=die_with_parent,
         )
+        self.last_line = ""  # the child's last line of output (a refusing node's reason)
         self._pump = threading.Thread(target=self._copy_output, args=(out_lock,), daemon=True)
         self._pump.start()
 
@@ -130,6 +135,8 @@ class _Child:
         assert self.proc.stdout is not None
         for raw in iter(self.proc.stdout.readline, b""):
             line = raw.decode(errors="replace").rstrip("\n")
+            if line.strip():
+                self.last_line = line
             with out_lock:
                 sys.stdout.write(f"[{self.label}] {line}\n")
                 sys.stdout.flush()
@@ -186,7 +193,9 @@ def run_graph(graph: GraphSpec, *, composed: bool = False) -> int:
     -------
     int
         0 when stopped on request or when the first node to end exited with status 0;
-        1 when a node died (non-zero status or killed by a signal).
+        2 when a node refused its parameters, 3 when the recorder stopped on a full disk
+        (:mod:`aec_wire.exit_status`; the reason is one ``aec-launch: error:`` line on stderr);
+        1 when a node died otherwise (another status, or killed by a signal).
     """
     out_lock = threading.Lock()
 
@@ -233,9 +242,16 @@ def run_graph(graph: GraphSpec, *, composed: bool = False) -> int:
                 ended = [c for c in children if c.proc.poll() is not None]
                 if ended:
                     code = ended[0].proc.returncode
-                    if code != 0:
+                    status = launcher_status(code)
+                    if status in (BAD_PARAMETERS, DISK_FULL):
+                        ended[0].finish()  # its last line read: the reason, printed below
+                        why = "did not start" if status == BAD_PARAMETERS else "stopped"
+                        reason = f"{ended[0].label} {why} (exit status {code}): {ended[0].last_line}"
+                        log(f"{reason}; stopping the graph")
+                        with out_lock:
+                            print(f"aec-launch: error: {reason}", file=sys.stderr, flush=True)
+                    elif code != 0:
                         log(f"{ended[0].label} died (exit status {code}); stopping the graph")
-                        status = 1
                     else:
                         log(f"{ended[0].label} finished; stopping the graph")
                     break
@@ -311,7 +327,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.initial_state is not None:
             graph = apply_initial_state(graph, args.initial_state)
     except GraphError as exc:
-        parser.error(str(exc))
+        print(f"aec-launch: error: {exc}", file=sys.stderr)  # one line, as the other CLIs
+        return BAD_PARAMETERS
     return run_graph(graph, composed=args.composed)
 
 

@@ -43,7 +43,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
 )
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import InvalidParameterValueException
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -67,6 +67,7 @@ from std_msgs.msg import String
 from aec_nodes.bagio import DERIVE_TF, BagError, BagWriter
 from aec_nodes.tools.tf_recording import TfRecording
 from aec_wire import topics as graph_topics
+from aec_wire.params import check_overrides
 from aec_wire.qos import LATCHED_QOS, TF_QOS, subscription_qos
 from aec_wire.spin import init_stoppable, spin_events
 
@@ -431,10 +432,11 @@ def run(parameter_overrides: list[Parameter] | None = None, args: list[str] | No
     node: Recorder | None = None
     try:
         node = Recorder(parameter_overrides=parameter_overrides or [])
+        check_overrides(node)
         spin_events(node, stop=stop)
     except ExternalShutdownException:
         pass
-    except (ValueError, BagError, InvalidParameterValueException) as err:
+    except (ValueError, BagError, ParameterException) as err:
         print(f"recorder: error: {err}", file=sys.stderr, flush=True)
         return 2
     finally:
