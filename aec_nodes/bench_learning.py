@@ -173,6 +173,13 @@ def main(argv: list[str] | None = None) -> int:
                                max_conditions=cfg.final_eval_conditions)
         print(f"rmse_final_one_surface: {ev.rmse:.4f}")
         print(f"final_one_surface_abs_error_median: {np.median(np.abs(ev.final_errors)):.4f}")
+        # the same on fixations with no depth edge in the fine window (slanted surfaces kept)
+        no_edge = make_rig("pairs", seed=args.seed, world=args.world,
+                           test_max_disparity_step=1.0, **rig_kwargs)
+        ev = evaluate_vergence(agent, no_edge, np.random.default_rng(cfg.eval_seed),
+                               max_conditions=cfg.final_eval_conditions)
+        print(f"rmse_final_no_depth_edge: {ev.rmse:.4f}")
+        print(f"final_no_depth_edge_abs_error_median: {np.median(np.abs(ev.final_errors)):.4f}")
 
     args.out.mkdir(parents=True, exist_ok=True)
     stem = "_".join([args.env, args.saccades, args.scaling]

@@ -195,7 +195,8 @@ def vergence_range(env: str) -> tuple[float, float]:
 
 
 def make_rig(env: str, seed: int = 0, *, world: str | None = None,
-             test_max_disparity_spread: float | None = None, **kwargs: Any) -> StereoRig:
+             test_max_disparity_spread: float | None = None,
+             test_max_disparity_step: float | None = None, **kwargs: Any) -> StereoRig:
     """A ``StereoRig`` by name: "head" (``sim_head.head.HeadSimulator``), "pairs"
     (``StereoPairSimulator`` over rendered Tsukuba-like pairs) or "synthetic"
     (:class:`SyntheticPlaneRig`, no simulator needed).
@@ -204,11 +205,15 @@ def make_rig(env: str, seed: int = 0, *, world: str | None = None,
     keywords are added to ``kwargs`` (a keyword of both is an error); None = the rig's
     defaults, which are the control worlds. ``test_max_disparity_spread`` (pairs only): test
     fixations only where the fixated surface fills the fine window
-    (``StereoPairConfig.test_max_disparity_spread``); None = the paper's protocol. ``kwargs`` go
+    (``StereoPairConfig.test_max_disparity_spread``); ``test_max_disparity_step`` (pairs only):
+    test fixations only where the fine window holds no depth edge
+    (``StereoPairConfig.test_max_disparity_step``); None = the paper's protocol. ``kwargs`` go
     to the rig (synthetic), the pair source (pairs) or ``HeadConfig``.
     """
-    if test_max_disparity_spread is not None and env != "pairs":
-        raise ValueError(f"expected test_max_disparity_spread only for env 'pairs', got env {env!r}")
+    for name, value in (("test_max_disparity_spread", test_max_disparity_spread),
+                        ("test_max_disparity_step", test_max_disparity_step)):
+        if value is not None and env != "pairs":
+            raise ValueError(f"expected {name} only for env 'pairs', got env {env!r}")
     if world is not None:
         from sim_head.worlds import get_world
 
@@ -227,7 +232,8 @@ def make_rig(env: str, seed: int = 0, *, world: str | None = None,
         # random initial policy spends most frames with the right window off the pair, where no
         # input carries a disparity signal.
         rig_cfg = StereoPairConfig(shift_limits=PAIRS_SHIFT_LIMITS,
-                                   test_max_disparity_spread=test_max_disparity_spread)
+                                   test_max_disparity_spread=test_max_disparity_spread,
+                                   test_max_disparity_step=test_max_disparity_step)
         return StereoPairSimulator(TsukubaLikePairs(seed=seed, **kwargs), rig_cfg, seed=seed)
     if env == "head":
         from sim_head.head import HeadConfig, HeadSimulator

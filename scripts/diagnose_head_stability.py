@@ -65,6 +65,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--fresh-disparity", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
                    help="TrainingConfig.fresh_disparity (a ground-truth diagnostic: the error "
                         "after every saccade uniform in [LOW, HIGH] deg)")
+    p.add_argument("--no-prev-scaler", action="store_true",
+                   help="skip the prev_scaler reading (one test less per checkpoint)")
     p.add_argument("--save-agents", action="store_true",
                    help="also save the agent at every reading (OUT/agents/TAG-FRAME.npz)")
     p.add_argument("--out", type=Path, default=Path("runs/diagnose_head"))
@@ -121,11 +123,13 @@ def main(argv: list[str] | None = None) -> int:
                 nacs.theta_ = ema
                 readings[f"ema{r:g}"] = _score(agent, trainer.eval_rig, a.eval_seed, a.eval_draws)
             nacs.theta_ = theta
-            scaler = agent.encoder.scaler
-            agent.encoder.scaler = prev_scaler
-            readings["prev_scaler"] = _score(agent, trainer.eval_rig, a.eval_seed, a.eval_draws)
-            agent.encoder.scaler = scaler
-            prev_scaler = copy.deepcopy(scaler)
+            if not a.no_prev_scaler:
+                scaler = agent.encoder.scaler
+                agent.encoder.scaler = prev_scaler
+                readings["prev_scaler"] = _score(agent, trainer.eval_rig, a.eval_seed,
+                                                 a.eval_draws)
+                agent.encoder.scaler = scaler
+                prev_scaler = copy.deepcopy(scaler)
             # the trained policy last (Trainer.evaluate, on the same evaluation rig)
             readings = {"raw": trainer.evaluate(None).evaluation, **readings}
             for name, ev in readings.items():

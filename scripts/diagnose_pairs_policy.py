@@ -13,7 +13,9 @@ policy instead of its most probable one; the same greedy policy on the synthetic
 1/f planes (a policy that verges there has learned vergence as such); then, with the agent's
 bases, where the reward itself is best at 100 of the test inputs, all and one-surface
 (``vergence_eval.reward_optimum`` over -40..40 px): the RMSE of a policy that always ended at
-the reward's best point of that sweep, for E_avg and for each scale's E_s alone.
+the reward's best point of that sweep, for E_avg and for each scale's E_s alone; the tests on
+fixations with one surface in the fine window and with no depth edge there (slanted surfaces
+kept: ``test_max_disparity_step``) are read both ways too.
 
 With ``--linear-bound-samples N`` it also asks what the paper's policy architecture (a linear
 softmax on the 972 pooled features, Eqs. 5-9, no bias) reaches when taught the answers rather
@@ -199,6 +201,9 @@ def main(argv: list[str] | None = None) -> int:
     one_surface = make_rig("pairs", seed=args.seed, test_max_disparity_spread=1.0, **rig_kwargs)
     _line("pairs_one_surface", evaluate_vergence(agent, one_surface, np.random.default_rng(EVAL_SEED),
                                                  max_conditions=args.conditions).final_errors)
+    no_edge = make_rig("pairs", seed=args.seed, test_max_disparity_step=1.0, **rig_kwargs)
+    _line("pairs_no_depth_edge", evaluate_vergence(agent, no_edge, np.random.default_rng(EVAL_SEED),
+                                                   max_conditions=args.conditions).final_errors)
 
     sampled = evaluate_vergence(agent, rig, np.random.default_rng(EVAL_SEED),
                                 max_conditions=args.conditions, greedy=False)
@@ -208,7 +213,8 @@ def main(argv: list[str] | None = None) -> int:
                                   np.random.default_rng(EVAL_SEED), max_conditions=210)
     _line("synthetic_planes", synthetic.final_errors)
 
-    for prefix, test_rig in (("pairs", rig), ("pairs_one_surface", one_surface)):
+    for prefix, test_rig in (("pairs", rig), ("pairs_one_surface", one_surface),
+                             ("pairs_no_depth_edge", no_edge)):
         optimum = reward_optimum(agent.encoder, test_rig, np.random.default_rng(EVAL_SEED),
                                  SWEEP_PX, max_conditions=REWARD_OPTIMUM_INPUTS)
         _line(f"{prefix}_reward_optimum", optimum.errors)

@@ -73,6 +73,10 @@ class StereoPairConfig:
         None (default, the paper's protocol): any fixation with known disparity. At a depth
         edge the window-based reward has no single right vergence, so the RMSE there measures
         which surface the policy picks rather than how well it verges.
+    test_max_disparity_step : if set, test fixations are only drawn where no two neighbouring
+        pixels of the central ``test_window`` window differ in true disparity by more than this
+        many pixels: no depth edge in the fine window, while a slanted surface (a floor, a
+        table) passes. None (default, the paper's protocol): no such condition.
     test_window : side of that window in pixels.
     max_fixation_tries : rejection-sampling budget for a fixation with known disparity.
     """
@@ -85,6 +89,7 @@ class StereoPairConfig:
     test_disparities: tuple[int, ...] = tuple(range(-20, 21, 2))
     test_inputs_per_disparity: int = 100
     test_max_disparity_spread: float | None = None
+    test_max_disparity_step: float | None = None
     test_window: int = 55
     max_fixation_tries: int = 1000
 
@@ -108,11 +113,12 @@ class StereoPairConfig:
                 f"{self.test_inputs_per_disparity} and {self.test_disparities}"
             )
             raise ValueError(msg)
-        spread = self.test_max_disparity_spread
-        if (spread is not None and not spread >= 0) or self.test_window < 1:
+        spread, step = self.test_max_disparity_spread, self.test_max_disparity_step
+        if (spread is not None and not spread >= 0) or (step is not None and not step >= 0) \
+                or self.test_window < 1:
             msg = (
-                "expected test_max_disparity_spread >= 0 or None and test_window >= 1, got "
-                f"{spread} and {self.test_window}"
+                "expected test_max_disparity_spread and test_max_disparity_step >= 0 or None "
+                f"and test_window >= 1, got {spread}, {step} and {self.test_window}"
             )
             raise ValueError(msg)
         if self.reset_disparity_range[0] > self.reset_disparity_range[1]:
@@ -385,16 +391,25 @@ class StereoPairSimulator:
         return int(min(max(fx, x_lo), x_hi)), int(min(max(fy, y_lo), y_hi))
 
     def _uniform_window(self, pair: StereoPair, fx: int, fy: int) -> bool:
-        """Whether the test window at (fx, fy) is one surface (``test_max_disparity_spread``)."""
-        spread = self.config.test_max_disparity_spread
-        if spread is None:
+        """Whether the test window at (fx, fy) is one surface (``test_max_disparity_spread``)
+        and holds no depth edge (``test_max_disparity_step``)."""
+        spread, step = self.config.test_max_disparity_spread, self.config.test_max_disparity_step
+        if spread is None and step is None:
             return True
         half = self.config.test_window // 2
         x0, y0 = max(fx - half, 0), max(fy - half, 0)
         size = self.config.test_window
         win = pair.disparity[y0 : fy - half + size, x0 : fx - half + size]
-        known = win[np.isfinite(win)]
-        return known.size == win.size and float(known.max() - known.min()) <= spread
+        if not np.all(np.isfinite(win)):
+            return False
+        if spread is not None and float(win.max() - win.min()) > spread:
+            return False
+        if step is not None:
+            jump = max(float(np.abs(np.diff(win, axis=0)).max(initial=0.0)),
+                       float(np.abs(np.diff(win, axis=1)).max(initial=0.0)))
+            if jump > step:
+                return False
+        return True
 
     def _random_fixation(
         self,

@@ -217,17 +217,23 @@ def dead_leaves(
     return np.clip(img, 0, 255).round().astype(np.uint8)
 
 
-def low_texture(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
-    """A ``uint8`` nearly textureless surface: a wall's or a floor's smooth shading.
+def low_texture(shape: tuple[int, int], rng: np.random.Generator,
+                faint: tuple[float, float] = (1.5, 4.0)) -> np.ndarray:
+    """A ``uint8`` weakly textured surface: a wall's or a floor's shading and faint grain.
 
     A mean grey uniform in [70, 190], a linear gradient of 5-40 grey levels across the
     diagonal in a random direction, a smooth variation (bicubic up-sampling of 4x4 to 8x8
-    random values) of std 1-5 grey levels, and pixel noise of std 0.5-2 grey levels.
+    random values) of std 1-5 grey levels, a faint 1/f grain (plaster, paint, wood; std
+    uniform in ``faint`` grey levels) and pixel noise of std 0.5-2 grey levels. The grain is
+    what a stereo system can still match on a wall; it is 1/f, so it survives minification,
+    unlike pixel noise. ``faint=(0, 0)`` leaves it out (shading and pixel noise only, which
+    rendered at a distance is flat to a grey level or two: no vergence is defined there).
 
     Parameters
     ----------
     shape : (h, w)
     rng : numpy Generator
+    faint : (low, high) std of the 1/f grain in grey levels, 0 <= low <= high.
 
     Returns
     -------
@@ -244,6 +250,12 @@ def low_texture(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
     smooth = rng.standard_normal((k, k)).astype(np.float32)
     smooth = cv2.resize(smooth, (w, h), interpolation=cv2.INTER_CUBIC)
     img += rng.uniform(1.0, 5.0) * smooth / max(float(smooth.std()), 1e-6)
+    lo, hi = (float(v) for v in faint)
+    if not 0.0 <= lo <= hi:
+        raise ValueError(f"expected faint (low, high) with 0 <= low <= high, got {faint!r}")
+    if hi > 0:
+        grain = pink_noise((h, w), rng, alpha=rng.uniform(0.9, 1.3)).astype(np.float32)
+        img += rng.uniform(lo, hi) * (grain - grain.mean()) / max(float(grain.std()), 1e-6)
     img += rng.normal(0.0, rng.uniform(0.5, 2.0), (h, w)).astype(np.float32)
     return np.clip(img, 0, 255).round().astype(np.uint8)
 

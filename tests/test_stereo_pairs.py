@@ -338,6 +338,37 @@ def test_test_conditions_can_require_one_surface_in_the_fine_window():
         StereoPairConfig(test_max_disparity_spread=-1.0)
 
 
+def test_test_conditions_can_exclude_depth_edges_but_keep_slanted_surfaces():
+    """``test_max_disparity_step``: a slanted ramp (0.1 px of disparity per pixel) passes, the
+    edge of a block 20 px nearer does not."""
+    shape = (480, 640)
+    disparity = np.tile(20.0 + 0.1 * np.arange(shape[1], dtype=np.float32), (shape[0], 1))
+    disparity[150:330, 250:450] += 20.0
+    img = np.random.default_rng(0).integers(0, 256, shape, dtype=np.uint8)
+    pairs = [StereoPair(img, img, disparity.copy(), f"ramp{i}") for i in range(2)]
+
+    def windows(**cfg):
+        sim = StereoPairSimulator(InMemoryPairs(pairs, pairs),
+                                  StereoPairConfig(test_disparities=(0,), test_inputs_per_disparity=80,
+                                                   **cfg), seed=0)
+        out = []
+        for setup in sim.test_conditions(np.random.default_rng(3)):
+            setup()
+            fx, fy = sim.fixation
+            out.append(disparity[fy - 27 : fy + 28, fx - 27 : fx + 28])
+        return out
+
+    def jump(w):
+        return max(np.abs(np.diff(w, axis=0)).max(), np.abs(np.diff(w, axis=1)).max())
+
+    assert any(jump(w) > 1 for w in windows())  # the paper's protocol fixates near the edge
+    kept = windows(test_max_disparity_step=1.0)
+    assert all(jump(w) <= 1 for w in kept)
+    assert any(np.ptp(w) > 1 for w in kept)  # slanted windows pass (the spread test drops them)
+    with pytest.raises(ValueError, match="test_max_disparity_step"):
+        StereoPairConfig(test_max_disparity_step=-1.0)
+
+
 def test_bad_inputs():
     sim = _sim()
     with pytest.raises(ValueError, match="finite vergence delta"):

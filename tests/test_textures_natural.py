@@ -145,6 +145,28 @@ def test_generated_sources_at_any_shape_and_reproducible():
     assert np.array_equal(bank.get(name, (40, 40)), again.get(name, (40, 40)))
 
 
+def test_low_texture_grain_survives_minification():
+    """The faint 1/f grain keeps structure a stereo match can use after the x4 minification of a
+    distant wall, where pixel noise alone averages away: the grain's minified windows keep
+    several times the fine contrast of the grain-free ones."""
+    import cv2
+
+    def minified_std(faint):
+        out = []
+        for seed in range(6):
+            img = low_texture((960, 1280), np.random.default_rng(seed), faint=faint).astype(np.float32)
+            small = cv2.resize(img, (320, 240), interpolation=cv2.INTER_AREA)
+            # high-pass: the smooth shading removed, what is left is what a stereo match can use
+            detail = small - cv2.GaussianBlur(small, (0, 0), 4)
+            out.append(float(detail[92:147, 132:187].std()))
+        return np.median(out)
+
+    with_grain, without = minified_std((1.5, 4.0)), minified_std((0.0, 0.0))
+    assert with_grain > 3.0 * without  # measured: 1.55 against 0.35 grey levels
+    with pytest.raises(ValueError, match="faint"):
+        low_texture((10, 10), np.random.default_rng(0), faint=(2.0, 1.0))
+
+
 def test_low_texture_windows_are_weakly_textured():
     ents = []
     for seed in range(6):
