@@ -16,7 +16,8 @@ class StampJoiner:
     never complete (one topic skipped that frame) and are discarded, so memory stays bounded.
     The head re-publishes a frame unchanged when its commands do not arrive (a message lost
     before discovery finished); a complete repeat of the last frame calls ``on_repeat`` so the
-    node can re-send its answer without learning from the frame twice.
+    node can re-send its answer without learning from the frame twice. A message older than the
+    last completed set (out of order) is passed to ``on_stale``, so the node can count it.
     """
 
     def __init__(
@@ -24,17 +25,23 @@ class StampJoiner:
         slots: tuple[str, ...],
         on_complete: Callable[[int, dict[str, Any]], None],
         on_repeat: Callable[[int], None] | None = None,
+        on_stale: Callable[[int, Hashable], None] | None = None,
     ):
         self._slots = slots
         self._pending: dict[int, dict[str, Any]] = {}
         self._repeat: set[Hashable] = set()
         self._on_complete = on_complete
         self._on_repeat = on_repeat
+        self._on_stale = on_stale
         self.last = -1
         self.dropped = 0
 
     def put(self, key: int, slot: Hashable, value: Any) -> None:
+        """Add ``value`` of ``slot`` for stamp ``key``; a key older than the last completed
+        set is stale (out of order): ``on_stale(key, slot)`` is called and it is discarded."""
         if key < self.last:
+            if self._on_stale is not None:
+                self._on_stale(key, slot)
             return
         if key == self.last:
             self._repeat.add(slot)

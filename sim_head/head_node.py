@@ -54,6 +54,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from aec_wire import topics
+from aec_wire.drops import DropCounter
 from aec_wire.messages import (
     JointCommandError,
     MessageFormatError,
@@ -62,10 +63,10 @@ from aec_wire.messages import (
     parse_joint_state,
     stamp_to_frame,
 )
-from aec_wire.params import declare_config
+from aec_wire.params import check_overrides, declare_config
 from aec_wire.params import parameters_help as params_help
 from aec_wire.qos import COMMAND_QOS, make_subscription
-from aec_wire.spin import init_stoppable, spin_events
+from aec_wire.spin import init_stoppable, node_name_of, refuse_start, spin_events
 from sim_head.head import HeadConfig, HeadSimulator
 from sim_head.head_frames import POSE_FIELDS, FrameOutput
 from sim_head.head_params import HeadNodeConfig
@@ -114,6 +115,7 @@ class HeadNode(Node):
             self, JointState, topics.HEAD_COMMAND, self._on_command, COMMAND_QOS, raw=True
         )
         self._command_topic = self._command_sub.topic_name  # resolved: for the log lines
+        self.drops = DropCounter(self)
         self.create_service(Trigger, topics.RANDOMIZE_SCENE, self._on_randomize_scene)
 
         self._frame = -1  # index of the last published frame; -1 before frame 0
@@ -245,11 +247,11 @@ class HeadNode(Node):
             # Only lock-step reads the stamp; in real time the latest command wins.
             frame = stamp_to_frame(msg.header.stamp) if lockstep else self._frame
         except (JointCommandError, MessageFormatError) as err:
-            self.get_logger().warning(f"dropped {self._command_topic}: {err}")
+            self.drops.drop(self._command_topic, str(err))
             return
         reason = LockStep.drop_reason(frame, self._frame) if lockstep else None
         if reason is not None:
-            self.get_logger().warning(f"dropped {self._command_topic} {reason}")
+            self.drops.drop(self._command_topic, reason)
             return
         self._targets.update(targets)
         if lockstep and self._lockstep.answer(self._frame, targets):
@@ -291,9 +293,9 @@ def main(args: Sequence[str] | None = None) -> None:
     try:
         try:
             node = HeadNode()
+            check_overrides(node)
         except (ValueError, ParameterException) as err:
-            print(f"{NODE_NAME}: invalid parameters, not starting: {err}", file=sys.stderr)
-            raise SystemExit(2) from None
+            raise refuse_start(node_name_of(argv, NODE_NAME), err) from None
         spin_events(node, stop=stop)
     except ExternalShutdownException:
         pass

@@ -25,6 +25,7 @@ from aec_nodes.agent import AgentConfig
 from aec_nodes.checkpoints import checkpoint_name
 from aec_nodes.nac import NacConfig
 from aec_nodes.state import load_state, save_state
+from aec_wire.drops import DropCounter
 from aec_wire.messages import (
     MessageFormatError,
     image_to_array,
@@ -59,51 +60,54 @@ def finite(values: np.ndarray) -> str | None:
 
 
 def receive_image(
-    node: Node, topic: str, data: bytes, *, encoding: str | None = None,
+    drops: DropCounter, topic: str, data: bytes, *, encoding: str | None = None,
     shape: tuple[int, int] | None = None, check: Callable[[np.ndarray], str | None] | None = None,
 ) -> tuple[int, np.ndarray, Time] | None:  # fmt: skip
     """A serialized ``sensor_msgs/Image`` of ``topic`` -> (frame, pixels view, stamp).
 
     None for a message that does not match ``encoding`` / ``shape``, has an off-grid stamp, or
-    for which ``check(pixels)`` gives a reason; the node logs a warning that says why and drops
-    it, so a bad message never crashes a node.
+    for which ``check(pixels)`` gives a reason; the node's ``drops`` counts it and logs why, so
+    a bad message never crashes a node.
     """
     try:
         msg = parse_image(data)
         pixels = image_to_array(msg, encoding=encoding, shape=shape)
         frame = stamp_to_frame(msg.header.stamp)
     except MessageFormatError as exc:
-        node.get_logger().warning(f"dropping {topic}: {exc}")
+        drops.drop(topic, str(exc))
         return None
     reason = check(pixels) if check is not None else None
     if reason is not None:
-        node.get_logger().warning(f"dropping {topic} frame {frame}: {reason}")
+        drops.drop(topic, f"frame {frame}: {reason}")
         return None
     return frame, pixels, msg.header.stamp
 
 
 def receive_joints(
-    node: Node, topic: str, data: bytes, names: Sequence[str]
+    drops: DropCounter, topic: str, data: bytes, names: Sequence[str]
 ) -> tuple[int, tuple[float, ...], Time] | None:
     """A serialized ``sensor_msgs/JointState`` of ``topic`` -> (frame, values of the degrees of
-    freedom ``names`` (``sim_head.kinematics.JOINT_NAMES``), stamp); None, after a warning, for
-    a message that does not determine them (:func:`~sim_head.kinematics.dofs_from_joint_state`:
-    the URDF's joints, or the old names) or gives non-finite ones."""
+    freedom ``names`` (``sim_head.kinematics.JOINT_NAMES``), stamp); None, counted by ``drops``
+    with the reason, for a message that does not determine them
+    (:func:`~sim_head.kinematics.dofs_from_joint_state`: the URDF's joints, or the old names)
+    or gives non-finite ones."""
     try:
         msg = parse_joint_state(data)
         frame = stamp_to_frame(msg.header.stamp)
         dofs = dofs_from_joint_state(msg.name, msg.position)
     except (MessageFormatError, ValueError) as exc:
-        node.get_logger().warning(f"dropping {topic}: expected {', '.join(names)}: {exc}")
+        drops.drop(topic, f"expected {', '.join(names)}: {exc}")
+        return None
+    if not all(map(math.isfinite, msg.position)):  # a joint the node does not read included
+        drops.drop(topic, f"frame {frame}: expected finite positions, got {msg.position}")
         return None
     missing = [n for n in names if n not in dofs]
     if missing:
-        node.get_logger().warning(
-            f"dropping {topic} frame {frame}: its joints {msg.name} do not give {missing}")
+        drops.drop(topic, f"frame {frame}: its joints {msg.name} do not give {missing}")
         return None
     values = tuple(dofs[n] for n in names)
     if not all(map(math.isfinite, values)):
-        node.get_logger().warning(f"dropping {topic} frame {frame}: {values}")
+        drops.drop(topic, f"frame {frame}: expected finite values, got {values}")
         return None
     return frame, values, msg.header.stamp
 
@@ -138,17 +142,17 @@ class PeerWait:
         self._answer = None
 
 
-def camera_matrix(node: Node, topic: str, data: bytes) -> np.ndarray | None:
-    """K (3, 3) of a serialized ``sensor_msgs/CameraInfo``; None, after a warning, for a
-    message that is not one or whose K is not a pinhole's."""
+def camera_matrix(drops: DropCounter, topic: str, data: bytes) -> np.ndarray | None:
+    """K (3, 3) of a serialized ``sensor_msgs/CameraInfo``; None, counted by ``drops`` with the
+    reason, for a message that is not one or whose K is not a pinhole's."""
     try:
         k = deserialize_message(data, CameraInfo).k
     except RuntimeError as exc:  # rclpy's RMWError: not a CameraInfo
-        node.get_logger().warning(f"dropping {topic}: {exc}")
+        drops.drop(topic, " ".join(str(exc).split()))
         return None
     K = np.asarray(k, dtype=np.float64).reshape(3, 3)
     if not (np.all(np.isfinite(K)) and K[0, 0] > 0 and K[1, 1] > 0):
-        node.get_logger().warning(f"dropping {topic}: expected a pinhole K, got {k}")
+        drops.drop(topic, f"expected a pinhole K, got {list(k)}")
         return None
     return K
 
@@ -177,6 +181,14 @@ class LearnerConfig:
         "vergence_policy (the encoder's checkpoints load with any value)", low=0, high=64,
     )
 
+    greedy_average: float = param(
+        NacConfig.__dataclass_fields__["greedy_average"].default,
+        "rate per update of the moving average of the vergence policy's weights that greedy "
+        "(test) actions use; training acts with the current weights either way; 0 = greedy "
+        "actions from the current weights (the paper); read by vergence_policy",
+        low=0.0, high=1.0,
+    )
+
     def __post_init__(self) -> None:
         if self.wide_scale % 2:
             msg = f"parameter 'wide_scale' must be 0 or an even factor, got {self.wide_scale}"
@@ -186,9 +198,10 @@ class LearnerConfig:
             raise ValueError(msg)
 
     def agent_config(self) -> AgentConfig:
-        """The learners' AgentConfig: the defaults with this node's wide scale and vergence
-        code."""
-        return AgentConfig.with_policy(NacConfig(), wide_scale=self.wide_scale,
+        """The learners' AgentConfig: the defaults with this node's wide scale, vergence code
+        and greedy average."""
+        return AgentConfig.with_policy(NacConfig(greedy_average=self.greedy_average),
+                                       wide_scale=self.wide_scale,
                                        vergence_code=self.vergence_code)
 
 

@@ -39,6 +39,7 @@ from aec_nodes.nodes.common import (
 from aec_nodes.saliency import VARIANTS, feature_subset, response_maps
 from aec_nodes.state import rng_state, set_rng_state
 from aec_wire import topics
+from aec_wire.drops import DropCounter
 from aec_wire.messages import image_cdr
 from aec_wire.params import declare_config, param
 from aec_wire.qos import FRAME_QOS, make_publisher, make_subscription
@@ -100,7 +101,9 @@ class EncoderNode(Node):
         self._reward_pub = make_publisher(self, Image, topics.REWARD, FRAME_QOS)
         self._responses_pub = make_publisher(self, Image, topics.SALIENCY_RESPONSES, FRAME_QOS)
         self._sent: dict[str, bytes] = {}  # the last serialized message of each output
-        self._joiner = StampJoiner(("left", "right"), self._on_pair, self._on_repeat)
+        self.drops = DropCounter(self)
+        self._joiner = StampJoiner(("left", "right"), self._on_pair, self._on_repeat,
+                                   self._on_stale)  # fmt: skip
         for side in ("left", "right"):
             make_subscription(self, Image, topics.image_raw(side),
                               lambda data, side=side: self._on_image(side, data),
@@ -111,24 +114,29 @@ class EncoderNode(Node):
         return {"encoder": self.encoder.state_dict(), "node": node}
 
     def _on_image(self, side: str, data: bytes) -> None:
-        got = receive_image(self, topics.image_raw(side), data, encoding="mono8")
+        got = receive_image(self.drops, topics.image_raw(side), data, encoding="mono8")
         if got is not None:
             frame, pixels, stamp = got
             self._joiner.put(frame, side, (pixels, stamp))
 
+    def _on_stale(self, frame: int, side: str) -> None:
+        self.drops.drop(topics.image_raw(side), f"frame {frame}: stale (frame {self._joiner.last} "
+                        "is done)")  # fmt: skip
+
+    def _drop_pair(self, reason: str) -> None:
+        for side in ("left", "right"):
+            self.drops.drop(topics.image_raw(side), reason)
+
     def _on_pair(self, frame: int, pair: dict) -> None:
         (left, stamp), (right, _) = pair["left"], pair["right"]
         if left.shape != right.shape:
-            self.get_logger().warning(
-                f"dropping frame {frame}: expected equal eye sizes, got {left.shape} and {right.shape}"
-            )
+            self._drop_pair(f"frame {frame}: expected equal eye sizes, got {left.shape} and "
+                            f"{right.shape}")  # fmt: skip
             return
         need = self.encoder.config.min_image_side
         if min(left.shape) < need:
-            self.get_logger().warning(
-                f"dropping frame {frame}: expected eye images of at least {need} x {need} px "
-                f"(the vergence scales' windows), got {left.shape}"
-            )
+            self._drop_pair(f"frame {frame}: expected eye images of at least {need} x {need} px "
+                            f"(the vergence scales' windows), got {left.shape}")  # fmt: skip
             return
         # A fixation starts on the fixation clock, and the slowness filter also restarts after
         # a gap (frames the head skipped): the previous frame seen is then not this one's past.

@@ -52,6 +52,7 @@ from aec_nodes.saccades import (
     saccade_step,
 )
 from aec_wire import topics
+from aec_wire.drops import DropCounter
 from aec_wire.messages import joint_state_msg, stamp_to_frame
 from aec_wire.params import declare_config, param
 from aec_wire.qos import COMMAND_QOS, FRAME_QOS, make_publisher, make_subscription
@@ -122,8 +123,9 @@ class SaccadeSchedulerNode(Node):
         self.saccades_ = 0  # saccades commanded
         self.clamps_ = 0  # of which clamped into the limits (nothing reachable)
         self._hold: tuple[float, float] | None = None  # (tilt, version) commanded
-        self._K: np.ndarray | None = None
-        self._info: bytes | None = None  # the latest left camera_info, not yet parsed
+        self._K: np.ndarray | None = None  # of the latest valid left camera_info
+        self._info_tail = b""  # its bytes after the stamp (it comes every frame, unchanged)
+        self.drops = DropCounter(self)
         # an answer waiting for a peer (camera_info, the scene service), retried when the head
         # re-sends the frame it waits for (lock-step) or camera_info arrives
         self._waiting = PeerWait(self)
@@ -133,7 +135,8 @@ class SaccadeSchedulerNode(Node):
         self._scene_client = self.create_client(Trigger, self.cfg.randomize_service)
         self._scene = SceneClient(self, self._scene_client, self.cfg.scene_service_timeout)
         self._last_frame = -1  # last frame answered (or being answered)
-        self._joiner = StampJoiner(("joints", "saliency"), self._on_saccade_frame, self._resend)
+        self._joiner = StampJoiner(("joints", "saliency"), self._on_saccade_frame, self._resend,
+                                   self._on_stale)  # fmt: skip
         make_subscription(self, JointState, topics.JOINT_STATES, self._on_joints, FRAME_QOS,
                           raw=True)
         make_subscription(self, CameraInfo, topics.camera_info("left"), self._on_info, FRAME_QOS,
@@ -141,22 +144,34 @@ class SaccadeSchedulerNode(Node):
         make_subscription(self, Image, topics.SALIENCY_MAP, self._on_saliency, FRAME_QOS, raw=True)
 
     def _on_info(self, data: bytes) -> None:
-        self._info = data  # parsed by _intrinsics, on saccade frames only (it comes every frame)
+        # The head sends the same camera_info every frame but for the stamp (encapsulation 4 +
+        # stamp 8 bytes): only a message that differs from the last valid one is parsed, so
+        # each bad one is refused (and counted) when it arrives, at no cost per frame.
+        tail = bytes(data[12:])
+        if tail != self._info_tail or self._K is None:
+            K = camera_matrix(self.drops, topics.camera_info("left"), data)
+            if K is None:
+                return
+            self._K, self._info_tail = K, tail
         self._waiting.retry()
 
     def _intrinsics(self) -> np.ndarray | None:
         """K of the latest valid left camera_info (None before the first)."""
-        data, self._info = self._info, None
-        K = None if data is None else camera_matrix(self, topics.camera_info("left"), data)
-        if K is not None:
-            self._K = K
         return self._K
 
+    def _on_stale(self, frame: int, slot: str) -> None:
+        topic = topics.JOINT_STATES if slot == "joints" else topics.SALIENCY_MAP
+        self.drops.drop(topic, f"frame {frame}: stale (frame {self._joiner.last} is done)")
+
     def _on_joints(self, data: bytes) -> None:
-        got = receive_joints(self, topics.JOINT_STATES, data, (TILT, VERSION, VERGENCE))
+        got = receive_joints(self.drops, topics.JOINT_STATES, data, (TILT, VERSION, VERGENCE))
         if got is None:
             return
         frame, pose, stamp = got
+        if frame < self._last_frame:
+            self.drops.drop(topics.JOINT_STATES,
+                            f"frame {frame}: stale (frame {self._last_frame} is answered)")
+            return
         if self._hold is None:
             self._hold = (pose[0], pose[1])
         if last_of_fixation(frame, self.cfg.frames_per_fixation):
@@ -170,7 +185,8 @@ class SaccadeSchedulerNode(Node):
                 self._publish_command(self._hold, stamp)
 
     def _on_saliency(self, data: bytes) -> None:
-        got = receive_image(self, topics.SALIENCY_MAP, data, encoding="32FC1", check=_saliency_ok)
+        got = receive_image(self.drops, topics.SALIENCY_MAP, data, encoding="32FC1",
+                            check=_saliency_ok)  # fmt: skip
         if got is not None:
             self._joiner.put(got[0], "saliency", got[1])
 

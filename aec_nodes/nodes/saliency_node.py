@@ -25,12 +25,13 @@ from sensor_msgs.msg import Image
 from aec_nodes.nodes.common import last_of_fixation, receive_image
 from aec_nodes.saliency import KINDS, VARIANTS, SaliencyConfig, make_saliency
 from aec_wire import topics
+from aec_wire.drops import DropCounter
 from aec_wire.messages import image_cdr
 from aec_wire.params import declare_config, param
 from aec_wire.qos import FRAME_QOS, make_publisher, make_subscription
 from aec_wire.spin import spin_node
 
-__all__ = ["SaliencyNodeConfig", "SaliencyNode", "main"]
+__all__ = ["SaliencyNode", "SaliencyNodeConfig", "main"]
 
 BINOCULAR = ("gbaim", "lbaim")
 
@@ -65,6 +66,7 @@ class SaliencyNode(Node):
         self._pub = make_publisher(self, Image, topics.SALIENCY_MAP, FRAME_QOS)
         self._out: bytes | None = None  # the last map sent, serialized
         self._last_frame = -1
+        self.drops = DropCounter(self)
         if self.cfg.kind in BINOCULAR:
             make_subscription(
                 self, Image, topics.SALIENCY_RESPONSES, self._on_responses, FRAME_QOS, raw=True
@@ -75,9 +77,9 @@ class SaliencyNode(Node):
             )
 
     def _on_responses(self, data: bytes) -> None:
-        got = receive_image(self, topics.SALIENCY_RESPONSES, data, encoding="32FC1",
+        got = receive_image(self.drops, topics.SALIENCY_RESPONSES, data, encoding="32FC1",
                             check=self._stacked_by_k)  # fmt: skip
-        if got is None or self._is_repeat(got[0]):
+        if got is None or self._is_repeat(topics.SALIENCY_RESPONSES, got[0]):
             return
         _, stacked, stamp = got
         k = self.cfg.n_features
@@ -86,24 +88,33 @@ class SaliencyNode(Node):
 
     def _stacked_by_k(self, stacked: np.ndarray) -> str | None:
         k = self.cfg.n_features
+        if not np.all(np.isfinite(stacked)):  # NaN reached the histograms and killed the node
+            return "non-finite values"
         if stacked.shape[0] % k:
             return f"expected a height that is a multiple of K={k}, got {stacked.shape[0]}"
         return None
 
     def _on_left(self, data: bytes) -> None:
-        got = receive_image(self, topics.image_raw("left"), data, encoding="mono8", shape=self._shape)
+        got = receive_image(self.drops, topics.image_raw("left"), data, encoding="mono8",
+                            shape=self._shape)  # fmt: skip
         if got is None:
             return
         frame, left, stamp = got
-        if last_of_fixation(frame, self.cfg.frames_per_fixation) and not self._is_repeat(frame):
+        if frame < self._last_frame:  # any frame before the last fixation's end: out of order
+            self._is_repeat(topics.image_raw("left"), frame)
+        elif last_of_fixation(frame, self.cfg.frames_per_fixation) and not self._is_repeat(
+                topics.image_raw("left"), frame):  # fmt: skip
             self._publish(self._model(left=left, fixation=self._centre), stamp)
 
-    def _is_repeat(self, frame: int) -> bool:
-        """True for a frame already answered (the head re-sent it); re-sends the answer."""
+    def _is_repeat(self, topic: str, frame: int) -> bool:
+        """True for a frame already answered (the head re-sent it: the answer is sent again)
+        or older than that one (out of order: dropped and counted)."""
         if frame > self._last_frame:
             self._last_frame = frame
             return False
-        if frame == self._last_frame and self._out is not None:
+        if frame < self._last_frame:
+            self.drops.drop(topic, f"frame {frame}: stale (frame {self._last_frame} is done)")
+        elif self._out is not None:
             self._pub.publish(self._out)
         return True
 

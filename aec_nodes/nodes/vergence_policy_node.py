@@ -29,6 +29,7 @@ from aec_nodes.nodes.common import (
     receive_joints,
 )
 from aec_wire import topics
+from aec_wire.drops import DropCounter
 from aec_wire.messages import image_cdr, joint_state_msg
 from aec_wire.params import declare_config, param
 from aec_wire.qos import COMMAND_QOS, FRAME_QOS, make_publisher, make_subscription
@@ -96,7 +97,9 @@ class VergencePolicyNode(Node):
         self._command_pub = make_publisher(self, JointState, topics.HEAD_COMMAND, COMMAND_QOS)
         self._policy_pub = make_publisher(self, Image, topics.VERGENCE_POLICY, FRAME_QOS)
         self._command, self._policy_msg = JointState(), b""
-        self._joiner = StampJoiner(("features", "reward", "joints"), self._on_frame, self._on_repeat)
+        self.drops = DropCounter(self)
+        self._joiner = StampJoiner(("features", "reward", "joints"), self._on_frame, self._on_repeat,
+                                   self._on_stale)  # fmt: skip
         make_subscription(self, Image, topics.VERGENCE_FEATURES, self._on_features, FRAME_QOS,
                           raw=True)  # fmt: skip
         make_subscription(self, Image, topics.REWARD, self._on_reward, FRAME_QOS, raw=True)
@@ -107,22 +110,27 @@ class VergencePolicyNode(Node):
         return {"policy": self.policy.state_dict(), "node": {"frames": self.checkpoints.frames}}
 
     def _on_features(self, data: bytes) -> None:
-        got = receive_image(self, topics.VERGENCE_FEATURES, data, encoding="32FC1",
+        got = receive_image(self.drops, topics.VERGENCE_FEATURES, data, encoding="32FC1",
                             shape=(1, self._n_features), check=finite)  # fmt: skip
         if got is not None:
             self._joiner.put(got[0], "features", got[1][0])
 
     def _on_reward(self, data: bytes) -> None:
-        got = receive_image(self, topics.REWARD, data, encoding="32FC1",
+        got = receive_image(self.drops, topics.REWARD, data, encoding="32FC1",
                             shape=(1, self._n_reward), check=finite)  # fmt: skip
         if got is not None:
             self._joiner.put(got[0], "reward", float(got[1][0, 0]))
 
     def _on_joints(self, data: bytes) -> None:
-        got = receive_joints(self, topics.JOINT_STATES, data, (VERGENCE,))
+        got = receive_joints(self.drops, topics.JOINT_STATES, data, (VERGENCE,))
         if got is not None:
             frame, (vergence,), stamp = got
             self._joiner.put(frame, "joints", (vergence, stamp))
+
+    def _on_stale(self, frame: int, slot: str) -> None:
+        topic = {"features": topics.VERGENCE_FEATURES, "reward": topics.REWARD,
+                 "joints": topics.JOINT_STATES}[slot]  # fmt: skip
+        self.drops.drop(topic, f"frame {frame}: stale (frame {self._joiner.last} is done)")
 
     def _on_frame(self, frame: int, got: dict) -> None:
         vergence, stamp = got["joints"]
