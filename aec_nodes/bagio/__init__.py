@@ -13,7 +13,9 @@ memory, so a killed recorder leaves a file without footer and loses the pending 
 ``BagWriter`` therefore flushes the pending chunk every ``flush_interval`` seconds (bounding what
 a SIGKILL loses), and :func:`reindex` rebuilds ``metadata.yaml`` from the ``.mcap`` files,
 copying every complete message of a truncated file into a new indexed file (the original is kept
-as ``<file>.truncated``).
+as ``<file>.truncated``). A full disk stops the writer cleanly: it gives back the space of its
+``.reserve`` file, cuts the open file back to its last complete chunk, ends it with a footer and
+rebuilds metadata.yaml, so the bag reads up to the last flush (:class:`BagStorageError`).
 
 Modules: :mod:`~aec_nodes.bagio.writer`, :mod:`~aec_nodes.bagio.reader`,
 :mod:`~aec_nodes.bagio.recovery`, :mod:`~aec_nodes.bagio.storage` (one MCAP file),
@@ -24,6 +26,7 @@ Modules: :mod:`~aec_nodes.bagio.writer`, :mod:`~aec_nodes.bagio.reader`,
 from aec_nodes.bagio.common import (
     BAG_VERSION,
     BagError,
+    BagStorageError,
     BagSummary,
     Message,
     TopicSummary,
@@ -41,6 +44,7 @@ __all__ = [
     "TF_TYPE",
     "BagError",
     "BagReader",
+    "BagStorageError",
     "BagSummary",
     "BagWriter",
     "Message",

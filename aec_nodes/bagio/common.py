@@ -25,6 +25,7 @@ from rosbags.typesys.store import Typestore
 __all__ = [
     "BAG_VERSION",
     "BagError",
+    "BagStorageError",
     "BagSummary",
     "Message",
     "TopicSummary",
@@ -43,6 +44,27 @@ _SPLIT_RE = re.compile(r"_(\d+)\.mcap$")
 
 class BagError(Exception):
     """A bag cannot be written, read or repaired; the message is one line meant for a user."""
+
+
+class BagStorageError(BagError):
+    """Writing stopped because the filesystem refused a write (``errno``: ENOSPC, EDQUOT, EIO,
+    ...); the bag was finished up to its last flush and can be read."""
+
+    errno: int | None = None
+
+    @classmethod
+    def of(cls, message: str, errno: int | None) -> BagStorageError:
+        """The error with ``message`` for a refused write of ``errno``."""
+        err = cls(message)
+        err.errno = errno
+        return err
+
+    @property
+    def disk_full(self) -> bool:
+        """Whether the filesystem (or a quota or the file size limit) ran out of space."""
+        import errno as errnos
+
+        return self.errno in (errnos.ENOSPC, errnos.EDQUOT, errnos.EFBIG)
 
 
 class Message(NamedTuple):

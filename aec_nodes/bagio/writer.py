@@ -3,6 +3,7 @@ under rosbag2's names (``<name>_<i>.mcap``) and metadata.yaml."""
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -21,6 +22,7 @@ from rosbags.typesys.store import Typestore
 from aec_nodes.bagio.common import (
     BAG_VERSION,
     BagError,
+    BagStorageError,
     _dump_yaml,
     _OpenClose,
     _qos_text,
@@ -29,7 +31,12 @@ from aec_nodes.bagio.common import (
 )
 from aec_nodes.bagio.storage import McapFile
 
-__all__ = ["BagWriter"]
+__all__ = ["RESERVE_BYTES", "BagWriter"]
+
+RESERVE_BYTES = 256 * 1024
+"""Space the writer holds in ``<bag>/.reserve`` while it records and gives back when a write
+fails for want of space, so that the footer and metadata.yaml still fit (about 50 bytes and a
+few KiB per topic)."""
 
 
 @dataclass
@@ -137,6 +144,12 @@ class BagWriter(_OpenClose):
 
     Use as a context manager; ``add_topic`` then ``write``. ``storage`` is the open split file
     (None once closed).
+
+    A write, flush or close that the filesystem refuses (a full disk: ``OSError``) stops the
+    bag instead of leaving it half-written: the reserve file is removed, the open split file is
+    cut back to its last complete chunk and given a footer, metadata.yaml is rebuilt from the
+    files (:func:`~aec_nodes.bagio.recovery.reindex`), and :class:`BagStorageError` says so.
+    Everything flushed before the failure stays readable; what was pending is lost.
     """
 
     def __init__(
@@ -170,6 +183,7 @@ class BagWriter(_OpenClose):
         self._by_topic: dict[str, Connection] = {}
         self._channels: dict[int, int] = {}  # connection id -> channel id in the open file
         self._last_flush = time.monotonic()
+        self.failed: BagStorageError | None = None  # why writing stopped, if it did
 
     @property
     def bytes_written(self) -> int:
@@ -192,7 +206,35 @@ class BagWriter(_OpenClose):
                     raise BagError(f"{self.path} exists already, not overwriting") from None
                 n += 1
                 self.path = base.with_name(f"{base.name}_{n}")
-        self._open_file()
+        try:
+            with open(self._reserve, "xb") as f:
+                os.posix_fallocate(f.fileno(), 0, RESERVE_BYTES)
+            self._open_file()
+        except OSError as err:
+            self._reserve.unlink(missing_ok=True)
+            msg = f"{self.path}: cannot start the bag: {err.strerror}"
+            raise BagStorageError.of(msg, err.errno) from None
+
+    @property
+    def _reserve(self) -> Path:
+        return self.path / ".reserve"
+
+    def _stop(self, err: OSError) -> BagStorageError:
+        """A write failed: finish the bag up to its last complete chunk; the error to raise."""
+        from aec_nodes.bagio.recovery import reindex  # recovery builds on this module
+
+        self._reserve.unlink(missing_ok=True)
+        storage, self.storage = self.storage, None
+        try:
+            if storage is not None:
+                storage.cut()
+            kept = reindex(self.path).message_count
+            note = f"the bag holds its first {kept} messages (up to the last flush)"
+        except (BagError, OSError) as again:
+            note = f"the bag could not be finished ({again}); try aec-bag reindex {self.path}"
+        self.failed = BagStorageError.of(
+            f"{self.path}: {err.strerror or err}: recording stopped; {note}", err.errno)
+        return self.failed
 
     def _open_file(self) -> None:
         target = self.path / f"{self.path.name}_{len(self.files)}.mcap"
@@ -260,24 +302,30 @@ class BagWriter(_OpenClose):
         if connection.owner is not self or connection.id not in self._channels:
             raise BagError(f"topic {connection.topic} was not added to this bag")
         current = self.files[-1]
-        if current.count and (
-            (self.max_bag_size and self.bytes_written >= self.max_bag_size)
-            or (self.max_bag_duration and timestamp - current.start >= self.max_bag_duration)
-        ):
-            self._close_file()
-            self._open_file()
-        assert self.storage is not None
-        self.storage.write(self._channels[connection.id], timestamp, data)
+        try:
+            if current.count and (
+                (self.max_bag_size and self.bytes_written >= self.max_bag_size)
+                or (self.max_bag_duration and timestamp - current.start >= self.max_bag_duration)
+            ):
+                self._close_file()
+                self._open_file()
+            assert self.storage is not None
+            self.storage.write(self._channels[connection.id], timestamp, data)
+        except OSError as err:
+            raise self._stop(err) from None
         self.files[-1].add(timestamp)
         self._topics[connection.id].count += 1
         if self.flush_interval and time.monotonic() - self._last_flush >= self.flush_interval:
             self.flush()
 
     def flush(self) -> None:
-        """Write the pending chunk and flush the file, so a crash loses nothing written so far."""
+        """Write the pending chunk to the file, so a crash loses nothing written so far."""
         if self.storage is None:
             return
-        self.storage.flush()
+        try:
+            self.storage.flush()
+        except OSError as err:
+            raise self._stop(err) from None
         self._last_flush = time.monotonic()
 
     def _close_file(self) -> None:
@@ -287,8 +335,13 @@ class BagWriter(_OpenClose):
         self.storage = None
 
     def close(self) -> None:
-        """Finish the last split file and write metadata.yaml."""
+        """Finish the last split file and write metadata.yaml (a no-op once writing stopped)."""
         if self.storage is None:
             return
-        self._close_file()
-        _write_metadata(self.path, _metadata(self.files, self._topics.values(), self.custom_data))
+        try:
+            self._close_file()
+            _write_metadata(self.path, _metadata(self.files, self._topics.values(),
+                                                 self.custom_data))  # fmt: skip
+        except OSError as err:
+            raise self._stop(err) from None
+        self._reserve.unlink(missing_ok=True)

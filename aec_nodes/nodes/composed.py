@@ -26,6 +26,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from aec_nodes.graph_spec import GraphError, GraphSpec, load_graph
+from aec_wire.exit_status import DISK_FULL, NODE_DIED
 from aec_wire.params import check_overrides
 from aec_wire.spin import START_ERRORS, init_stoppable, refuse_start, spin_events
 
@@ -82,6 +83,13 @@ def main(args: Sequence[str] | None = None) -> int:
         for node in nodes:
             node.destroy_node()  # the recorder closes its bag here
         rclpy.try_shutdown()
+    # A recorder whose disk filled up finished its bag and shut the context down (it says why
+    # in ``storage_error``, a BagStorageError; the tools' recorder is not imported here).
+    for node in nodes:
+        err = getattr(node, "storage_error", None)
+        if err is not None:
+            print(f"recorder: error: {err}", file=sys.stderr, flush=True)
+            return DISK_FULL if err.disk_full else NODE_DIED
     return 0
 
 

@@ -22,7 +22,10 @@ With ``on`` a live ``/tf`` or ``/tf_static`` is not recorded, so a bag has one s
 
 SIGINT/SIGTERM (or ``destroy_node``, e.g. in a composed graph) close the bag cleanly (index +
 metadata.yaml). After SIGKILL, everything flushed (every ``flush_interval`` seconds) is
-recovered by ``aec-bag reindex <bag>``.
+recovered by ``aec-bag reindex <bag>``. When the disk is full the writer finishes the bag up to
+its last flush (:class:`~aec_nodes.bagio.BagStorageError`) and the recorder stops with one
+``recorder: error:`` line and exit status 3 (:data:`aec_wire.exit_status.DISK_FULL`; another
+refused write: 1), which ``aec-launch`` passes on.
 """
 
 from __future__ import annotations
@@ -64,9 +67,10 @@ from rosbags.interfaces import (
 )
 from std_msgs.msg import String
 
-from aec_nodes.bagio import DERIVE_TF, BagError, BagWriter
+from aec_nodes.bagio import DERIVE_TF, BagError, BagStorageError, BagWriter
 from aec_nodes.tools.tf_recording import TfRecording
 from aec_wire import topics as graph_topics
+from aec_wire.exit_status import DISK_FULL, NODE_DIED
 from aec_wire.params import check_overrides
 from aec_wire.qos import LATCHED_QOS, TF_QOS, subscription_qos
 from aec_wire.spin import init_stoppable, spin_events
@@ -219,6 +223,7 @@ class Recorder(Node):
         )
         self.writer.open()
         self.counts: dict[str, int] = {}
+        self.storage_error: BagStorageError | None = None  # why recording stopped, if it did
         self._received: dict[str, int] = {}
         self._subs: dict[str, Any] = {}
         self._skipped: set[str] = set()
@@ -242,7 +247,7 @@ class Recorder(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(cfg.discovery_period, self._discover, clock=steady)
         if cfg.flush_interval > 0:
-            self.create_timer(cfg.flush_interval, self.writer.flush, clock=steady)
+            self.create_timer(cfg.flush_interval, self._flush, clock=steady)
         self.get_logger().info(f"recording to {self.writer.path}")
 
     def _read_parameters(self) -> RecorderConfig:
@@ -386,13 +391,16 @@ class Recorder(Node):
         def on_message(data: bytes) -> None:
             seen = self._received[topic]
             self._received[topic] = seen + 1
-            if seen % every:
+            if seen % every or self.storage_error is not None:
                 return
             now = self.get_clock().now().nanoseconds
-            self.writer.write(conn, now, data)
-            self.counts[topic] += 1
-            if derive is not None:
-                derive.joint_state(data, now)
+            try:
+                self.writer.write(conn, now, data)
+                self.counts[topic] += 1
+                if derive is not None:
+                    derive.joint_state(data, now)
+            except BagStorageError as err:
+                self._stop_recording(err)
 
         self._subs[topic] = self.create_subscription(
             cls,
@@ -406,7 +414,24 @@ class Recorder(Node):
 
     def _on_description(self, msg: String) -> None:
         assert self.tf is not None
-        self.tf.description(msg.data, self.get_clock().now().nanoseconds)
+        if self.storage_error is None:
+            try:
+                self.tf.description(msg.data, self.get_clock().now().nanoseconds)
+            except BagStorageError as err:
+                self._stop_recording(err)
+
+    def _flush(self) -> None:
+        if self.storage_error is None:
+            try:
+                self.writer.flush()
+            except BagStorageError as err:
+                self._stop_recording(err)
+
+    def _stop_recording(self, err: BagStorageError) -> None:
+        """The bag is finished up to its last flush (the writer did it): end the process's
+        spinning, whose caller reports ``storage_error`` (:func:`run`, the composed graph)."""
+        self.storage_error = err
+        self.context.try_shutdown()
 
     def destroy_node(self) -> None:
         """Close the bag, then destroy the node (whoever spins it, the bag is finished)."""
@@ -436,6 +461,9 @@ def run(parameter_overrides: list[Parameter] | None = None, args: list[str] | No
         spin_events(node, stop=stop)
     except ExternalShutdownException:
         pass
+    except BagStorageError as err:  # a full disk as the bag was started
+        print(f"recorder: error: {err}", file=sys.stderr, flush=True)
+        return DISK_FULL if err.disk_full else NODE_DIED
     except (ValueError, BagError, ParameterException) as err:
         print(f"recorder: error: {err}", file=sys.stderr, flush=True)
         return 2
@@ -443,6 +471,9 @@ def run(parameter_overrides: list[Parameter] | None = None, args: list[str] | No
         if node is not None:
             node.destroy_node()  # closes the bag
         rclpy.try_shutdown()
+    if node is not None and node.storage_error is not None:
+        print(f"recorder: error: {node.storage_error}", file=sys.stderr, flush=True)
+        return DISK_FULL if node.storage_error.disk_full else NODE_DIED
     return 0
 
 
