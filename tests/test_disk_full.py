@@ -74,7 +74,8 @@ def test_writer_stops_cleanly_and_keeps_everything_flushed(small_disk: Path) -> 
                 flushed = len(sent)
     err = stopped.value
     assert err.disk_full and "No space left on device" in str(err), err
-    assert f"holds its first {flushed} messages" in str(err), (str(err), flushed)
+    assert f"holds its first {flushed} of the {len(sent)} messages written" in str(err), (
+        str(err), flushed)
     assert 0 < flushed < len(sent) + 1
     assert writer.storage is None
     writer.close()  # a no-op now, and no error
@@ -135,8 +136,10 @@ def test_recorder_on_a_full_disk_stops_the_graph_with_status_3(
     assert len(lines) == 1 and lines[0].startswith("aec-launch: error: "), stderr
     assert "No space left on device: recording stopped" in lines[0], lines[0]
     assert "Traceback" not in stdout and "FATAL" not in stdout, stdout[-3000:]
-    kept = int(re.search(r"holds its first (\d+) messages", lines[0]).group(1))
-    assert kept > 0
+    found = re.search(r"holds its first (\d+) of the (\d+) messages written", lines[0])
+    assert found, lines[0]
+    kept, written = int(found.group(1)), int(found.group(2))
+    assert 0 < kept <= written
     left = [p for p in seen if psutil.pid_exists(p)
             and psutil.Process(p).status() != psutil.STATUS_ZOMBIE] + children(str(tmp_path))
     _kill_all(left)

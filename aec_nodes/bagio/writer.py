@@ -224,12 +224,14 @@ class BagWriter(_OpenClose):
         from aec_nodes.bagio.recovery import reindex  # recovery builds on this module
 
         self._reserve.unlink(missing_ok=True)
+        written = sum(t.count for t in self._topics.values())
         storage, self.storage = self.storage, None
         try:
             if storage is not None:
                 storage.cut()
             kept = reindex(self.path).message_count
-            note = f"the bag holds its first {kept} messages (up to the last flush)"
+            note = (f"the bag holds its first {kept} of the {written} messages written "
+                    "(up to the last flush)")  # fmt: skip
         except (BagError, OSError) as again:
             note = f"the bag could not be finished ({again}); try aec-bag reindex {self.path}"
         self.failed = BagStorageError.of(
