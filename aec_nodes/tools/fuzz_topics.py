@@ -333,6 +333,10 @@ def run_campaign(*, seconds: float, rate: float, seed: int, composed: bool = Fal
         try:
             log(f"fuzz: ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}, graph log {launch_log}")
             probe.wait(lambda: probe.frame >= 40, start_timeout, "lock-step frame 40", alive)
+            # frames flow before this process has discovered every node (asking for the
+            # subscriptions of one it has not seen yet raises)
+            probe.wait(lambda: set(GRAPH_NODES) <= probe.node_names(), 60.0,
+                       f"the nodes {', '.join(GRAPH_NODES)} on the graph", alive)  # fmt: skip
             subs = probe.subscriptions(GRAPH_NODES)
             if not subs:
                 raise FuzzError("the graph's nodes subscribe to nothing")
