@@ -104,7 +104,7 @@ class InProcessSpec:
     checkpoints: int = 10
     eval_draws: int = 1
     wide_scale: int | None = None  # None: AgentConfig's default
-    greedy_average: float = 0.0
+    greedy_average: float | None = None  # None: NacConfig's default
     progress_every: int = 5000
     vergence_start: tuple[float, float, float] | None = None
     wide_in_reward: bool = True
@@ -126,7 +126,8 @@ class InProcessSpec:
         if self.vergence_code is not None:
             wide["vergence_code"] = self.vergence_code
         wide["vergence_code_range"] = vergence_range(self.env)
-        return AgentConfig.with_policy(NacConfig(greedy_average=self.greedy_average),
+        nac = {} if self.greedy_average is None else {"greedy_average": self.greedy_average}
+        return AgentConfig.with_policy(NacConfig(**nac),
                                        wide_in_reward=self.wide_in_reward,
                                        wide_rate_gain=self.wide_rate_gain, **wide)
 
@@ -252,8 +253,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--frames", type=int, default=100_000)
     p.add_argument("--checkpoints", type=int, default=10)
     p.add_argument("--eval-draws", type=int, default=1)
-    p.add_argument("--greedy-average", type=float, default=0.0,
-                   help="NacConfig.greedy_average (0 = greedy actions from the current weights)")
+    p.add_argument("--greedy-average", type=float, default=None, metavar="RATE",
+                   help="NacConfig.greedy_average, the rate of the weight average greedy (test) "
+                        "actions use (default: NacConfig's; 0 = the current weights, the paper)")
     add_option_flags(p)
     p.add_argument("--wide-not-in-reward", action="store_true",
                    help="the wide scale feeds the policy only (AgentConfig.wide_in_reward)")
