@@ -213,9 +213,16 @@ class _LiveEvaluation:
 
 
 def default_ros_env() -> None:
-    """Unless the user chose them: a ROS_DOMAIN_ID of this run's own (so parallel runs on one
-    machine never cross-talk; printed, so the topics can be watched) and localhost discovery."""
-    os.environ.setdefault("ROS_DOMAIN_ID", str(random.Random(os.getpid()).randint(120, 220)))
+    """Unless the user chose them: a ROS_DOMAIN_ID of this run's own and localhost discovery.
+
+    The id is claimed (:func:`aec_nodes.tools.ros_domain.claim_domain`): no other live run,
+    sweep or test session of this machine holds it, so parallel runs never cross-talk (a
+    random id alone was shared now and then, and the other graph's service calls reached this
+    one). Printed, so the topics can be watched."""
+    if "ROS_DOMAIN_ID" not in os.environ:
+        from aec_nodes.tools.ros_domain import claim_domain
+
+        os.environ["ROS_DOMAIN_ID"] = str(claim_domain(120, 220, random.Random(os.getpid())))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 

@@ -38,6 +38,14 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from aec_nodes.tools.ros_domain import (
+    MAX_DOMAIN,
+    claim_domain,
+    hold_domain,
+    holds_domain,
+    release_domain,
+)
+
 POLICIES = ("random", "itti", "aim", "gbaim", "lbaim")
 RUNNERS = ("graph", "in-process")
 # The graph runs the simulated head only: the head node has no stereo-pair mode yet (the pairs
@@ -99,15 +107,30 @@ def execute_run(spec: RunSpec) -> RunOutcome:
     with tempfile.TemporaryDirectory(prefix=f"aec-{spec.name}-") as scratch:
         run_dir = Path(scratch) / spec.name
         log_path = Path(scratch) / f"{spec.name}.log"
-        env = dict(os.environ, ROS_DOMAIN_ID=str(spec.domain_id))
+        # The run's domain is held while it lasts, so main jobs and test sessions claim others
+        # meanwhile; one that another live process holds (a main job or a test session that
+        # took it first) stays that process's, and the run claims a free one instead.
+        domain, taken = spec.domain_id, False
+        if spec.runner == "graph" and not holds_domain(domain):
+            taken = hold_domain(domain)
+            if not taken:
+                domain, taken = claim_domain(100, MAX_DOMAIN), True
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
         env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         if spec.runner == "in-process":
             env.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
         cmd = spec.command(scratch)
-        with open(log_path, "w") as log:
-            log.write(" ".join(cmd) + "\n")
-            log.flush()
-            rc = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, env=env).returncode
+        try:
+            with open(log_path, "w") as log:
+                log.write(" ".join(cmd) + "\n")
+                if domain != spec.domain_id:
+                    log.write(f"ROS_DOMAIN_ID {spec.domain_id} is another process's: this run "
+                              f"uses {domain}\n")  # fmt: skip
+                log.flush()
+                rc = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, env=env).returncode
+        finally:
+            if taken:
+                release_domain(domain)
         ok = rc == 0 and (run_dir / "summary.json").exists()
         buffer = io.BytesIO()
         with tarfile.open(fileobj=buffer, mode="w:gz") as tar:

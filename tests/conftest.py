@@ -18,10 +18,13 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 def ros_domain_id() -> int:
     """A ROS_DOMAIN_ID for this test run, set in os.environ for in-process and child nodes.
 
-    Chosen at random in 100..199 (seeded by the pid) so parallel test runs on one machine do
-    not cross-talk; discovery is restricted to this host.
+    Claimed in 100..199 (tried in an order seeded by the pid; held until the session ends,
+    aec_nodes.tools.ros_domain) so parallel test runs, main jobs and sweeps on one machine never
+    share it; discovery is restricted to this host.
     """
-    domain = random.Random(os.getpid()).randint(100, 199)
+    from aec_nodes.tools.ros_domain import claim_domain
+
+    domain = claim_domain(100, 199, random.Random(os.getpid()))
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     return domain
