@@ -191,7 +191,9 @@ class AgentConfig:
                                          or cls.__dataclass_fields__["vergence_code_range"].default)
         g = dict(d["gassom"])
         g["map_shape"] = tuple(g["map_shape"])
-        return cls(gassom=GassomConfig(**g), nac=NacConfig(**d["nac"]),
+        nac = dict(d["nac"])
+        nac.setdefault("greedy_average_share", 0.0)  # files from before the tail average
+        return cls(gassom=GassomConfig(**g), nac=NacConfig(**nac),
                    **{k: v for k, v in d.items() if k not in ("gassom", "nac")})
 
 

@@ -115,7 +115,9 @@ def main(argv: list[str] | None = None) -> int:
         overrides = {k: v for k, v in (("actor_rate", args.actor_rate),
                                        ("discount", args.discount),
                                        ("weight_decay", args.weight_decay),
-                                       ("greedy_average", args.greedy_average)) if v is not None}
+                                       ("greedy_average", args.greedy_average),
+                                       ("greedy_average_share", args.greedy_average_share))
+                     if v is not None}
         agent_overrides = {k: v for k, v in (("scaler_freeze_after", args.scaler_freeze_after),
                                              ("wide_scale", args.wide_scale),
                                              ("wide_rate_gain", args.wide_rate_gain),
@@ -190,6 +192,8 @@ def main(argv: list[str] | None = None) -> int:
                     + ([f"gamma{args.discount:g}"] if args.discount is not None else [])
                     + ([f"decay{args.weight_decay:g}"] if args.weight_decay is not None else [])
                     + ([f"avg{args.greedy_average:g}"] if args.greedy_average is not None else [])
+                    + ([f"tail{args.greedy_average_share:g}"]
+                       if args.greedy_average_share is not None else [])
                     + ([f"freeze{args.scaler_freeze_after}"]
                        if args.scaler_freeze_after is not None else [])
                     + (["depth{:g}-{:g}".format(*args.depth_range)] if args.depth_range else [])

@@ -111,6 +111,7 @@ class InProcessSpec:
     wide_rate_gain: float | None = None  # None: AgentConfig's default (the patch-count ratio)
     vergence_kick: tuple[float, float] | None = None
     vergence_code: int | None = None  # None: AgentConfig's default (9 tuning curves)
+    greedy_average_share: float | None = None  # None: NacConfig's default (a tail average)
 
     @property
     def name(self) -> str:
@@ -126,7 +127,9 @@ class InProcessSpec:
         if self.vergence_code is not None:
             wide["vergence_code"] = self.vergence_code
         wide["vergence_code_range"] = vergence_range(self.env)
-        nac = {} if self.greedy_average is None else {"greedy_average": self.greedy_average}
+        nac = {k: v for k, v in (("greedy_average", self.greedy_average),
+                                 ("greedy_average_share", self.greedy_average_share))
+               if v is not None}
         return AgentConfig.with_policy(NacConfig(**nac),
                                        wide_in_reward=self.wide_in_reward,
                                        wide_rate_gain=self.wide_rate_gain, **wide)
@@ -195,6 +198,22 @@ def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
               f"{ev.final_errors[worst]:+.2f} from {ev.initial_errors[worst]:+.2f}",
               file=log, flush=True)
     wall = time.perf_counter() - t0
+    # the policy as trained beside its average (greedy actions use the average): paired by run
+    current = {}
+    nac = agent.policy.nac
+    if nac.averaging:
+        from aec_nodes.vergence_eval import evaluate_vergence
+
+        with nac.current_weights():
+            ev = evaluate_vergence(agent, trainer.eval_rig, np.random.default_rng(cfg.eval_seed),
+                                   max_conditions=cfg.final_eval_conditions,
+                                   draws=cfg.eval_draws)
+        current = {"rmse_after_current_weights": ev.rmse,
+                   "median_abs_after_current_weights": ev.median_abs_error,
+                   "within_1_after_current_weights": ev.fraction_within_1}
+        print(f"[{spec.name}] the current weights at {trainer.frame_}: rmse {ev.rmse:.4f} "
+              f"{rig.vergence_unit} median {ev.median_abs_error:.3f} within1 "
+              f"{ev.fraction_within_1:.3f}", file=log, flush=True)
 
     FixationLog(fixations).write(out / "fixations.csv")
     save_state(out / "agent.npz", agent.state_dict())
@@ -211,6 +230,7 @@ def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
         "within_1": {str(cp.frame): cp.evaluation.fraction_within_1
                      for cp in trainer.checkpoints_},
         "eval_draws": spec.eval_draws,
+        **current,
         "agent_config": json.loads(agent_cfg.to_json()),
         "fixations": "fixations.csv",
         "agent": "agent.npz",
@@ -270,7 +290,8 @@ def main(argv: list[str] | None = None) -> int:
                          a.eval_draws, a.wide_scale, a.greedy_average, a.progress_every,
                          tuple(a.vergence_start) if a.vergence_start else None,
                          not a.wide_not_in_reward, a.wide_rate_gain,
-                         tuple(a.vergence_kick) if a.vergence_kick else None, a.vergence_code)
+                         tuple(a.vergence_kick) if a.vergence_kick else None, a.vergence_code,
+                         a.greedy_average_share)
     if (a.out / "summary.json").exists():
         p.error(f"{a.out} holds a finished run (summary.json); choose another --out")
     try:

@@ -8,6 +8,8 @@ AEC implementation's rates (the paper gives none; see docs/deviations.md).
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,8 +38,13 @@ class NacConfig:
     init_std : std of the random initial policy weights.
     greedy_average : rate of an exponential moving average of the policy weights (Polyak
         averaging), per update; greedy actions (evaluation) use the average, sampled actions
-        (training) the current weights, so training is unchanged. 0 = greedy actions use the
-        current weights (the paper).
+        (training) the current weights, so training is unchanged.
+    greedy_average_share : a tail average instead of a fixed rate: update ``n`` (1, 2, ...)
+        moves the average by ``1 / (1 + share * (n - 1))``, an EMA whose time constant grows
+        as ``share * n``, so it spans about the last ``share`` of the updates so far (share 1:
+        the plain mean of the weights after every update so far). The larger of the two rates
+        applies. Both 0 = greedy
+        actions use the current weights (the paper).
     """
 
     n_features: int = 1305
@@ -51,6 +58,7 @@ class NacConfig:
     temperature: float = 1.0
     init_std: float = 0.01
     greedy_average: float = 0.0
+    greedy_average_share: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("n_features", "n_actions"):
@@ -65,6 +73,10 @@ class NacConfig:
         if not 0.0 <= self.greedy_average <= 1.0:
             msg = ("The 'greedy_average' parameter of NacConfig must be in [0, 1]. "
                    f"Got {self.greedy_average}.")
+            raise ValueError(msg)
+        if not 0.0 <= self.greedy_average_share <= 1.0:
+            msg = ("The 'greedy_average_share' parameter of NacConfig must be in [0, 1]. "
+                   f"Got {self.greedy_average_share}.")
             raise ValueError(msg)
         if not self.temperature > 0:
             raise ValueError(f"The 'temperature' parameter of NacConfig must be > 0. Got {self.temperature}.")
@@ -88,8 +100,9 @@ class NaturalActorCritic:
     Attributes
     ----------
     theta_ : (n_actions, n_features) float64 policy weights (Eq. 7: z = theta s).
-    theta_avg_ : (n_actions, n_features) float64 moving average of ``theta_``
-        (``config.greedy_average``; equal to ``theta_`` when that is 0), used by greedy actions.
+    theta_avg_ : (n_actions, n_features) float64 average of ``theta_``
+        (``config.greedy_average`` / ``greedy_average_share``; equal to ``theta_`` when both
+        are 0), used by greedy actions.
     w_ : (n_actions, n_features) float64 natural-gradient (advantage) weights.
     v_ : (n_features,) float64 critic weights.
     avg_reward_ : float, average-reward baseline J.
@@ -109,6 +122,7 @@ class NaturalActorCritic:
         self.v_ = np.zeros(c.n_features)
         self.avg_reward_ = 0.0
         self.n_updates_ = 0
+        self._greedy_current = False
 
     def _check(self, s: np.ndarray) -> np.ndarray:
         s = np.asarray(s, dtype=np.float64)
@@ -128,14 +142,36 @@ class NaturalActorCritic:
     def act(self, features: np.ndarray, greedy: bool = False) -> tuple[int, np.ndarray]:
         """Choose an action: sampled from pi (training) or its argmax (evaluation).
 
-        Greedy actions take the argmax under the averaged weights when
-        ``config.greedy_average`` > 0.
+        Greedy actions take the argmax under the averaged weights when averaging is on
+        (:attr:`averaging`).
         """
         if greedy:
-            p = self.probabilities(features, averaged=self.config.greedy_average > 0)
+            p = self.probabilities(features, averaged=self.averaging)
             return int(np.argmax(p)), p
         p = self.probabilities(features)
         return int(self.rng.choice(p.shape[0], p=p)), p
+
+    @property
+    def averaging(self) -> bool:
+        """Whether greedy actions use averaged weights (``greedy_average`` or its share > 0)."""
+        c = self.config
+        return (c.greedy_average > 0 or c.greedy_average_share > 0) and not self._greedy_current
+
+    @contextlib.contextmanager
+    def current_weights(self) -> Iterator[None]:
+        """Within the block greedy actions use the current weights (to score the policy as
+        trained beside its average); the average itself goes on being updated."""
+        before, self._greedy_current = self._greedy_current, True
+        try:
+            yield
+        finally:
+            self._greedy_current = before
+
+    def average_rate(self, n: int) -> float:
+        """The step of the averaged weights at update ``n`` (1, 2, ...)."""
+        c = self.config
+        tail = 1.0 / (1.0 + c.greedy_average_share * (n - 1)) if c.greedy_average_share > 0 else 0.0
+        return max(c.greedy_average, tail)
 
     def value(self, features: np.ndarray) -> float:
         """Critic estimate V(s)."""
@@ -167,11 +203,11 @@ class NaturalActorCritic:
         psi_w = float(g @ (self.w_ @ s))
         self.w_ += c.natural_rate * (delta - psi_w) * np.outer(g, s)
         self.theta_ += c.actor_rate * (self.w_ - c.weight_decay * self.theta_)
-        if c.greedy_average > 0:
-            self.theta_avg_ += c.greedy_average * (self.theta_ - self.theta_avg_)
+        self.n_updates_ += 1
+        if c.greedy_average > 0 or c.greedy_average_share > 0:
+            self.theta_avg_ += self.average_rate(self.n_updates_) * (self.theta_ - self.theta_avg_)
         else:
             self.theta_avg_ = self.theta_
-        self.n_updates_ += 1
         return float(delta)
 
     def state_dict(self) -> dict[str, np.ndarray]:

@@ -314,6 +314,11 @@ def add_option_flags(parser: Any) -> None:
                         help="a population code of the current vergence (K tuning curves over "
                              "the rig's vergence range) in the policy's input "
                              "(AgentConfig.vergence_code; default 9; 0 = the paper's input)")
+    parser.add_argument("--greedy-average-share", type=float, default=None, metavar="SHARE",
+                        help="greedy (test) actions from a tail average of the policy weights "
+                             "over about the last SHARE of the updates (NacConfig."
+                             "greedy_average_share, default 0.5; 0 = the current weights, the "
+                             "paper; training is the same either way)")
     parser.add_argument("--wide-rate-gain", type=float, default=None, metavar="GAIN",
                         help="the wide GASSOM's learning rates times GAIN "
                              "(AgentConfig.wide_rate_gain; default: 100/9, the patch-count "

@@ -67,6 +67,16 @@ def test_an_in_process_run_trains_exactly_like_the_driver(tmp_path):
                       seed=2, log=None, eval_rig=make_rig("head", seed=2))
     plain = {str(cp.frame): cp.rmse for cp in trainer.run()}
     assert summary["rmse_curve"] == plain
+    # greedy test actions use the tail average (the default); the summary also scores the
+    # policy as trained, on the same test
+    from aec_nodes.vergence_eval import evaluate_vergence
+
+    nac = trainer.agent.policy.nac
+    assert nac.averaging and not np.array_equal(nac.theta_avg_, nac.theta_)
+    with nac.current_weights():
+        current = evaluate_vergence(trainer.agent, make_rig("head", seed=2),
+                                    np.random.default_rng(trainer.config.eval_seed))
+    assert summary["rmse_after_current_weights"] == current.rmse
     assert json.loads((tmp_path / "r" / "summary.json").read_text())["rmse_curve"] == plain
     rows = (tmp_path / "r" / "fixations.csv").read_text().splitlines()
     # fixations after a saccade at frames 10-50 (the checkpoint at 30 is tested on a rig of

@@ -66,8 +66,10 @@ def test_greedy_average_leaves_training_unchanged_and_averages_the_weights():
     update, written out here from the plain learner's weights; the learner itself (theta, w, v)
     is the same with and without the average."""
     rate = 0.1
-    plain = NaturalActorCritic(NacConfig(n_features=4, n_actions=3), np.random.default_rng(5))
-    avg = NaturalActorCritic(NacConfig(n_features=4, n_actions=3, greedy_average=rate),
+    plain = NaturalActorCritic(NacConfig(n_features=4, n_actions=3, greedy_average_share=0.0),
+                               np.random.default_rng(5))
+    avg = NaturalActorCritic(NacConfig(n_features=4, n_actions=3, greedy_average=rate,
+                                       greedy_average_share=0.0),
                              np.random.default_rng(5))
     expected = plain.theta_.copy()
     for s, a, r, s2 in _transitions(50, 4, 0):
@@ -82,15 +84,42 @@ def test_greedy_average_leaves_training_unchanged_and_averages_the_weights():
     np.testing.assert_array_equal(plain.theta_avg_, plain.theta_)
 
 
+def test_tail_average_with_share_1_is_the_plain_mean_of_the_weights():
+    """greedy_average_share = 1: after n updates the average is the mean of the n weight
+    vectors the plain learner had after each update (written out here); share 0.5 weighs the
+    later ones more (closer to the last weights than the plain mean)."""
+    cfg = dict(n_features=4, n_actions=3, greedy_average=0.0)
+    plain = NaturalActorCritic(NacConfig(greedy_average_share=0.0, **cfg), np.random.default_rng(5))
+    mean1 = NaturalActorCritic(NacConfig(greedy_average_share=1.0, **cfg), np.random.default_rng(5))
+    half = NaturalActorCritic(NacConfig(greedy_average_share=0.5, **cfg), np.random.default_rng(5))
+    seen = []
+    for s, a, r, s2 in _transitions(40, 4, 2):
+        for pi in (plain, mean1, half):
+            pi.update(s, a, r, s2)
+        seen.append(plain.theta_.copy())
+    np.testing.assert_array_equal(mean1.theta_, plain.theta_)  # training unchanged
+    np.testing.assert_allclose(mean1.theta_avg_, np.mean(seen, axis=0), rtol=1e-10, atol=1e-13)
+    last = plain.theta_
+    assert np.linalg.norm(half.theta_avg_ - last) < np.linalg.norm(mean1.theta_avg_ - last)
+    assert mean1.averaging and half.averaging and not plain.averaging
+    np.testing.assert_array_equal(plain.theta_avg_, plain.theta_)
+    with pytest.raises(ValueError, match="greedy_average_share"):
+        NacConfig(greedy_average_share=-0.1)
+
+
 def test_greedy_actions_use_the_average_and_sampling_the_current_weights():
-    pi = NaturalActorCritic(NacConfig(n_features=2, n_actions=3, greedy_average=0.01),
-                            np.random.default_rng(0))
+    pi = NaturalActorCritic(NacConfig(n_features=2, n_actions=3, greedy_average=0.01,
+                                      greedy_average_share=0.0), np.random.default_rng(0))
     s = np.array([1.0, 0.0])
     pi.theta_ = np.array([[0.0, 0.0], [50.0, 0.0], [0.0, 0.0]])  # current: action 1
     pi.theta_avg_ = np.array([[0.0, 0.0], [0.0, 0.0], [50.0, 0.0]])  # average: action 2
     assert pi.act(s, greedy=True)[0] == 2
     assert {pi.act(s)[0] for _ in range(20)} == {1}
-    plain = NaturalActorCritic(NacConfig(n_features=2, n_actions=3), np.random.default_rng(0))
+    with pi.current_weights():  # the policy as trained, beside its average
+        assert pi.act(s, greedy=True)[0] == 1
+    assert pi.act(s, greedy=True)[0] == 2
+    plain = NaturalActorCritic(NacConfig(n_features=2, n_actions=3, greedy_average_share=0.0),
+                               np.random.default_rng(0))
     plain.theta_ = pi.theta_.copy()
     plain.theta_avg_ = pi.theta_avg_.copy()
     assert plain.act(s, greedy=True)[0] == 1

@@ -188,6 +188,13 @@ class LearnerConfig:
         "actions from the current weights (the paper); read by vergence_policy",
         low=0.0, high=1.0,
     )
+    greedy_average_share: float = param(
+        NacConfig.__dataclass_fields__["greedy_average_share"].default,
+        "greedy (test) actions from a tail average of the vergence policy's weights over about "
+        "the last this share of its updates (the larger of this and greedy_average's rate "
+        "applies); 0 and greedy_average 0 = the current weights (the paper); read by "
+        "vergence_policy", low=0.0, high=1.0,
+    )
 
     def __post_init__(self) -> None:
         if self.wide_scale % 2:
@@ -200,7 +207,8 @@ class LearnerConfig:
     def agent_config(self) -> AgentConfig:
         """The learners' AgentConfig: the defaults with this node's wide scale, vergence code
         and greedy average."""
-        return AgentConfig.with_policy(NacConfig(greedy_average=self.greedy_average),
+        return AgentConfig.with_policy(NacConfig(greedy_average=self.greedy_average,
+                                                 greedy_average_share=self.greedy_average_share),
                                        wide_scale=self.wide_scale,
                                        vergence_code=self.vergence_code)
 
