@@ -228,6 +228,21 @@ class PendingFrame(NamedTuple):
 # Fields only the vergence policy reads: an encoder state is checked without them, so a run's
 # encoder and policy files load together whatever the policy's input was.
 POLICY_ONLY_FIELDS = ("nac", "vergence_code", "vergence_code_range")
+# NacConfig fields that only choose the weights of greedy (test) actions: training is the same
+# whatever they are, so a policy state loads under any of their values.
+GREEDY_ONLY_NAC_FIELDS = ("greedy_average", "greedy_average_share")
+
+
+def _differing(a: dict[str, Any], b: dict[str, Any], prefix: str = "") -> list[str]:
+    """Dotted names of the fields whose values differ between two config dicts."""
+    out = []
+    for key in sorted(set(a) | set(b)):
+        x, y = a.get(key), b.get(key)
+        if isinstance(x, dict) and isinstance(y, dict):
+            out += _differing(x, y, f"{prefix}{key}.")
+        elif x != y:
+            out.append(f"{prefix}{key} (saved {x!r}, here {y!r})")
+    return out
 
 
 def _check_config_json(state: dict[str, Any], cfg: AgentConfig, what: str) -> None:
@@ -242,9 +257,12 @@ def _check_config_json(state: dict[str, Any], cfg: AgentConfig, what: str) -> No
     if what == "encoder":
         for name in POLICY_ONLY_FIELDS:
             saved_d.pop(name), cfg_d.pop(name)
+    else:
+        for name in GREEDY_ONLY_NAC_FIELDS:
+            saved_d["nac"].pop(name, None), cfg_d["nac"].pop(name, None)
     if saved_d != cfg_d:
-        msg = (f"the {what} state was saved with another configuration: saved {stored}, "
-               f"this {what} has {cfg.to_json()}")
+        msg = (f"the {what} state was saved with another configuration: "
+               + "; ".join(_differing(saved_d, cfg_d)))
         raise StateFormatError(msg)
 
 

@@ -111,7 +111,7 @@ class InProcessSpec:
     wide_rate_gain: float | None = None  # None: AgentConfig's default (the patch-count ratio)
     vergence_kick: tuple[float, float] | None = None
     vergence_code: int | None = None  # None: AgentConfig's default (9 tuning curves)
-    greedy_average_share: float | None = None  # None: NacConfig's default (a tail average)
+    greedy_average_share: float | None = None  # None: NacConfig's default (0.5)
 
     @property
     def name(self) -> str:

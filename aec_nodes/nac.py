@@ -39,11 +39,12 @@ class NacConfig:
     greedy_average : rate of an exponential moving average of the policy weights (Polyak
         averaging), per update; greedy actions (evaluation) use the average, sampled actions
         (training) the current weights, so training is unchanged.
-    greedy_average_share : a tail average instead of a fixed rate: update ``n`` (1, 2, ...)
+    greedy_average_share : a growing average instead of a fixed rate: update ``n`` (1, 2, ...)
         moves the average by ``1 / (1 + share * (n - 1))``, an EMA whose time constant grows
-        as ``share * n``, so it spans about the last ``share`` of the updates so far (share 1:
-        the plain mean of the weights after every update so far). The larger of the two rates
-        applies. Both 0 = greedy
+        as ``share * n``. After ``n`` updates the weights after update ``k`` carry a weight
+        proportional to about ``k ** (1 / share - 1)``: share 1 is the plain mean of every
+        update's weights, share 0.5 a mean weighted linearly in ``k`` (the first half of
+        training holds a quarter of it). The larger of the two rates applies. Both 0 = greedy
         actions use the current weights (the paper).
     """
 

@@ -315,8 +315,9 @@ def add_option_flags(parser: Any) -> None:
                              "the rig's vergence range) in the policy's input "
                              "(AgentConfig.vergence_code; default 9; 0 = the paper's input)")
     parser.add_argument("--greedy-average-share", type=float, default=None, metavar="SHARE",
-                        help="greedy (test) actions from a tail average of the policy weights "
-                             "over about the last SHARE of the updates (NacConfig."
+                        help="greedy (test) actions from a growing average of the policy "
+                             "weights, an EMA whose time constant is SHARE x the updates so far "
+                             "(NacConfig."
                              "greedy_average_share, default 0.5; 0 = the current weights, the "
                              "paper; training is the same either way)")
     parser.add_argument("--wide-rate-gain", type=float, default=None, metavar="GAIN",

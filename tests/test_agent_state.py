@@ -110,6 +110,26 @@ def test_files_from_before_a_config_field_load_with_its_default(tmp_path):
         )
 
 
+def test_policy_files_load_whatever_weights_the_greedy_test_uses(tmp_path):
+    """A policy written before the tail average (no greedy_average_share; averaging off) loads
+    into a policy that averages, and back: those fields choose the test's weights only. Other
+    differences are refused with the field named."""
+    plain = dataclasses.replace(SMALL, nac=dataclasses.replace(SMALL.nac, greedy_average_share=0.0))
+    policy = AecAgent(plain, seed=0).state_dict()["policy"]
+    old = json.loads(str(policy["config"]))
+    del old["nac"]["greedy_average_share"]  # as written before the field existed
+    policy["config"] = np.array(json.dumps(old))
+    path = save_state(tmp_path / "old.npz", {"policy": policy})
+    averaging = dataclasses.replace(SMALL, nac=dataclasses.replace(SMALL.nac, greedy_average_share=0.5,
+                                                                   greedy_average=1e-3))
+    loaded = AecAgent(averaging, seed=1).load_state_dict(load_state(path))
+    np.testing.assert_array_equal(loaded.policy.nac.theta_, policy["nac"]["theta"])
+    assert loaded.policy.nac.averaging
+    other = dataclasses.replace(SMALL, nac=dataclasses.replace(SMALL.nac, discount=0.9))
+    with pytest.raises(StateFormatError, match=r"nac\.discount \(saved 0\.3, here 0\.9\)"):
+        AecAgent(other, seed=1).load_state_dict(load_state(path))
+
+
 def test_partial_files_restore_one_part(tmp_path):
     src = AecAgent(SMALL, seed=1)
     rig = SyntheticPlaneRig(seed=0, n_train=2, n_test=1)

@@ -77,6 +77,7 @@ def test_an_in_process_run_trains_exactly_like_the_driver(tmp_path):
         current = evaluate_vergence(trainer.agent, make_rig("head", seed=2),
                                     np.random.default_rng(trainer.config.eval_seed))
     assert summary["rmse_after_current_weights"] == current.rmse
+    assert summary["rmse_after_current_weights"] != summary["rmse_after"]  # not the average's
     assert json.loads((tmp_path / "r" / "summary.json").read_text())["rmse_curve"] == plain
     rows = (tmp_path / "r" / "fixations.csv").read_text().splitlines()
     # fixations after a saccade at frames 10-50 (the checkpoint at 30 is tested on a rig of

@@ -86,9 +86,9 @@ def test_greedy_average_leaves_training_unchanged_and_averages_the_weights():
 
 def test_tail_average_with_share_1_is_the_plain_mean_of_the_weights():
     """greedy_average_share = 1: after n updates the average is the mean of the n weight
-    vectors the plain learner had after each update (written out here); share 0.5 weighs the
-    later ones more (closer to the last weights than the plain mean)."""
-    cfg = dict(n_features=4, n_actions=3, greedy_average=0.0)
+    vectors the plain learner had after each update (written out here); share 0.5 their mean
+    weighted linearly in the update's index."""
+    cfg = {"n_features": 4, "n_actions": 3, "greedy_average": 0.0}
     plain = NaturalActorCritic(NacConfig(greedy_average_share=0.0, **cfg), np.random.default_rng(5))
     mean1 = NaturalActorCritic(NacConfig(greedy_average_share=1.0, **cfg), np.random.default_rng(5))
     half = NaturalActorCritic(NacConfig(greedy_average_share=0.5, **cfg), np.random.default_rng(5))
@@ -99,8 +99,11 @@ def test_tail_average_with_share_1_is_the_plain_mean_of_the_weights():
         seen.append(plain.theta_.copy())
     np.testing.assert_array_equal(mean1.theta_, plain.theta_)  # training unchanged
     np.testing.assert_allclose(mean1.theta_avg_, np.mean(seen, axis=0), rtol=1e-10, atol=1e-13)
-    last = plain.theta_
-    assert np.linalg.norm(half.theta_avg_ - last) < np.linalg.norm(mean1.theta_avg_ - last)
+    # share 0.5: the weights after update k weigh 2k / (n (n + 1)), written out here
+    n = len(seen)
+    ramp = np.arange(1, n + 1) * 2.0 / (n * (n + 1))
+    np.testing.assert_allclose(half.theta_avg_, np.tensordot(ramp, np.array(seen), axes=1),
+                               rtol=1e-10, atol=1e-13)
     assert mean1.averaging and half.averaging and not plain.averaging
     np.testing.assert_array_equal(plain.theta_avg_, plain.theta_)
     with pytest.raises(ValueError, match="greedy_average_share"):

@@ -190,10 +190,10 @@ class LearnerConfig:
     )
     greedy_average_share: float = param(
         NacConfig.__dataclass_fields__["greedy_average_share"].default,
-        "greedy (test) actions from a tail average of the vergence policy's weights over about "
-        "the last this share of its updates (the larger of this and greedy_average's rate "
-        "applies); 0 and greedy_average 0 = the current weights (the paper); read by "
-        "vergence_policy", low=0.0, high=1.0,
+        "greedy (test) actions from a growing average of the vergence policy's weights, an EMA "
+        "whose time constant is this share of the updates so far (the larger of its rate and "
+        "greedy_average's applies); 0 and greedy_average 0 = the current weights (the paper); "
+        "read by vergence_policy", low=0.0, high=1.0,
     )
 
     def __post_init__(self) -> None:
