@@ -174,8 +174,9 @@ def plan_runs(
         places = [(e, None) for e in envs]
     # seed by seed, so that a sweep stopped early holds whole pairs of policies to compare
     combos = [(e, w, p, s) for e, w in places for s in seeds for p in policies]
-    if runner == "graph" and domain_base + len(combos) > 232:  # in-process runs use no ROS
-        msg = f"domain ids {domain_base}..{domain_base + len(combos) - 1} exceed 232"
+    last = domain_base + len(combos) - 1
+    if runner == "graph" and last > MAX_DOMAIN:  # in-process runs use no ROS
+        msg = f"domain ids {domain_base}..{last} exceed {MAX_DOMAIN}, the highest ROS_DOMAIN_ID"
         raise ValueError(msg)
     return [RunSpec(p, s, e, frames, domain_base + i, extra_args, runner, w)
             for i, (e, w, p, s) in enumerate(combos)]

@@ -12,7 +12,7 @@ bag that starts later, a decimated topic) is skipped. Prints, per topic, the fra
 and the first that differs (with both payloads' floats where they are 32FC1 images or joint
 states), the frames one bag has and the other lacks within its span (a scene change only one
 run made, or for a decimated topic the frames the other bag kept instead), and exits 1 if a
-frame both bags hold differs.
+frame both bags hold differs, 2 (one ``compare_bags: error:`` line) if a bag cannot be read.
 """
 
 from __future__ import annotations
@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from aec_nodes.bagio import BagReader
+from aec_nodes.bagio import BagError, BagReader
+from aec_wire import topics as graph_topics
 from aec_wire.messages import (
     FRAME_PERIOD_NS,
     MessageFormatError,
@@ -35,10 +36,11 @@ from aec_wire.messages import (
     stamp_to_ns,
 )
 
-DEFAULT_TOPICS = ("/head/joint_states", "/head/command", "/aec/reward", "/aec/vergence_features",
-                  "/aec/vergence_policy", "/aec/fixation", "/aec/saliency_map",
-                  "/aec/saliency_responses", "/head/left/image_raw", "/head/right/image_raw",
-                  "/head/scene")  # fmt: skip
+DEFAULT_TOPICS = tuple(graph_topics.resolve(name) for name in (
+    graph_topics.JOINT_STATES, graph_topics.HEAD_COMMAND, graph_topics.REWARD,
+    graph_topics.VERGENCE_FEATURES, graph_topics.VERGENCE_POLICY, graph_topics.FIXATION,
+    graph_topics.SALIENCY_MAP, graph_topics.SALIENCY_RESPONSES, graph_topics.image_raw("left"),
+    graph_topics.image_raw("right"), graph_topics.SCENE))  # fmt: skip
 WITH_HEADER = ("sensor_msgs/msg/Image", "sensor_msgs/msg/JointState", "sensor_msgs/msg/CameraInfo",
                "geometry_msgs/msg/PointStamped", "std_msgs/msg/Header")  # fmt: skip
 
@@ -108,7 +110,11 @@ def main(argv: list[str] | None = None) -> int:
                         help="topics to compare (none given: every stamped topic)")  # fmt: skip
     args = parser.parse_args(argv)
     wanted = tuple(args.topics) if args.topics else None
-    a, b = read_frames(args.bag_a, wanted), read_frames(args.bag_b, wanted)
+    try:
+        a, b = read_frames(args.bag_a, wanted), read_frames(args.bag_b, wanted)
+    except (BagError, OSError) as err:  # BagError messages start with the bag's path
+        print(f"compare_bags: error: {' '.join(str(err).split())}", file=sys.stderr)
+        return 2
     differs = False
     for topic, (n, first) in compare(a, b).items():
         if first is None:

@@ -30,13 +30,15 @@ LAUNCH = ["aec_nodes", "train_head.launch.yaml", "record:=false"]
 TIMEOUT_S = 90.0  # every node imports numpy and rclpy on a loaded 2-core machine
 
 
-def _run_launcher(tmp_path: Path, *extra: str) -> tuple[int, str, str, set[int]]:
-    """Run aec-launch with ``extra`` to its end; returns (status, stdout, stderr, every pid
-    seen below it)."""
+def _run_launcher(
+    tmp_path: Path, *extra: str, launch: list[str] = LAUNCH
+) -> tuple[int, str, str, set[int]]:
+    """Run aec-launch ``launch`` with ``extra`` to its end; returns (status, stdout, stderr,
+    every pid seen below it)."""
     env = dict(os.environ, TMPDIR=str(tmp_path))
     out, err = (tmp_path / "stdout.txt").open("w+"), (tmp_path / "stderr.txt").open("w+")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "aec_nodes.tools.launch", *LAUNCH, *extra],
+        [sys.executable, "-m", "aec_nodes.tools.launch", *launch, *extra],
         stdout=out, stderr=err, cwd=ROOT, env=env,
     )  # fmt: skip
     seen: set[int] = set()
@@ -135,3 +137,29 @@ def test_composed_graph_refuses_an_unknown_parameter(tmp_path: Path) -> None:
     assert "composed did not start (exit status 2)" in line, line
     assert "unknown parameter(s) ['nosuchparam'] for node vergence_policy" in line, line
     _assert_nothing_left(tmp_path, seen)
+
+
+def test_composed_graph_refusing_a_parameter_closes_the_recorders_bag(tmp_path: Path) -> None:
+    """The recorder is built before the encoder: when the encoder refuses its parameters, the
+    recorder's bag must be closed (a readable bag, or none), not left without footer, metadata
+    and with its ``.reserve``."""
+    from rosbags.highlevel import AnyReader
+
+    from aec_nodes.bagio import BagReader
+
+    bag = tmp_path / "bag"
+    status, out, err, seen = _run_launcher(
+        tmp_path, "--composed", "--set", "encoder.wide_scale=3", "--set", f"recorder.output={bag}",
+        launch=["aec_nodes", "train_head.launch.yaml", "record:=true"],
+    )  # fmt: skip
+    assert status == 2, (out, err)
+    line = _one_error_line(err)
+    assert "composed did not start (exit status 2)" in line, line
+    _assert_nothing_left(tmp_path, seen)
+    if bag.exists():
+        assert not (bag / ".reserve").exists(), sorted(p.name for p in bag.iterdir())
+        with BagReader(bag) as reader:
+            reader.summary()
+        with AnyReader([bag]) as reader:
+            list(reader.messages())
+    assert "encoder: parameter 'wide_scale'" in line, line

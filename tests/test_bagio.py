@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import errno
+import os
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +19,7 @@ from rosbags.interfaces import (
 )
 
 from aec_nodes.bagio import BagError, BagReader, BagWriter, jazzy_typestore, reindex
+from aec_nodes.bagio.writer import RESERVE_BYTES
 
 TS = jazzy_typestore()
 STRING = "std_msgs/msg/String"
@@ -155,12 +158,30 @@ def test_reindex_recovers_a_file_cut_off_mid_chunk(tmp_path: Path) -> None:
     mcap.write_bytes(mcap.read_bytes()[: first_chunks_end + 40])
     with pytest.raises(BagError, match="reindex"):
         BagReader(bag).open()
+    assert (bag / ".reserve").exists()  # a killed writer never gave its reserve back
 
     result = reindex(bag)
     assert [p.name for p, _ in result.recovered] == ["crashed_0.mcap.truncated"]
+    assert not (bag / ".reserve").exists(), "reindex left the dead writer's reserve"
     with BagReader(bag) as reader:
         got = [(m.timestamp, msg.data) for m, msg in reader.decoded()]
     assert got == [(1000 + i, f"message {i}") for i in range(30)]  # the cut chunk is lost
+
+
+@pytest.mark.parametrize("code", [errno.EOPNOTSUPP, errno.EINVAL], ids=["EOPNOTSUPP", "EINVAL"])
+def test_reserve_is_written_where_fallocate_is_unsupported(tmp_path: Path, monkeypatch,
+                                                          code: int) -> None:  # fmt: skip
+    def unsupported(fd: int, offset: int, length: int) -> None:
+        raise OSError(code, os.strerror(code))
+
+    monkeypatch.setattr(os, "posix_fallocate", unsupported)
+    w = BagWriter(tmp_path / "run")
+    w.open()
+    reserve = tmp_path / "run" / ".reserve"
+    assert reserve.stat().st_size == RESERVE_BYTES
+    assert reserve.read_bytes() == bytes(RESERVE_BYTES)
+    w.close()
+    assert not reserve.exists()
 
 
 def test_bad_input_gives_bag_errors(tmp_path: Path) -> None:

@@ -17,10 +17,18 @@ import subprocess
 import sys
 
 import numpy as np
+import psutil
 import pytest
 from helpers import ROOT
 
 pytestmark = pytest.mark.ros
+
+
+def _descendants(pid: int) -> list[psutil.Process]:
+    try:
+        return psutil.Process(pid).children(recursive=True)
+    except psutil.Error:
+        return []
 
 
 class _FakeLogger:
@@ -139,19 +147,66 @@ def test_every_bad_message_is_counted_once_by_the_node(ros, node_name: str) -> N
                 assert node.drops.counts.get(topic, 0) == before + 1, f"{topic} {kind} not counted"
 
 
+@pytest.mark.parametrize(
+    ("args", "says"),
+    [
+        (["--depth", "0"], "expected --depth >= 1, got 0"),
+        (["--seed", "-1"], "expected --seed >= 0, got -1"),
+        (["--seconds", "nan"], "expected --seconds > 0, got nan"),
+    ],
+    ids=["depth", "seed", "seconds"],
+)
+def test_fuzz_topics_refuses_bad_numbers_up_front(capsys, args: list[str], says: str) -> None:
+    from aec_nodes.tools.fuzz_topics import main
+
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.splitlines() == [f"fuzz_topics: error: {says}"], err
+
+
+def test_fuzz_campaign_claims_its_ros_domain(monkeypatch) -> None:
+    """Without ROS_DOMAIN_ID the campaign holds the lock of the domain it picks (a random one
+    alone was shared with main jobs now and then); a caller's ROS_DOMAIN_ID is kept."""
+    from aec_nodes.tools import fuzz_topics
+    from aec_nodes.tools.ros_domain import holds_domain, release_domain
+
+    monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
+    fuzz_topics._ros_env()
+    domain = int(os.environ["ROS_DOMAIN_ID"])
+    try:
+        assert 120 <= domain <= 220 and holds_domain(domain)
+    finally:
+        release_domain(domain)
+    monkeypatch.setenv("ROS_DOMAIN_ID", "7")
+    fuzz_topics._ros_env()
+    assert os.environ["ROS_DOMAIN_ID"] == "7" and not holds_domain(7)
+
+
 @pytest.mark.slow
 def test_fuzz_campaign_on_the_graph(ros_domain_id: int, tmp_path) -> None:
     """Five seconds of bad messages at 250 Hz per topic on the graph of processes (deep
     subscription queues, so that every message reaches a node: with the graph's keep-last 5
     the flood overwrites some before a node takes them, see docs/reliability.md)."""
     log = tmp_path / "graph.log"
-    proc = subprocess.run(
+    proc = subprocess.Popen(
         [sys.executable, "-m", "aec_nodes.tools.fuzz_topics", "--seconds", "5", "--depth", "10000",
          "--graph-log", str(log)],
-        capture_output=True, text=True, cwd=ROOT, timeout=240, env=dict(os.environ), check=False,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=dict(os.environ),
     )  # fmt: skip
-    lines = dict(line.rsplit(": ", 1) for line in proc.stdout.splitlines() if ": " in line)
-    where = f"stdout:\n{proc.stdout}\nstderr:\n{proc.stderr[-3000:]}"
+    try:
+        stdout, stderr = proc.communicate(timeout=240)
+    finally:
+        # on a timeout (or Ctrl-C) end the launcher and its nodes too, not only fuzz_topics
+        if proc.poll() is None:
+            for child in _descendants(proc.pid):
+                try:
+                    child.kill()
+                except psutil.Error:
+                    pass
+            proc.kill()
+            proc.communicate()
+    lines = dict(line.rsplit(": ", 1) for line in stdout.splitlines() if ": " in line)
+    where = f"stdout:\n{stdout}\nstderr:\n{stderr[-3000:]}"
     sent = {k[: -len(" sent")]: int(v) for k, v in lines.items() if k.endswith(" sent")}
     expected = {"/head/left/image_raw", "/head/right/image_raw", "/aec/saliency_responses",
                 "/aec/vergence_features", "/aec/reward", "/head/joint_states",

@@ -43,7 +43,17 @@ def _hold_in_child(domains: list[int], lock_dir: Path) -> subprocess.Popen:
     )
     child = subprocess.Popen([sys.executable, "-c", code, str(lock_dir), *map(str, domains)],
                              stdout=subprocess.PIPE, text=True, cwd=ROOT)  # fmt: skip
-    assert child.stdout is not None and child.stdout.readline().strip() == "held"
+    assert child.stdout is not None
+    try:
+        answer = child.stdout.readline().strip()
+    except BaseException:
+        child.kill()
+        child.wait()
+        raise
+    if answer != "held":  # not returned to the caller: end it here, or it sleeps holding locks
+        child.kill()
+        child.wait()
+    assert answer == "held", f"the child could not hold {domains}: {answer!r}"
     return child
 
 

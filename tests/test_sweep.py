@@ -28,6 +28,10 @@ def test_plan_gives_every_combination_its_own_domain():
     assert len({s.name for s in specs}) == len(specs)
     with pytest.raises(ValueError, match="exceed"):
         plan_runs(["random"], list(range(20)), ["head"], 100, domain_base=220)
+    # the last id may be MAX_DOMAIN itself (the highest rmw accepts), not one more
+    assert plan_runs(["random"], [0, 1], ["head"], 100, domain_base=231)[-1].domain_id == 232
+    with pytest.raises(ValueError, match="231..233 exceed 232"):
+        plan_runs(["random"], [0, 1, 2], ["head"], 100, domain_base=231)
 
 
 def test_frames_below_needs_the_curve_to_stay_below():

@@ -16,7 +16,13 @@ from rosbags.typesys.store import Typestore
 
 from aec_nodes.bagio.common import BagError, bag_files, jazzy_typestore
 from aec_nodes.bagio.storage import McapFile
-from aec_nodes.bagio.writer import _FileStats, _metadata, _TopicStats, _write_metadata
+from aec_nodes.bagio.writer import (
+    _RESERVE_NAME,
+    _FileStats,
+    _metadata,
+    _TopicStats,
+    _write_metadata,
+)
 
 __all__ = ["ReindexResult", "reindex"]
 
@@ -127,8 +133,10 @@ def reindex(path: Path | str) -> ReindexResult:
     """Rebuild ``metadata.yaml`` of a bag directory from its ``.mcap`` files.
 
     A file that does not open (no footer after a crash) is rewritten from its complete records
-    first; its original is kept as ``<file>.truncated``. Existing metadata is replaced. Given a
-    bare ``.mcap`` file, only that file is recovered (if needed); no metadata is written.
+    first; its original is kept as ``<file>.truncated``. Existing metadata is replaced, and the
+    ``.reserve`` file a killed writer left is removed (so reindex only a bag no writer has
+    open). Given a bare ``.mcap`` file, only that file is
+    recovered (if needed); no metadata is written.
     """
     path = Path(path)
     if not path.exists():
@@ -174,4 +182,5 @@ def reindex(path: Path | str) -> ReindexResult:
         finally:
             reader.close()
     _write_metadata(path, _metadata(stats, topics.values(), {}))
+    (path / _RESERVE_NAME).unlink(missing_ok=True)
     return ReindexResult(path, files, recovered, sum(s.count for s in stats))

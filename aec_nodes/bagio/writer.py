@@ -3,12 +3,13 @@ under rosbag2's names (``<name>_<i>.mcap``) and metadata.yaml."""
 
 from __future__ import annotations
 
+import errno
 import os
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 from rosbags.interfaces import (
     Connection,
@@ -37,6 +38,21 @@ RESERVE_BYTES = 256 * 1024
 """Space the writer holds in ``<bag>/.reserve`` while it records and gives back when a write
 fails for want of space, so that the footer and metadata.yaml still fit (about 50 bytes and a
 few KiB per topic)."""
+_RESERVE_NAME = ".reserve"  # in the bag directory; a writer killed outright leaves it (reindex)
+
+
+def _reserve_space(f: BinaryIO) -> None:
+    """Allocate :data:`RESERVE_BYTES` to the open file ``f``: ``posix_fallocate``, or where the
+    filesystem has none (EOPNOTSUPP, EINVAL: some network and FUSE filesystems), zeros written
+    and synced, which take real blocks just the same."""
+    try:
+        os.posix_fallocate(f.fileno(), 0, RESERVE_BYTES)
+    except OSError as err:
+        if err.errno not in (errno.EOPNOTSUPP, errno.EINVAL):
+            raise
+        f.write(bytes(RESERVE_BYTES))
+        f.flush()
+        os.fsync(f.fileno())
 
 
 @dataclass
@@ -208,7 +224,7 @@ class BagWriter(_OpenClose):
                 self.path = base.with_name(f"{base.name}_{n}")
         try:
             with open(self._reserve, "xb") as f:
-                os.posix_fallocate(f.fileno(), 0, RESERVE_BYTES)
+                _reserve_space(f)
             self._open_file()
         except OSError as err:
             self._reserve.unlink(missing_ok=True)
@@ -217,7 +233,7 @@ class BagWriter(_OpenClose):
 
     @property
     def _reserve(self) -> Path:
-        return self.path / ".reserve"
+        return self.path / _RESERVE_NAME
 
     def _stop(self, err: OSError) -> BagStorageError:
         """A write failed: finish the bag up to its last complete chunk; the error to raise."""

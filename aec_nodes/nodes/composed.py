@@ -26,7 +26,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from aec_nodes.graph_spec import GraphError, GraphSpec, load_graph
-from aec_wire.exit_status import DISK_FULL, NODE_DIED
+from aec_wire.exit_status import BAD_PARAMETERS, DISK_FULL, NODE_DIED
 from aec_wire.params import check_overrides
 from aec_wire.spin import START_ERRORS, init_stoppable, refuse_start, spin_events
 
@@ -34,29 +34,37 @@ __all__ = ["build_nodes", "main"]
 
 
 def build_nodes(graph: GraphSpec) -> list[Node]:
-    """Instantiate every node of ``graph`` (rclpy must be initialised), in graph order."""
+    """Instantiate every node of ``graph`` (rclpy must be initialised), in graph order.
+
+    If any node fails to build, the nodes already built are destroyed before the error goes on
+    (the recorder, built first, closes its bag: no file without footer, no ``.reserve`` left).
+    A node refusing its parameters (:data:`~aec_wire.spin.START_ERRORS`) raises a ValueError
+    whose message starts with that node's name.
+    """
     nodes: list[Node] = []
-    for spec in graph.nodes:
-        if not spec.cls:
-            msg = f"node {spec.name!r}: expected a 'class' to compose, got none"
-            raise GraphError(msg)
-        cls = getattr(importlib.import_module(spec.module), spec.cls)
-        # the graph file's namespace (aec-launch also passes it as -r __ns:=, which wins)
-        node = cls(**({"namespace": graph.namespace} if graph.namespace != "/" else {}))
-        if node.get_name() != spec.name:
-            msg = (
-                f"node {spec.name!r}: {spec.module}.{spec.cls} names itself "
-                f"{node.get_name()!r}; composed graphs must use the node's own name"
-            )
-            node.destroy_node()
-            raise GraphError(msg)
-        nodes.append(node)
-        try:
-            check_overrides(node)
-        except ValueError:
-            for made in nodes:
-                made.destroy_node()
-            raise
+    try:
+        for spec in graph.nodes:
+            if not spec.cls:
+                msg = f"node {spec.name!r}: expected a 'class' to compose, got none"
+                raise GraphError(msg)
+            cls = getattr(importlib.import_module(spec.module), spec.cls)
+            try:
+                # the graph file's namespace (aec-launch also passes it as -r __ns:=, which wins)
+                node = cls(**({"namespace": graph.namespace} if graph.namespace != "/" else {}))
+            except START_ERRORS as err:
+                raise ValueError(f"{spec.name}: {err}") from err
+            nodes.append(node)  # destroyed below if it or a later node fails
+            if node.get_name() != spec.name:
+                msg = (
+                    f"node {spec.name!r}: {spec.module}.{spec.cls} names itself "
+                    f"{node.get_name()!r}; composed graphs must use the node's own name"
+                )
+                raise GraphError(msg)
+            check_overrides(node)  # its message names the node already
+    except BaseException:
+        for made in nodes:
+            made.destroy_node()
+        raise
     return nodes
 
 
@@ -66,7 +74,7 @@ def main(args: Sequence[str] | None = None) -> int:
     ros_args = rclpy.utilities.remove_ros_args(argv)
     if len(ros_args) != 2:
         print(f"usage: {ros_args[0]} <graph.yaml> [--ros-args ...]", file=sys.stderr)
-        return 2
+        return BAD_PARAMETERS
     graph = load_graph(ros_args[1])
     stop = init_stoppable(argv)
     nodes: list[Node] = []
@@ -74,7 +82,7 @@ def main(args: Sequence[str] | None = None) -> int:
         try:
             nodes = build_nodes(graph)
         except START_ERRORS as err:
-            # the node being built names itself in most messages; the graph names the process
+            # the graph names the process, the message the node (build_nodes)
             raise refuse_start(f"composed graph {graph.name!r}", err) from None
         spin_events(*nodes, stop=stop)
     except ExternalShutdownException:

@@ -2,8 +2,8 @@
 graph's nodes subscribe to, and check that the graph survives them.
 
 The campaign starts the training graph (``aec-launch aec_nodes train_head.launch.yaml
-record:=false``, processes or ``--composed``) on a ROS domain of its own unless
-``ROS_DOMAIN_ID`` is set, waits until lock-step runs, then for ``--seconds`` publishes on each
+record:=false``, processes or ``--composed``) on a ROS domain it claims (held while it runs,
+:func:`aec_nodes.tools.ros_domain.claim_domain`) unless ``ROS_DOMAIN_ID`` is set, waits until lock-step runs, then for ``--seconds`` publishes on each
 subscribed topic, at ``--rate`` per topic (default 250 Hz: ten times the 25 Hz frames), one
 bad message after another, of these kinds in turn (rclpy publishes the bytes as they are):
 
@@ -296,6 +296,16 @@ def _templates(probe: _Probe, subs: dict[str, tuple[str, list[str]]], timeout: f
     return got
 
 
+def _ros_env() -> None:
+    """Unless the caller set it, a ROS_DOMAIN_ID this process claims (held while it lives, so no
+    main job, sweep or test session shares it: aec_nodes.tools.ros_domain); localhost discovery."""
+    if "ROS_DOMAIN_ID" not in os.environ:
+        from aec_nodes.tools.ros_domain import claim_domain
+
+        os.environ["ROS_DOMAIN_ID"] = str(claim_domain(120, 220, random.Random(os.getpid())))
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+
 def run_campaign(*, seconds: float, rate: float, seed: int, composed: bool = False,
                  resume_frames: int = 20, start_timeout: float = 180.0,
                  graph_log: Path | None = None, depth: int | None = None,
@@ -308,8 +318,7 @@ def run_campaign(*, seconds: float, rate: float, seed: int, composed: bool = Fal
     from aec_nodes.tools.launch import die_with_parent
     from aec_nodes.tools.recorder import message_class
 
-    os.environ.setdefault("ROS_DOMAIN_ID", str(random.Random(os.getpid()).randint(120, 220)))
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    _ros_env()
     result = FuzzResult()
     rng = np.random.default_rng(seed)
     with tempfile.TemporaryDirectory(prefix="aec-fuzz-") as tmp:
@@ -437,6 +446,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise FuzzError(f"expected --rate in (0, 5000], got {args.rate}")
         if args.resume_frames < 1:
             raise FuzzError(f"expected --resume-frames >= 1, got {args.resume_frames}")
+        if args.depth is not None and args.depth < 1:
+            raise FuzzError(f"expected --depth >= 1, got {args.depth}")
+        if args.seed < 0:  # numpy's generators take no negative seed
+            raise FuzzError(f"expected --seed >= 0, got {args.seed}")
     except FuzzError as err:
         print(f"fuzz_topics: error: {err}", file=sys.stderr)
         return 2

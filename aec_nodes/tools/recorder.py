@@ -70,7 +70,7 @@ from std_msgs.msg import String
 from aec_nodes.bagio import DERIVE_TF, BagError, BagStorageError, BagWriter
 from aec_nodes.tools.tf_recording import TfRecording
 from aec_wire import topics as graph_topics
-from aec_wire.exit_status import DISK_FULL, NODE_DIED
+from aec_wire.exit_status import BAD_PARAMETERS, DISK_FULL, NODE_DIED
 from aec_wire.params import check_overrides
 from aec_wire.qos import LATCHED_QOS, TF_QOS, subscription_qos
 from aec_wire.spin import init_stoppable, spin_events
@@ -466,7 +466,7 @@ def run(parameter_overrides: list[Parameter] | None = None, args: list[str] | No
         return DISK_FULL if err.disk_full else NODE_DIED
     except (ValueError, BagError, ParameterException) as err:
         print(f"recorder: error: {err}", file=sys.stderr, flush=True)
-        return 2
+        return BAD_PARAMETERS
     finally:
         if node is not None:
             node.destroy_node()  # closes the bag
