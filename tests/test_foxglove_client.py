@@ -113,8 +113,12 @@ def test_the_foxglove_client_sees_every_graph_topic_and_decodes_its_messages(
             time.sleep(0.2)
         time.sleep(1.0)  # a few discovery periods of the bridge
         expected = _graph_topics(probe)
-        result = subprocess.run([node, str(CLIENT), f"ws://127.0.0.1:{port}", "8"],
-                                capture_output=True, text=True, timeout=60, check=False)  # fmt: skip
+        # up to 40 s, ended as soon as every graph topic has had a message (a loaded machine
+        # can take several seconds to match the bridge's new subscriptions)
+        wanted = sorted(t for t in expected if t not in EVENT_TOPICS)
+        result = subprocess.run([node, str(CLIENT), f"ws://127.0.0.1:{port}", "40",
+                                 ",".join(wanted)],
+                                capture_output=True, text=True, timeout=90, check=False)  # fmt: skip
         assert result.returncode == 0, result.stderr
         got = json.loads(result.stdout)
         expected.update({t: ty for t, ty in _graph_topics(probe).items() if t in got["channels"]})

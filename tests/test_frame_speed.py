@@ -11,7 +11,8 @@ digests come out of c17ada8, the last commit before the speed changes:
         "import sys; sys.path[:0] = ['.', '/work/main/tests']; \\
          import test_frame_speed as t; print(t._digests(2000))"
 
-The configuration is spelled out (four scales, a 9-curve vergence code, lbaim saccades) so a
+The configuration is spelled out (four scales, a 9-curve vergence code, no averaged weights,
+lbaim saccades) so a
 later change of a default does not silently change what is compared; a deliberate change of
 the learner's numbers must re-record ``EXPECTED`` from the commit before that change.
 """
@@ -53,8 +54,10 @@ def _trainer(seed: int = 0, threads: int | None = None):
     from aec_nodes.saccade_policy import SaccadeChooser
     from aec_nodes.training import Trainer, TrainingConfig
 
-    cfg = AgentConfig.with_policy(NacConfig(), wide_scale=12, vergence_code=9,
-                                  vergence_code_range=(0.0, 16.0))
+    # greedy_average_share=0: the commit had no averaged weights (training is the same either
+    # way, but the average is part of the policy's state)
+    cfg = AgentConfig.with_policy(NacConfig(greedy_average_share=0.0), wide_scale=12,
+                                  vergence_code=9, vergence_code_range=(0.0, 16.0))
     rig = make_rig("head", seed=seed)
     chooser = SaccadeChooser("lbaim", np.random.default_rng([seed, 1]), rig=rig)
     kwargs = {}

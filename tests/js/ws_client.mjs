@@ -1,12 +1,14 @@
 // A real Foxglove WebSocket client for the bridge tests: Foxglove's own libraries, no project code.
 //
-//   node tests/js/ws_client.mjs ws://127.0.0.1:8765 SECONDS
+//   node tests/js/ws_client.mjs ws://127.0.0.1:8765 SECONDS [UNTIL_TOPICS]
 //
 // Connects with FoxgloveClient (@foxglove/ws-protocol) over `ws`, subprotocol foxglove.sdk.v1,
 // subscribes to every advertised channel (also those advertised later), decodes CDR messages with
 // their ros2msg schema (@foxglove/rosmsg + @foxglove/rosmsg2-serialization) and JSON messages
 // with JSON.parse, asks for all parameters and the connection graph (where the server has
-// those capabilities), and after SECONDS prints one JSON object on stdout:
+// those capabilities), and after SECONDS prints one JSON object on stdout (with UNTIL_TOPICS, a
+// comma-separated list of topics, as soon as each of those has had a message, after at least
+// 2 s, so that a loaded machine gets up to SECONDS for it):
 //   {serverInfo, channels: {topic: {encoding, schemaName, schemaEncoding}},
 //    received: {topic: n}, decoded: {topic: n}, errors: {topic: "first error"},
 //    samples: {topic: {field: value}}, time: {count, last}, services: [...],
@@ -21,12 +23,14 @@ const { FoxgloveClient } = wsProtocol;
 const { parse } = rosmsg;
 const { MessageReader } = rosmsg2;
 
-const [url, secondsArg] = process.argv.slice(2);
+const [url, secondsArg, untilArg] = process.argv.slice(2);
 if (!url) {
-  console.error("usage: node ws_client.mjs ws://HOST:PORT [SECONDS]");
+  console.error("usage: node ws_client.mjs ws://HOST:PORT [SECONDS [UNTIL_TOPICS]]");
   process.exit(2);
 }
 const seconds = Number(secondsArg ?? "5");
+const untilTopics = untilArg === undefined ? null : untilArg.split(",").filter(Boolean);
+const started = Date.now();
 const SUBPROTOCOL = "foxglove.sdk.v1"; // FoxgloveClient.SUPPORTED_SUBPROTOCOL is the older v1 name
 
 const out = {
@@ -154,3 +158,10 @@ client.on("message", (event) => {
 });
 
 setTimeout(() => finish(0), seconds * 1000);
+if (untilTopics !== null) {
+  setInterval(() => {
+    if (Date.now() - started >= 2000 && untilTopics.every((t) => (out.received[t] ?? 0) > 0)) {
+      finish(0);
+    }
+  }, 200);
+}
