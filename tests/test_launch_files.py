@@ -131,9 +131,9 @@ def test_the_command_line_takes_launch_arguments_and_package_file(monkeypatch, c
     assert graph.node("encoder").params["seed"] == 2 and graph.node("sim_head").params["seed"] == 5
     assert launcher.main([str(LAUNCH / "train_head.launch.yaml"), "--show-args"]) == 0
     assert "'record':" in capsys.readouterr().out
-    with pytest.raises(SystemExit):
-        launcher.main([str(LAUNCH / "train_head.launch.yaml"), "seed=3"])
-    assert "name:=value" in capsys.readouterr().err
+    assert launcher.main([str(LAUNCH / "train_head.launch.yaml"), "seed=3"]) == 2
+    err = capsys.readouterr().err
+    assert "name:=value" in err and len(err.strip().splitlines()) == 1
 
 
 def test_the_resolved_document_round_trips(tmp_path: Path) -> None:

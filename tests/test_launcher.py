@@ -186,12 +186,14 @@ def test_a_dying_node_stops_the_graph_with_nonzero_exit(
     dummy_graph: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setenv("LIFE_b", "0.5")
-    monkeypatch.setenv("CODE_b", "3")
+    # 5: no status of its own (2, refused parameters, and 3, a full disk, are passed on:
+    # tests/test_bad_start.py, tests/test_disk_full.py)
+    monkeypatch.setenv("CODE_b", "5")
     proc = _launch(dummy_graph)
     pids = _wait_pids(dummy_graph.parent, ("a", "b"))
     out, _ = proc.communicate(timeout=20)
     assert proc.returncode == 1, out
-    assert "b died (exit status 3)" in out
+    assert "b died (exit status 5)" in out
     assert not _alive(pids["a"])
 
 
