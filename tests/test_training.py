@@ -423,7 +423,7 @@ def test_bench_learning_pairs_planes_sets_the_clutter_of_the_generated_pairs(tmp
     main(["--env", "pairs", "--pairs-planes", "0", "--frames", "10", "--checkpoints", "1",
           "--eval-conditions", "2", "--final-eval-conditions", "2", "--progress-every", "0",
           "--out", str(tmp_path)])
-    assert made == [0, 0, 0]
+    assert made == [0, 0, 0, 0]  # training, evaluation, one-surface and no-depth-edge rigs
     assert list(tmp_path.glob("learning_curve_pairs_random_zscore_planes0_seed0.csv"))
     with pytest.raises(SystemExit):  # argparse error: the option is for the pairs only
         main(["--env", "head", "--pairs-planes", "2"])
