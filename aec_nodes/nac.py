@@ -61,6 +61,11 @@ class NacConfig:
     greedy_average: float = 0.0
     greedy_average_share: float = 0.5
 
+    @property
+    def averages(self) -> bool:
+        """Whether the policy keeps averaged weights (``greedy_average`` or its share > 0)."""
+        return self.greedy_average > 0 or self.greedy_average_share > 0
+
     def __post_init__(self) -> None:
         for name in ("n_features", "n_actions"):
             v = getattr(self, name)
@@ -155,8 +160,7 @@ class NaturalActorCritic:
     @property
     def averaging(self) -> bool:
         """Whether greedy actions use averaged weights (``greedy_average`` or its share > 0)."""
-        c = self.config
-        return (c.greedy_average > 0 or c.greedy_average_share > 0) and not self._greedy_current
+        return self.config.averages and not self._greedy_current
 
     @contextlib.contextmanager
     def current_weights(self) -> Iterator[None]:
@@ -205,7 +209,7 @@ class NaturalActorCritic:
         self.w_ += c.natural_rate * (delta - psi_w) * np.outer(g, s)
         self.theta_ += c.actor_rate * (self.w_ - c.weight_decay * self.theta_)
         self.n_updates_ += 1
-        if c.greedy_average > 0 or c.greedy_average_share > 0:
+        if c.averages:
             self.theta_avg_ += self.average_rate(self.n_updates_) * (self.theta_ - self.theta_avg_)
         else:
             self.theta_avg_ = self.theta_
