@@ -6,7 +6,10 @@
 ``rmse_untrained``, ``rmse_final``, ``frames_to_rmse_below_1`` (first checkpoint under 1 rig
 unit, ``none`` if never), and the final test's ``final_abs_error_median``, ``..._max`` and
 ``final_fraction_within_1`` (a few diverging conditions dominate an RMSE); for ``--env pairs``
-also ``rmse_final_one_surface`` (the same test on fixations whose fine window is one surface). It writes ``learning_curve_<run>.csv``, ``learning_curve_<run>.png``
+also ``rmse_final_one_surface``, ``rmse_final_no_depth_edge`` and ``rmse_final_any_fixation``
+(the same test on fixations whose fine window is one surface, holds no depth edge, or any
+fixation; the world names which of them ``rmse_final`` is, ``--test-max-step`` overrides it).
+It writes ``learning_curve_<run>.csv``, ``learning_curve_<run>.png``
 and the trained agent ``agent_<run>.npz`` (:func:`aec_nodes.state.save_state`) to DIR.
 ``--compare CSV... --out FILE.png`` trains nothing, overlays saved curves (seeds, policies) and
 prints per set-up medians over seeds (:func:`aec_nodes.learning_curves.summarize`), with two
@@ -22,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import math
 import sys
 from pathlib import Path
 
@@ -36,6 +40,7 @@ from aec_nodes.learning_curves import (
     plot_curves,
 )
 from aec_nodes.rigs import pairs_rig_kwargs, vergence_range
+from sim_head.worlds import NO_DEPTH_EDGE_STEP_PX
 
 __all__ = ["main"]
 
@@ -82,6 +87,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--world", metavar="NAME",
                    help="a named world of sim_head.worlds for --env head or pairs, e.g. "
                         "head_natural (default: the rig's defaults, the control worlds)")
+    p.add_argument("--test-max-step", type=float, default=None, metavar="PX",
+                   help="pairs only: test fixations only where no two neighbouring pixels of the "
+                        "fine window differ by more than PX of true disparity (default: the "
+                        "world's test, no depth edge on pairs_natural; inf = any fixation, "
+                        "the paper's protocol)")
     p.add_argument("--greedy-average", type=float, default=None, metavar="RATE",
                    help="greedy test actions from a moving average of the policy weights at this "
                         "rate per update (NacConfig.greedy_average; 0 = the current weights)")
@@ -106,6 +116,10 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--pairs-planes needs --env pairs")
     if args.depth_range is not None and args.env != "head":
         p.error("--depth-range needs --env head")
+    if args.test_max_step is not None and args.env != "pairs":
+        p.error("--test-max-step needs --env pairs")
+    if args.test_max_step is not None and not args.test_max_step >= 0:
+        p.error(f"expected --test-max-step >= 0 (inf = any fixation), got {args.test_max_step}")
     try:
         rig_kwargs = pairs_rig_kwargs(args.pairs_planes)
         if args.depth_range is not None:
@@ -141,7 +155,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         rig = make_rig(args.env, seed=args.seed, world=args.world, **rig_kwargs)
         # the tests run on a rig of their own, so checkpoints do not change what is learned
-        eval_rig = make_rig(args.env, seed=args.seed, world=args.world, **rig_kwargs)
+        eval_rig = make_rig(args.env, seed=args.seed, world=args.world,
+                            **({} if args.test_max_step is None
+                               else {"test_max_disparity_step": args.test_max_step}),
+                            **rig_kwargs)
     except ValueError as exc:  # e.g. an unknown world, or one of another env
         p.error(str(exc))
     agent = AecAgent(agent_cfg, seed=args.seed)
@@ -175,13 +192,19 @@ def main(argv: list[str] | None = None) -> int:
                                max_conditions=cfg.final_eval_conditions)
         print(f"rmse_final_one_surface: {ev.rmse:.4f}")
         print(f"final_one_surface_abs_error_median: {np.median(np.abs(ev.final_errors)):.4f}")
-        # the same on fixations with no depth edge in the fine window (slanted surfaces kept)
-        no_edge = make_rig("pairs", seed=args.seed, world=args.world,
-                           test_max_disparity_step=1.0, **rig_kwargs)
-        ev = evaluate_vergence(agent, no_edge, np.random.default_rng(cfg.eval_seed),
-                               max_conditions=cfg.final_eval_conditions)
-        print(f"rmse_final_no_depth_edge: {ev.rmse:.4f}")
-        print(f"final_no_depth_edge_abs_error_median: {np.median(np.abs(ev.final_errors)):.4f}")
+        # the same on fixations with no depth edge in the fine window (slanted surfaces kept),
+        # and on any fixation (the paper's protocol): one of them may be the test above
+        for name, step in (("no_depth_edge", NO_DEPTH_EDGE_STEP_PX), ("any_fixation", math.inf)):
+            if eval_rig.config.test_max_disparity_step == (None if step == math.inf else step):
+                ev = checkpoints[-1].evaluation
+            else:
+                ev = evaluate_vergence(
+                    agent, make_rig("pairs", seed=args.seed, world=args.world,
+                                    test_max_disparity_step=step, **rig_kwargs),
+                    np.random.default_rng(cfg.eval_seed),
+                    max_conditions=cfg.final_eval_conditions)
+            print(f"rmse_final_{name}: {ev.rmse:.4f}")
+            print(f"final_{name}_abs_error_median: {np.median(np.abs(ev.final_errors)):.4f}")
 
     args.out.mkdir(parents=True, exist_ok=True)
     stem = "_".join([args.env, args.saccades, args.scaling]
@@ -206,6 +229,7 @@ def main(argv: list[str] | None = None) -> int:
                     + (["decrease"] if args.reward == "error_decrease" else [])
                     + ([f"planes{args.pairs_planes}"] if args.pairs_planes is not None else [])
                     + ([args.world] if args.world is not None else [])
+                    + ([f"step{args.test_max_step:g}"] if args.test_max_step is not None else [])
                     + [f"seed{args.seed}"])
     with open(args.out / f"learning_curve_{stem}.csv", "w", newline="") as fh:
         w = csv.writer(fh)

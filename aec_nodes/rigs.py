@@ -114,6 +114,19 @@ class SyntheticPlaneRig:
         self.shift = 0
         self.randomize_scene("train")
 
+    def get_state(self) -> dict[str, Any]:
+        """The generator, the shift and the current plane, as plain JSON-able values."""
+        return {"rng": self._rng.bit_generator.state, "shift": int(self.shift),
+                "plane": [self.split, int(self.texture), int(self.y), int(self.x),
+                          int(self.disparity)]}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`get_state` output into a rig of the same construction."""
+        self._rng.bit_generator.state = state["rng"]
+        self.shift = int(state["shift"])
+        split, *plane = state["plane"]
+        self._set(split, *(int(v) for v in plane))
+
     def _place(self, rng: np.random.Generator, split: str) -> tuple[int, int, int, int]:
         tex = int(rng.integers(self._counts[split]))
         t = self._texture(split, tex)
@@ -207,8 +220,10 @@ def make_rig(env: str, seed: int = 0, *, world: str | None = None,
     fixations only where the fixated surface fills the fine window
     (``StereoPairConfig.test_max_disparity_spread``); ``test_max_disparity_step`` (pairs only):
     test fixations only where the fine window holds no depth edge
-    (``StereoPairConfig.test_max_disparity_step``); None = the paper's protocol. ``kwargs`` go
-    to the rig (synthetic), the pair source (pairs) or ``HeadConfig``.
+    (``StereoPairConfig.test_max_disparity_step``); None = the world's test (``World.test``;
+    without a world, or for a world without one, the paper's protocol), ``math.inf`` = any
+    fixation (the paper's protocol) whatever the world. ``kwargs`` go to the rig (synthetic),
+    the pair source (pairs) or ``HeadConfig``.
     """
     for name, value in (("test_max_disparity_spread", test_max_disparity_spread),
                         ("test_max_disparity_step", test_max_disparity_step)):
@@ -217,11 +232,21 @@ def make_rig(env: str, seed: int = 0, *, world: str | None = None,
     if world is not None:
         from sim_head.worlds import get_world
 
-        world_kwargs = get_world(world, env).rig_kwargs()
+        named = get_world(world, env)
+        world_kwargs = named.rig_kwargs()
+        if test_max_disparity_spread is None:
+            test_max_disparity_spread = named.test.get("test_max_disparity_spread")
+        if test_max_disparity_step is None:
+            test_max_disparity_step = named.test.get("test_max_disparity_step")
         both = sorted(set(world_kwargs) & set(kwargs))
         if both:
             raise ValueError(f"expected either world {world!r} or the keywords {both}, got both")
         kwargs = {**world_kwargs, **kwargs}
+    # inf: no limit, the paper's protocol (None to the rig, which then checks nothing)
+    if test_max_disparity_spread == math.inf:
+        test_max_disparity_spread = None
+    if test_max_disparity_step == math.inf:
+        test_max_disparity_step = None
     if env == "synthetic":
         return SyntheticPlaneRig(seed=seed, **kwargs)
     if env == "pairs":

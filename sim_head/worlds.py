@@ -15,7 +15,9 @@ a :class:`~sim_head.pairs_dataset.TsukubaLikeConfig`, and ``bank``) for the gene
     (:mod:`sim_head.textures`), so that weakly textured regions sit beside textured ones as in
     the paper's scenes. The pairs' cameras look down into the room by 12 deg (the room is
     turned, the cameras stay parallel) and their textures have one texel per pixel of the
-    pairs' 512 px focal length.
+    pairs' 512 px focal length. ``pairs_natural`` tests vergence (Fig. 5) at fixations whose
+    fine window holds no depth edge (``World.test``; slanted floors and tables pass): at an edge
+    the window-based reward has no single right answer.
 
 ``python -m sim_head.world_stats --world NAME`` measures a world (window entropies, one-surface
 windows, disparity range).
@@ -23,13 +25,16 @@ windows, disparity range).
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["NATURAL_SOURCES", "WORLDS", "World", "get_world", "world_names"]
+__all__ = ["NATURAL_SOURCES", "NO_DEPTH_EDGE_STEP_PX", "WORLDS", "World", "get_world", "world_names"]
 
 ENVS = ("head", "pairs")
+#: px of true disparity between neighbouring pixels of the fine window above which the window
+#: holds a depth edge (``StereoPairConfig.test_max_disparity_step``)
+NO_DEPTH_EDGE_STEP_PX = 1.0
 NATURAL_SOURCES = ("photo_crops", "dead_leaves", "low_texture")
 
 
@@ -43,12 +48,15 @@ class World:
     env : "head" or "pairs", the rig it is for.
     description : str
     build : callable returning the rig keywords (a fresh dict, and fresh objects, per call).
+    test : the world's Fig. 5 test fixations, as ``StereoPairConfig`` keywords (pairs only;
+        empty = the paper's protocol, any fixation).
     """
 
     name: str
     env: str
     description: str
     build: Callable[[], dict[str, Any]]
+    test: Mapping[str, float] = field(default_factory=dict)
 
     def rig_kwargs(self) -> dict[str, Any]:
         """``HeadConfig`` keywords (head) or ``TsukubaLikePairs`` keywords (pairs)."""
@@ -77,7 +85,10 @@ WORLDS: dict[str, World] = {
     w.name: w
     for w in (
         World("head_natural", "head", "a furnished room, natural textures", _head_natural),
-        World("pairs_natural", "pairs", "a furnished room, natural textures", _pairs_natural),
+        # at a depth edge in the fine window the window-based reward has no single right
+        # vergence (its optimum is 7.3 px RMSE over any fixation, 0.73 px without edges)
+        World("pairs_natural", "pairs", "a furnished room, natural textures", _pairs_natural,
+              test={"test_max_disparity_step": NO_DEPTH_EDGE_STEP_PX}),
         World("head_control", "head", "background + five 0.6 m planes (default)", dict),
         World("pairs_control", "pairs", "background + sixteen 0.25 m planes (default)", dict),
     )

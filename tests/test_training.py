@@ -429,6 +429,39 @@ def test_bench_learning_pairs_planes_sets_the_clutter_of_the_generated_pairs(tmp
         main(["--env", "head", "--pairs-planes", "2"])
 
 
+def test_bench_learning_natural_pairs_tests_without_depth_edges(tmp_path, monkeypatch, capsys):
+    """On pairs_natural ``rmse_final`` is the no-depth-edge test, and the paper's protocol (any
+    fixation) is printed beside it from a rig of its own; ``--test-max-step inf`` swaps them."""
+    import aec_nodes.rigs as rigs
+
+    made = []
+
+    def small_rig(env, seed=0, **kwargs):
+        rig = make_rig(env, seed, n_train=2, n_test=2, **kwargs)
+        made.append(rig.config.test_max_disparity_step)
+        return rig
+
+    make_rig = rigs.make_rig
+    monkeypatch.setattr(rigs, "make_rig", small_rig)
+    args = ["--env", "pairs", "--world", "pairs_natural", "--frames", "10", "--checkpoints", "1",
+            "--eval-conditions", "2", "--final-eval-conditions", "2", "--progress-every", "0",
+            "--out", str(tmp_path)]
+    lines = {}
+    for extra in ([], ["--test-max-step", "inf"]):
+        made.clear()
+        main(args + extra)
+        lines[bool(extra)] = dict(line.split(": ") for line in
+                                  capsys.readouterr().out.splitlines() if ": " in line)
+        # training (the world's test is not its business), evaluation, one-surface, and the
+        # other of the two tests
+        assert made == ([1.0, 1.0, 1.0, None] if not extra else [1.0, None, 1.0, 1.0])
+    default, anywhere = lines[False], lines[True]
+    assert default["rmse_final"] == default["rmse_final_no_depth_edge"]
+    assert anywhere["rmse_final"] == anywhere["rmse_final_any_fixation"]
+    assert default["rmse_final_any_fixation"] == anywhere["rmse_final"]
+    assert anywhere["rmse_final_no_depth_edge"] == default["rmse_final"]
+
+
 def test_vergence_start_sets_the_heads_vergence_after_a_share_of_the_saccades():
     import math
 

@@ -201,6 +201,38 @@ def test_make_rig_world():
         make_rig("pairs", world="pairs_natural", bank=TextureBank())
 
 
+def test_natural_pairs_test_fixations_hold_no_depth_edge_unless_asked():
+    """pairs_natural's Fig. 5 test draws fixations without a depth edge in the fine window; a
+    caller's own limit, or inf (any fixation, the paper's protocol), replaces the world's."""
+    from aec_nodes.rigs import make_rig
+
+    def test_windows(rig, n=40):
+        rng = np.random.default_rng(1)
+        pair = rig.source.render("test", 0)
+        half = rig.config.test_window // 2
+        steps = []
+        for _ in range(n):
+            fx, fy = rig._random_fixation(rng, pair, (-4, 4), relative=True)
+            win = pair.disparity[fy - half:fy - half + rig.config.test_window,
+                                 fx - half:fx - half + rig.config.test_window]
+            steps.append(max(np.abs(np.diff(win, axis=0)).max(),
+                             np.abs(np.diff(win, axis=1)).max()))
+        return np.array(steps)
+
+    natural = make_rig("pairs", seed=0, world="pairs_natural", n_train=1, n_test=1)
+    assert natural.config.test_max_disparity_step == 1.0
+    assert np.all(test_windows(natural) <= 1.0)
+    anywhere = make_rig("pairs", seed=0, world="pairs_natural", n_train=1, n_test=1,
+                        test_max_disparity_step=math.inf)
+    assert anywhere.config.test_max_disparity_step is None
+    # 42 % of random fixations of the natural pairs hold a depth edge: some of 40 must
+    assert np.any(test_windows(anywhere) > 1.0)
+    assert make_rig("pairs", seed=0, world="pairs_natural", n_train=1, n_test=1,
+                    test_max_disparity_step=3.0).config.test_max_disparity_step == 3.0
+    control = make_rig("pairs", seed=0, world="pairs_control", n_train=1, n_test=1)
+    assert control.config.test_max_disparity_step is None
+
+
 def test_bench_learning_unknown_world_exits_2(capsys):
     from aec_nodes.bench_learning import main
 
@@ -208,6 +240,21 @@ def test_bench_learning_unknown_world_exits_2(capsys):
         main(["--env", "head", "--world", "pairs_natural", "--frames", "1"])
     assert err.value.code == 2
     assert "expected a world for env 'head'" in capsys.readouterr().err
+
+
+
+@pytest.mark.parametrize(("args", "reason"), [
+    (["--env", "head", "--test-max-step", "1"], "--test-max-step needs --env pairs"),
+    (["--env", "pairs", "--test-max-step", "-1"], "expected --test-max-step >= 0"),
+    (["--env", "pairs", "--test-max-step", "nan"], "expected --test-max-step >= 0"),
+])
+def test_bench_learning_bad_test_step_exits_2(capsys, args, reason):
+    from aec_nodes.bench_learning import main
+
+    with pytest.raises(SystemExit) as err:
+        main([*args, "--frames", "1"])
+    assert err.value.code == 2
+    assert reason in capsys.readouterr().err
 
 
 def test_fig5_test_planes_of_the_natural_head_carry_no_low_texture():
