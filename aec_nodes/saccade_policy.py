@@ -23,6 +23,7 @@ from aec_nodes.saliency import (
     make_saliency,
     response_maps,
 )
+from aec_nodes.state import StateFormatError, rng_state, set_rng_state
 from aec_nodes.stereo_rig import StereoRig
 
 __all__ = ["SACCADE_KINDS", "SaccadeChooser"]
@@ -81,6 +82,24 @@ class SaccadeChooser:
     def reset(self) -> None:
         """New scene: forget the inhibited fixations."""
         self.ior.reset()
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """What the next choices depend on: the generator, the inhibited fixations and the
+        counters (the ``last_*`` diagnostics are not kept)."""
+        return {"kind": np.array(self.kind), "rng": rng_state(self.rng),
+                "ior": self.ior.state_dict(), "saccades": np.int64(self.saccades_),
+                "clamps": np.int64(self.clamps_)}
+
+    def load_state_dict(self, state: dict[str, np.ndarray]) -> SaccadeChooser:
+        """Restore :meth:`state_dict` output; rejects a state of another saccade policy."""
+        kind = str(np.asarray(state["kind"]))
+        if kind != self.kind:
+            raise StateFormatError(f"expected a {self.kind!r} saccade chooser's state, got {kind!r}'s")
+        set_rng_state(self.rng, state["rng"])
+        self.ior.load_state_dict(state["ior"])
+        self.saccades_ = int(state["saccades"])
+        self.clamps_ = int(state["clamps"])
+        return self
 
     def reachable(self, shape: tuple[int, int]) -> np.ndarray | None:
         """(H, W) bool: the pixels of the current left image a saccade of ``rig`` reaches

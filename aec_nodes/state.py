@@ -63,7 +63,8 @@ def _flatten(tree: dict[str, Any], prefix: str, out: dict[str, np.ndarray]) -> N
 def save_state(path: str | os.PathLike[str], parts: dict[str, dict[str, Any]]) -> Path:
     """Write ``parts`` (e.g. ``{"encoder": enc.state_dict(), "policy": pol.state_dict()}``).
 
-    The file is written to a temporary name and renamed, so a crash never leaves a half file.
+    The file is written to a temporary name, flushed to disk (fsync) and renamed, so a crash
+    never leaves a half file under ``path``.
     Returns the path written (``.npz`` appended if missing).
     """
     path = Path(path)
@@ -74,9 +75,27 @@ def save_state(path: str | os.PathLike[str], parts: dict[str, dict[str, Any]]) -
     flat["__format__"] = np.array(FORMAT)
     flat["__version__"] = np.array(VERSION)
     tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(tmp, **flat)
+    with open(tmp, "wb") as fh:
+        np.savez(fh, **flat)
+        fh.flush()
+        os.fsync(fh.fileno())  # the bytes are on disk before the name points at them
     os.replace(tmp, path)
+    _fsync_folder(path.parent)
     return path
+
+
+def _fsync_folder(folder: Path) -> None:
+    """Make a rename in ``folder`` durable (where the filesystem allows opening folders)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
 
 
 def load_state(path: str | os.PathLike[str]) -> dict[str, Any]:

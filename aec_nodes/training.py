@@ -22,6 +22,7 @@ import numpy as np
 
 from aec_nodes.agent import AecAgent, AgentConfig, vergence_kwargs
 from aec_nodes.saccade_policy import SaccadeChooser
+from aec_nodes.state import rng_state, set_rng_state
 from aec_nodes.stereo_rig import StereoRig
 from aec_nodes.vergence_eval import EVAL_SEED, VergenceEvaluation, evaluate_vergence
 
@@ -259,6 +260,51 @@ class Trainer:
         cp = Checkpoint(self.frame_, ev.rmse, ev, time.perf_counter() - t0)
         self.checkpoints_.append(cp)
         return cp
+
+    # --- state ---------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """The driver's own state, to continue a run exactly: the frame counter, the fixation
+        bookkeeping, the generators, the checkpoints so far (each evaluation's errors) and the
+        saccade chooser's state. The agent and the rigs keep theirs (``agent.state_dict()``,
+        ``rig.get_state()``)."""
+        frames, errors = zip(*self.fixation_errors_) if self.fixation_errors_ else ((), ())
+        return {
+            "frame": np.int64(self.frame_),
+            "start_fixation": np.bool_(self._start_fixation),
+            "image_shape": np.asarray(self._image_shape, np.int64),
+            "disparity_rng": rng_state(self._disparity_rng),
+            "vergence_rng": rng_state(self._vergence_rng),
+            "kick_rng": rng_state(self._kick_rng),
+            "fixation_frames": np.asarray(frames, np.int64),
+            "fixation_errors": np.asarray(errors, np.float64),
+            "checkpoints": {str(i): {"frame": np.int64(cp.frame), "rmse": np.float64(cp.rmse),
+                                     "seconds": np.float64(cp.seconds),
+                                     "initial_errors": cp.evaluation.initial_errors,
+                                     "final_errors": cp.evaluation.final_errors,
+                                     "unit": np.array(cp.evaluation.unit)}
+                            for i, cp in enumerate(self.checkpoints_)},
+            "saccades": self.saccades.state_dict(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> Trainer:
+        """Restore :meth:`state_dict` output into a trainer built like the saved one."""
+        self.frame_ = int(state["frame"])
+        self._start_fixation = bool(state["start_fixation"])
+        self._image_shape = tuple(int(v) for v in state["image_shape"])
+        set_rng_state(self._disparity_rng, state["disparity_rng"])
+        set_rng_state(self._vergence_rng, state["vergence_rng"])
+        set_rng_state(self._kick_rng, state["kick_rng"])
+        self.fixation_errors_ = [(int(f), float(e)) for f, e in
+                                 zip(state["fixation_frames"], state["fixation_errors"])]
+        saved = state.get("checkpoints", {})  # no entries when saved before any checkpoint
+        self.checkpoints_ = []
+        for i in range(len(saved)):
+            c = saved[str(i)]
+            ev = VergenceEvaluation(float(c["rmse"]), np.asarray(c["initial_errors"]),
+                                    np.asarray(c["final_errors"]), str(c["unit"]))
+            self.checkpoints_.append(Checkpoint(int(c["frame"]), ev.rmse, ev, float(c["seconds"])))
+        self.saccades.load_state_dict(state["saccades"])
+        return self
 
     # --- the loop ----------------------------------------------------------------------------
     def run(self, on_checkpoint: Callable[[Checkpoint], None] | None = None) -> list[Checkpoint]:

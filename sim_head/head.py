@@ -191,6 +191,7 @@ class HeadSimulator:
         self._preload: Future | None = None
         self._pose = cfg.default_pose
         self._scene: Scene | None = None
+        self._scene_recipe: dict[str, Any] | None = None  # how to make the scene again (get_state)
         self._scene_count = {s: 0 for s in SPLITS}
         self._cache: dict[str, Any] = {}
         self.frame_index = 0
@@ -241,6 +242,7 @@ class HeadSimulator:
             msg = f"set_scene expects a Scene, got {type(scene).__name__}"
             raise TypeError(msg)
         self._scene = scene
+        self._scene_recipe = None  # an arbitrary scene: get_state cannot make it again
         self._cache.clear()
         if self._bullet is not None:
             self._bullet.set_scene(scene)
@@ -252,12 +254,20 @@ class HeadSimulator:
             raise ValueError(msg)
         index = self._scene_count[split]
         self._scene_count[split] += 1
+        recipe = {"kind": "random", "split": split, "index": index,
+                  "rng": self._rng.bit_generator.state}
+        self._show_random_scene(split, index, self._rng)
+        self._scene_recipe = recipe
+
+    def _show_random_scene(self, split: str, index: int, rng: np.random.Generator) -> None:
+        """Draw scene ``index`` of ``split`` from ``rng``, show it, and preload the textures
+        of the scene ``rng`` draws next."""
         self._wait_for_preload()
-        self.set_scene(random_scene(self.bank, split, self._rng, self.camera, self.config.scene, index))
+        self.set_scene(random_scene(self.bank, split, rng, self.camera, self.config.scene, index))
         # The next scene's textures (1/f noise, tens of ms each) are made now on a thread, from
         # a copy of the generator, so a scene change costs the frame loop almost nothing; the
         # scenes themselves are drawn as before.
-        textures = scene_textures(self.bank, split, copy.deepcopy(self._rng), self.config.scene)
+        textures = scene_textures(self.bank, split, copy.deepcopy(rng), self.config.scene)
         self._preload = self._preloader.submit(self.bank.preload, textures)
 
     def _wait_for_preload(self) -> None:
@@ -284,6 +294,48 @@ class HeadSimulator:
         self.set_scene(
             frontoparallel_scene(self.bank, depth, names[int(texture_index)], self.camera, self.config.scene, label)
         )
+        self._scene_recipe = {"kind": "frontoparallel", "split": split, "depth": depth,
+                              "texture_index": int(texture_index)}
+
+    def get_state(self) -> dict[str, Any]:
+        """Everything the next frames depend on, as plain JSON-able values: the scene
+        generator, how the current scene was made (the generator's state before it was drawn,
+        or the frontoparallel plane's depth and texture), the pose, the scene counters and
+        ``frame_index``. Images, textures and caches are not kept: they follow from these.
+
+        Raises ValueError if the scene was set with :meth:`set_scene` (an arbitrary scene).
+        """
+        if self._scene_recipe is None:
+            msg = "expected a scene made by randomize_scene or set_frontoparallel_scene, got one set with set_scene"
+            raise ValueError(msg)
+        p = self._pose
+        return {
+            "rng": self._rng.bit_generator.state,
+            "scene": copy.deepcopy(self._scene_recipe),
+            "pose": [float(p.tilt), float(p.version), float(p.vergence)],
+            "scene_count": dict(self._scene_count),
+            "frame_index": int(self.frame_index),
+        }
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`get_state` output into a simulator of the same configuration: the
+        scene is drawn again from the saved generator state (the same planes and textures)."""
+        recipe = state["scene"]
+        if recipe["kind"] == "random":
+            rng = np.random.default_rng()
+            rng.bit_generator.state = recipe["rng"]
+            self._show_random_scene(recipe["split"], int(recipe["index"]), rng)
+        elif recipe["kind"] == "frontoparallel":
+            self.set_frontoparallel_scene(recipe["depth"], recipe["texture_index"], recipe["split"])
+        else:
+            msg = f"expected a scene kind 'random' or 'frontoparallel', got {recipe['kind']!r}"
+            raise ValueError(msg)
+        self._scene_recipe = copy.deepcopy(recipe)
+        self._rng.bit_generator.state = state["rng"]
+        self._scene_count = {s: int(state["scene_count"][s]) for s in SPLITS}
+        self._pose = HeadPose(*(float(v) for v in state["pose"]))
+        self._cache.clear()
+        self.frame_index = int(state["frame_index"])
 
     # -- cameras and rendering -------------------------------------------------------------------
 

@@ -234,6 +234,21 @@ class StereoPairSimulator:
             "pair_name": self.pair.name,
         }
 
+    def get_state(self) -> dict[str, Any]:
+        """Everything the next frames depend on, as plain JSON-able values: the generator,
+        the current pair (split and index; pairs are a fixed function of them), the fixation
+        and the shift."""
+        return {"rng": self._rng.bit_generator.state, "split": self._split,
+                "index": int(self._index), "fixation": [int(self._fx), int(self._fy)],
+                "shift": int(self._shift)}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`get_state` output into a simulator over the same pair source."""
+        self._load(state["split"], int(state["index"]))
+        self._rng.bit_generator.state = state["rng"]
+        self._fx, self._fy = (int(v) for v in state["fixation"])
+        self._shift = int(state["shift"])
+
     # ------------------------------------------------------------------ StereoRig
     def reset(self, seed: int | None = None) -> None:
         """New random training pair and fixation; retinal disparity uniform in the reset range."""
