@@ -19,6 +19,7 @@ threads of a process run alongside.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -101,6 +102,20 @@ def _gauss(sq: np.ndarray, sigma: float) -> np.ndarray:
     """
     g = np.exp(-sq / (2.0 * sigma * sigma))
     return np.where(g > 1e-20, g, 0.0)
+
+
+@lru_cache(maxsize=8)
+def _neighbourhood(n: int, width: float) -> np.ndarray:
+    """The update's neighbourhood factor of one map axis of ``n`` units, (n, n) float32,
+    read-only.
+
+    Cached: every scale's GASSOM updates once a frame at the same width (the same schedule
+    and update count), and a square map's two factors are one, so a frame computes it once
+    instead of twice per scale.
+    """
+    k = _gauss(_axis_sq(n), width).astype(np.float32)
+    k.setflags(write=False)
+    return k
 
 
 # Compiled loops (aec_nodes._compiled): float32 arrays in, results written into given arrays.
@@ -255,10 +270,8 @@ class Gassom:
         # Both map kernels are Gaussians of squared map distance, hence separable into a row and
         # a column factor: applying them costs two (18 x 18) products instead of one (324 x 324).
         rows, cols = c.map_shape
-        self._sq_r = _axis_sq(rows)
-        self._sq_c = _axis_sq(cols)
-        g_r = _gauss(self._sq_r, c.transition_sigma)
-        g_c = _gauss(self._sq_c, c.transition_sigma)
+        g_r = _gauss(_axis_sq(rows), c.transition_sigma)
+        g_c = _gauss(_axis_sq(cols), c.transition_sigma)
         self._trans_r = (g_r / g_r.sum(axis=1, keepdims=True)).astype(np.float32)
         self._trans_c = (g_c / g_c.sum(axis=1, keepdims=True)).astype(np.float32)
         # log emission = gain * Proj + const for unit-length inputs
@@ -363,9 +376,8 @@ class Gassom:
         c = self.config
         post = self._posterior(enc, advance=True)
         width = self.neighbourhood_width()
-        k_r = _gauss(self._sq_r, width).astype(np.float32)
-        k_c = _gauss(self._sq_c, width).astype(np.float32)
-        h = _apply_map_kernel(post, k_r, k_c)  # posterior spread on the map, winner weight ~1
+        rows, cols = c.map_shape
+        h = _apply_map_kernel(post, _neighbourhood(rows, width), _neighbourhood(cols, width))  # posterior spread on the map, winner weight ~1
         # sum_j w (x_j - Phi c_j) c_j^T  ==  sum_j w x_j c_j^T - Phi sum_j w c_j c_j^T, so
         # Phi + lr dPhi = lr sum_j w x_j c_j^T + Phi (I - lr M),  M = sum_j w c_j c_j^T,
         # with w = h / (|x~| |x|), |x~|^2 = |x|^2 - Proj

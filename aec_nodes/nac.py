@@ -206,11 +206,21 @@ class NaturalActorCritic:
         g = -pi
         g[action] += 1.0
         psi_w = float(g @ (self.w_ @ s))
-        self.w_ += c.natural_rate * (delta - psi_w) * np.outer(g, s)
-        self.theta_ += c.actor_rate * (self.w_ - c.weight_decay * self.theta_)
+        # the weight steps in place, one scratch array, each product and difference taken as
+        # the plain expressions take them (scalar x array is commutative), so no bit changes:
+        # w += a_w (delta - psi.w) (g outer s); theta += a (w - decay theta)
+        step = np.outer(g, s)
+        step *= c.natural_rate * (delta - psi_w)
+        self.w_ += step
+        np.multiply(self.theta_, c.weight_decay, out=step)
+        np.subtract(self.w_, step, out=step)
+        step *= c.actor_rate
+        self.theta_ += step
         self.n_updates_ += 1
         if c.averages:
-            self.theta_avg_ += self.average_rate(self.n_updates_) * (self.theta_ - self.theta_avg_)
+            np.subtract(self.theta_, self.theta_avg_, out=step)
+            step *= self.average_rate(self.n_updates_)
+            self.theta_avg_ += step
         else:
             self.theta_avg_ = self.theta_
         return float(delta)

@@ -72,18 +72,19 @@ def _clip_near(points: np.ndarray, near: float) -> np.ndarray:
 
 
 @_jit
-def _merge_plane(image, inv_depth, sampled, pu, pv, box, inv_z):  # noqa: ANN001, ANN202
-    """Copy ``sampled`` (the plane's texture over ``box = (x0, x1, y0, y1)``) into ``image``
+def _merge_plane(image, inv_depth, sampled, pu, pv,  # noqa: ANN001, ANN202
+                 x0, x1, y0, y1, du, cx, dv, cy, d0):
+    """Copy ``sampled`` (the plane's texture over the box ``x0..x1, y0..y1``) into ``image``
     where a pixel is inside the plane and nearer than the buffer, and update ``inv_depth``.
 
     Pixel ``(u, v)`` (integer coordinates = pixel centres) is inside when it lies in the convex
     polygon ``(pu, pv)``, the exact projection of the near-clipped rectangle; its inverse depth
-    is ``float32(du (u - cx)) + float32(dv (v - cy) + d0)`` with ``inv_z = (du, cx, dv, cy, d0)``.
+    is ``float32(du (u - cx)) + float32(dv (v - cy) + d0)``. Scalars, not small arrays: a
+    plane's call then builds no array.
     A convex polygon covers one interval of columns per row:
     each edge ``a u + b v + c >= 0`` bounds it from the left (a > 0) or the right (a < 0), or
     removes whole rows (a = 0), so the inside test costs a few operations per row.
     """
-    x0, x1, y0, y1 = box[0], box[1], box[2], box[3]
     n = pu.shape[0]
     area = 0.0
     for i in range(n):
@@ -92,7 +93,7 @@ def _merge_plane(image, inv_depth, sampled, pu, pv, box, inv_z):  # noqa: ANN001
     sign = 1.0 if area >= 0.0 else -1.0
     column_term = np.empty(x1 - x0 + 1, np.float32)
     for u in range(x0, x1 + 1):
-        column_term[u - x0] = inv_z[0] * (u - inv_z[1])
+        column_term[u - x0] = du * (u - cx)
     for v in range(y0, y1 + 1):
         lo, hi = -np.inf, np.inf
         for i in range(n):
@@ -114,7 +115,7 @@ def _merge_plane(image, inv_depth, sampled, pu, pv, box, inv_z):  # noqa: ANN001
             continue  # the row misses the polygon
         u_lo = x0 if lo <= x0 else int(np.ceil(lo))
         u_hi = x1 if hi >= x1 else int(np.floor(hi))
-        row_term = np.float32(inv_z[2] * (v - inv_z[3]) + inv_z[4])
+        row_term = np.float32(dv * (v - cy) + d0)
         image_row, inv_depth_row, sampled_row = image[v], inv_depth[v], sampled[v - y0]
         for u in range(u_lo, u_hi + 1):  # branch-free, so that it vectorises
             z_inv = column_term[u - x0] + row_term
@@ -226,8 +227,9 @@ def render_view(
             borderMode=cv2.BORDER_REPLICATE,
         )
         ndist = normals[i] / dists[i]  # 1/z = ndist . K^-1 (u, v, 1)
-        inv_z = np.array((ndist[0] / fx, cx, ndist[1] / fy, cy, ndist[2]))
-        _merge_plane(image, inv_depth, sampled, pu, pv, np.array((x0, x1, y0, y1), np.int64), inv_z)
+        _merge_plane(image, inv_depth, sampled, pu, pv, x0, x1, y0, y1,
+                     float(ndist[0] / fx), float(cx), float(ndist[1] / fy), float(cy),
+                     float(ndist[2]))
 
     depth = None
     if with_depth:
