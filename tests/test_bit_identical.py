@@ -24,6 +24,7 @@ import hashlib
 
 import numpy as np
 import pytest
+from test_frame_speed import _hash_tree  # keys, dtypes, shapes and bytes of a state tree
 
 FRAMES = 2000
 EVAL_CONDITIONS = 6  # an evenly spaced subset of the Fig. 5 test conditions
@@ -44,20 +45,6 @@ EXPECTED: dict[str, dict[str, str]] = {
         "evaluation": "e3ab922ff4da933cc3b3667b8f5316aa231e5b89cc084737179bb91f07fb1705",
     },
 }
-
-
-def _hash_tree(h: hashlib._Hash, tree: object) -> None:
-    """Fold a nested dict of arrays into ``h``: keys, dtypes, shapes and bytes."""
-    if isinstance(tree, dict):
-        for key in sorted(tree):
-            if key == "config":  # JSON text of the configuration, not a learned number
-                continue
-            h.update(str(key).encode())
-            _hash_tree(h, tree[key])
-    else:
-        a = np.asarray(tree)
-        h.update(f"{a.dtype.str}{a.shape}".encode())
-        h.update(np.ascontiguousarray(a).tobytes() if a.dtype != object else str(a).encode())
 
 
 def _digest(tree: object) -> str:
