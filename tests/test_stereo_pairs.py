@@ -503,3 +503,40 @@ def test_registered_env_runs_on_generated_pairs():
     _, reward, *_, info = env.step(env.action_space.sample())
     assert reward == -abs(info["retinal_disparity"])
     env.close()
+
+
+def test_disk_pairs_in_both_layouts_train_and_test(tmp_path):
+    """Pairs on disk, the project layout (left/right/disparity files, PFM and PNG disparities)
+    and the Middlebury layout (im0/im1/disp0.pfm), drive the in-process trainer: the policy
+    learns (its weights move) and the Fig. 5 test scores finite errors on the disk test split."""
+    from aec_nodes.agent import AecAgent, AgentConfig
+    from aec_nodes.training import Trainer, TrainingConfig
+
+    write_pair(tmp_path / "train" / "a", _layered_pair(1, "a"), disparity_format="pfm")
+    write_pair(tmp_path / "train" / "b", _layered_pair(2, "b"), disparity_format="png")
+    mb = tmp_path / "test" / "mb"
+    mb.mkdir(parents=True)
+    ref = _layered_pair(4)
+    cv2.imwrite(str(mb / "im0.png"), cv2.merge([ref.left] * 3))
+    cv2.imwrite(str(mb / "im1.png"), cv2.merge([ref.right] * 3))
+    write_pfm(mb / "disp0.pfm", ref.disparity)
+
+    def rig():
+        return StereoPairSimulator(DiskPairs(tmp_path), StereoPairConfig(shift_limits=(-8, 90),
+                                   test_disparities=(-4, 0, 4), test_inputs_per_disparity=2),
+                                   seed=0)
+
+    agent = AecAgent(AgentConfig(), seed=0)
+    before = {k: np.copy(v) for k, v in agent.policy.state_dict()["nac"].items()}
+    trainer = Trainer(rig(), agent, TrainingConfig(frames=60, n_checkpoints=1,
+                                                   eval_conditions=None,
+                                                   final_eval_conditions=None,
+                                                   progress_every=0),
+                      seed=0, log=None, eval_rig=rig())
+    checkpoints = trainer.run()
+    after = agent.policy.state_dict()["nac"]
+    assert int(after["n_updates"]) > 40  # about one update per frame within fixations
+    for name in ("theta", "w", "v"):
+        assert not np.array_equal(before[name], after[name]), f"{name} did not learn"
+    final = checkpoints[-1].evaluation
+    assert final.final_errors.size == 6 and np.all(np.isfinite(final.final_errors))
