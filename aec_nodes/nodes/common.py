@@ -9,9 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -22,9 +20,9 @@ from sensor_msgs.msg import CameraInfo
 from std_srvs.srv import Trigger
 
 from aec_nodes.agent import AgentConfig
-from aec_nodes.checkpoints import checkpoint_name
 from aec_nodes.nac import NacConfig
 from aec_nodes.state import load_state, save_state
+from aec_wire.checkpoint_files import CheckpointParams, CheckpointSchedule
 from aec_wire.drops import DropCounter
 from aec_wire.messages import (
     MessageFormatError,
@@ -158,15 +156,10 @@ def camera_matrix(drops: DropCounter, topic: str, data: bytes) -> np.ndarray | N
 
 
 @dataclasses.dataclass(frozen=True)
-class LearnerConfig:
+class LearnerConfig(CheckpointParams):
     """Parameters every learning node has: seed and checkpointing."""
 
     seed: int = param(0, "seed of this node's random generator (same seed, same run)", low=0)
-    checkpoint_dir: str = param("", "folder for <node>_<frame:08d>.npz checkpoints ('' = none)")
-    checkpoint_every_frames: int = param(
-        0, "write a checkpoint after every N frames processed (0 = only on ~/save_state)", low=0
-    )
-    initial_state: str = param("", "checkpoint .npz to start from ('' = learn from nothing)")
     wide_scale: int = param(
         AgentConfig.__dataclass_fields__["wide_scale"].default,
         "down-sampling factor of the fourth, wide vergence scale: 0 (the paper's three scales) "
@@ -213,50 +206,18 @@ class LearnerConfig:
                                        vergence_code=self.vergence_code)
 
 
-class Checkpointer:
-    """The ``~/save_state`` service and periodic ``<dir>/<node>_<frames:08d>.npz`` checkpoints.
+class Checkpointer(CheckpointSchedule):
+    """Periodic ``<dir>/<node>_<frames:08d>.npz`` checkpoints of ``parts()`` and the
+    ``~/save_state`` service that writes one on request.
 
     ``frames`` in the file name is the number of frames the node has processed (the index of the
-    last one + 1), so checkpoints of different learners taken at the same frame share a name
-    suffix and can be evaluated together.
+    last one + 1), so checkpoints of different nodes taken at the same frame share a name
+    suffix and form one set (:mod:`aec_nodes.checkpoints`).
     """
 
-    def __init__(self, node: Node, cfg: LearnerConfig, parts: Callable[[], dict[str, Any]]):
-        self._node = node
-        self._parts = parts
-        self._every = cfg.checkpoint_every_frames
-        self._dir = Path(cfg.checkpoint_dir) if cfg.checkpoint_dir else None
-        self.frames = 0
-        if self._every and self._dir is None:
-            msg = "checkpoint_every_frames > 0 needs a checkpoint_dir, got ''"
-            raise ValueError(msg)
+    def __init__(self, node: Node, cfg: CheckpointParams, parts: Callable[[], dict[str, Any]]):
+        super().__init__(node.get_name(), cfg, lambda path: save_state(path, parts()))
         node.create_service(Trigger, "~/save_state", self._on_save)
-
-    def path(self, frames: int) -> Path:
-        assert self._dir is not None
-        return self._dir / checkpoint_name(self._node.get_name(), frames)
-
-    def save(self) -> Path:
-        """Write the current state now; returns the file written."""
-        if self._dir is None:
-            msg = f"{self._node.get_name()}: expected a checkpoint_dir to save into, got ''"
-            raise RuntimeError(msg)
-        os.makedirs(self._dir, exist_ok=True)
-        path = self.path(self.frames)
-        save_state(path, self._parts())
-        return path
-
-    def start(self) -> None:
-        """Save the starting state (frames 0, or the loaded one's) when saving periodically,
-        so a learning curve starts from the untrained point."""
-        if self._every and self.frames % self._every == 0:
-            self.save()
-
-    def frame_done(self, frame: int) -> None:
-        """Call after frame ``frame`` was processed; saves when the schedule says so."""
-        self.frames = frame + 1
-        if self._every and self.frames % self._every == 0:
-            self.save()
 
     def _on_save(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         try:
@@ -267,7 +228,7 @@ class Checkpointer:
         return response
 
 
-def load_initial(node: Node, cfg: LearnerConfig) -> dict[str, Any] | None:
+def load_initial(node: Node, cfg: CheckpointParams) -> dict[str, Any] | None:
     """The parts of ``cfg.initial_state`` (None when empty), logged so runs are traceable."""
     if not cfg.initial_state:
         return None
