@@ -25,6 +25,12 @@ Joint states name the URDF's joints (``eyes_tilt``, ``left_eye_pan``, ``right_ey
 With ``publish_tf`` (default) the node also publishes ``robot_description`` and, where
 ``tf2_msgs`` is installed, ``/tf_static`` and ``/tf`` (:mod:`sim_head.head_tf`).
 
+Checkpoints (``checkpoint_dir``, ``checkpoint_every_frames``): once the commands answering
+frame k are applied (k + 1 a multiple of N), the simulator's state (scene generator, how the
+scene was made, pose, frame index: ``HeadSimulator.get_state``) goes to
+``<checkpoint_dir>/sim_head_<k + 1:08d>.json``; ``initial_state`` starts from such a file, and
+the first frame published is then k + 1 (with its scene announced on ``/head/scene``).
+
 ``/head/randomize_scene`` (std_srvs/Trigger) changes the scene from the next rendered frame on,
 at most once per rendered frame: a repeated call before that frame (a client whose reply was
 lost asks again) answers with the scene already chosen. In lock-step, where the next frame
@@ -38,10 +44,12 @@ local, so late joiners learn the current scene; ``robot_description`` and ``/tf_
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import sys
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import rclpy
@@ -54,6 +62,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from aec_wire import topics
+from aec_wire.checkpoint_files import CheckpointSchedule, write_json_atomically
 from aec_wire.drops import DropCounter
 from aec_wire.messages import (
     JointCommandError,
@@ -80,6 +89,7 @@ __all__ = ["HeadNode", "HeadNodeConfig", "main"]
 NODE_NAME = "sim_head"
 _START_POLL_S = 0.02
 _CLAMP_WARNING_PERIOD_S = 1.0
+STATE_FORMAT = "sim_head-state"  # the checkpoint file's "format" (version 1)
 
 
 def parameters_help() -> str:
@@ -105,7 +115,15 @@ class HeadNode(Node):
         self.sim = HeadSimulator(HeadConfig(renderer=cfg.renderer), seed=cfg.seed)
         if cfg.scene_split != "train":
             self.sim.randomize_scene(split=cfg.scene_split)
-        self._scene_pending = True  # announce the start scene with frame 0
+        self._scene_pending = True  # announce the start scene with the first frame
+        # the simulator's state every checkpoint_every_frames, taken once frame k's commands
+        # are applied: what frame k + 1 is rendered from
+        self._checkpoints = CheckpointSchedule(
+            self.get_name(), cfg, lambda path: write_json_atomically(path, self._state_doc()),
+            suffix=".json")  # fmt: skip
+        if cfg.initial_state:
+            self._load_state(cfg.initial_state)
+        self._checkpoints.start()
 
         self._out = FrameOutput(self, self.sim, publish_depth=cfg.publish_depth)
         urdf = urdf_path()
@@ -143,6 +161,25 @@ class HeadNode(Node):
                    "writes them into its bags)")
             )
 
+    def _state_doc(self) -> dict[str, Any]:
+        """The checkpoint: the frames done and the simulator's state for the next one."""
+        return {"format": STATE_FORMAT, "version": 1, "frames": self._checkpoints.frames,
+                "sim": self.sim.get_state()}  # fmt: skip
+
+    def _load_state(self, path: str) -> None:
+        """Start from a checkpoint: its frame is the first one published."""
+        try:
+            doc = json.loads(Path(path).read_text())
+            if doc.get("format") != STATE_FORMAT or doc.get("version") != 1:
+                msg = f"expected a {STATE_FORMAT!r} version 1 file, got {doc.get('format')!r}"
+                raise ValueError(msg)
+            self.sim.set_state(doc["sim"])
+            self._checkpoints.frames = int(doc["frames"])
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            msg = f"parameter 'initial_state': {path}: {err}"
+            raise ValueError(msg) from None
+        self.get_logger().info(f"starting from {path}: frame {self._checkpoints.frames}")
+
     def destroy_node(self) -> None:
         self.sim.close()
         super().destroy_node()
@@ -178,9 +215,15 @@ class HeadNode(Node):
                 f"(requested {_pose_str(new)}, now {_pose_str(self.sim.pose)})"
             )
 
-    def _realtime_tick(self) -> None:
+    def _advance(self) -> None:
+        """Apply the commands answering the current frame and publish the next one."""
         self._apply_targets()
-        self._publish_frame(self._frame + 1)
+        self._checkpoints.frame_done(self._frame)
+        # the frame after the current one; in real time the first tick's (0 or a loaded state's)
+        self._publish_frame(self._checkpoints.frames)
+
+    def _realtime_tick(self) -> None:
+        self._advance()
 
     def _try_start(self) -> None:
         """Lock-step: publish frame 0 once a commander and a frame subscriber are connected
@@ -189,7 +232,7 @@ class HeadNode(Node):
         if commander and self._out.has_subscriber() and not self._awaited_missing():
             self._start_timer.cancel()
             self.destroy_timer(self._start_timer)
-            self._publish_frame(0)
+            self._publish_frame(self._checkpoints.frames)  # 0, or a resumed run's next frame
 
     def _awaited_missing(self) -> list[str]:
         """Topics of ``start_after_topics`` that ``start_after_node`` (if set) does not
@@ -255,8 +298,7 @@ class HeadNode(Node):
             return
         self._targets.update(targets)
         if lockstep and self._lockstep.answer(self._frame, targets):
-            self._apply_targets()
-            self._publish_frame(self._frame + 1)
+            self._advance()
 
     def _on_randomize_scene(
         self, request: Trigger.Request, response: Trigger.Response

@@ -7,6 +7,7 @@ import dataclasses
 import re
 
 from aec_wire import topics
+from aec_wire.checkpoint_files import CheckpointParams
 from aec_wire.params import check_config, param
 from sim_head.head import RENDERERS
 from sim_head.kinematics import JOINT_NAMES
@@ -19,8 +20,12 @@ MODES = ("lockstep", "realtime")
 
 
 @dataclasses.dataclass(frozen=True)
-class HeadNodeConfig:
-    """Validated node settings; each field is a read-only ROS parameter with a descriptor."""
+class HeadNodeConfig(CheckpointParams):
+    """Validated node settings; each field is a read-only ROS parameter with a descriptor.
+
+    Checkpoints (``checkpoint_dir``, ``checkpoint_every_frames``, ``initial_state``): the
+    simulator's state (``HeadSimulator.get_state``: scene generator, scene, pose, frame index)
+    as ``<node>_<frames:08d>.json``, so a resumed graph renders the frames it would have."""
 
     renderer: str = param(
         "fast",

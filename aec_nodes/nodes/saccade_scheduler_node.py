@@ -21,6 +21,12 @@ instead of after a saccade (as in the in-process driver): the node calls
 and commands the held gaze once the head answered; a request unanswered for
 ``scene_service_timeout`` seconds is sent again at the head's next re-send of the frame
 (:mod:`aec_nodes.nodes.scene_client`).
+
+With ``checkpoint_dir`` and ``checkpoint_every_frames`` it saves, once frame k is answered
+(k + 1 a multiple of N), ``saccade_scheduler_<k + 1:08d>.npz``: the target generator, the IOR
+memory, the held gaze and the counters, everything its next commands depend on besides the
+frame index; ``initial_state`` starts it from such a file (a resumed graph, ``aec-launch
+--resume``).
 """
 
 from __future__ import annotations
@@ -37,9 +43,11 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_srvs.srv import Trigger
 
 from aec_nodes.nodes.common import (
+    Checkpointer,
     PeerWait,
     camera_matrix,
     last_of_fixation,
+    load_initial,
     receive_image,
     receive_joints,
 )
@@ -51,7 +59,9 @@ from aec_nodes.saccades import (
     reachable_mask,
     saccade_step,
 )
+from aec_nodes.state import rng_state, set_rng_state
 from aec_wire import topics
+from aec_wire.checkpoint_files import CheckpointParams
 from aec_wire.drops import DropCounter
 from aec_wire.messages import joint_state_msg, stamp_to_frame
 from aec_wire.params import declare_config, param
@@ -66,8 +76,9 @@ SEED_STREAM = 3  # distinct from the learners' streams when every node gets the 
 
 
 @dataclasses.dataclass(frozen=True)
-class SaccadeSchedulerConfig:
-    """Parameters of the ``saccade_scheduler`` node."""
+class SaccadeSchedulerConfig(CheckpointParams):
+    """Parameters of the ``saccade_scheduler`` node (its checkpoints: the target generator,
+    the IOR memory, the held gaze and the counters, for a resumed run)."""
 
     seed: int = param(0, "seed of the target sampling generator", low=0)
     frames_per_fixation: int = param(10, "frames per fixation (paper: 10)", low=1, high=10000)
@@ -137,11 +148,35 @@ class SaccadeSchedulerNode(Node):
         self._last_frame = -1  # last frame answered (or being answered)
         self._joiner = StampJoiner(("joints", "saliency"), self._on_saccade_frame, self._resend,
                                    self._on_stale)  # fmt: skip
+        self.checkpoints = Checkpointer(self, self.cfg, self._state_parts)
+        initial = load_initial(self, self.cfg)
+        if initial is not None:
+            self._load_state(initial)
+        self.checkpoints.start()
         make_subscription(self, JointState, topics.JOINT_STATES, self._on_joints, FRAME_QOS,
                           raw=True)
         make_subscription(self, CameraInfo, topics.camera_info("left"), self._on_info, FRAME_QOS,
                           raw=True)  # fmt: skip
         make_subscription(self, Image, topics.SALIENCY_MAP, self._on_saliency, FRAME_QOS, raw=True)
+
+    def _state_parts(self) -> dict:
+        """What the next commands depend on besides the frame (saved at checkpoint frames)."""
+        hold = np.asarray(self._hold if self._hold is not None else (), dtype=np.float64)
+        return {
+            "scheduler": {"rng": rng_state(self._rng), "ior": self._ior.state_dict(), "hold": hold,
+                          "saccades": np.int64(self.saccades_), "clamps": np.int64(self.clamps_)},
+            "node": {"frames": self.checkpoints.frames},
+        }  # fmt: skip
+
+    def _load_state(self, parts: dict) -> None:
+        state = parts["scheduler"]
+        set_rng_state(self._rng, state["rng"])
+        self._ior.load_state_dict(state["ior"])
+        hold = np.asarray(state["hold"], dtype=np.float64)
+        self._hold = (float(hold[0]), float(hold[1])) if hold.size else None
+        self.saccades_, self.clamps_ = int(state["saccades"]), int(state["clamps"])
+        self.checkpoints.frames = int(parts["node"]["frames"])
+        self._last_frame = self.checkpoints.frames - 1
 
     def _on_info(self, data: bytes) -> None:
         # The head sends the same camera_info every frame but for the stamp (encapsulation 4 +
@@ -177,12 +212,14 @@ class SaccadeSchedulerNode(Node):
         if last_of_fixation(frame, self.cfg.frames_per_fixation):
             self._last_frame = max(self._last_frame, frame)
             self._joiner.put(frame, "joints", (pose, stamp))
-        elif self.cfg.hold_every_frame:
+            return
+        if self.cfg.hold_every_frame:
             if frame == self._last_frame:
                 self._resend(frame)
             elif frame > self._last_frame:
                 self._last_frame = frame
                 self._publish_command(self._hold, stamp)
+        self.checkpoints.frame_done(frame)  # nothing else to do for it
 
     def _on_saliency(self, data: bytes) -> None:
         got = receive_image(self.drops, topics.SALIENCY_MAP, data, encoding="32FC1",
@@ -227,6 +264,7 @@ class SaccadeSchedulerNode(Node):
         point.point.x, point.point.y, point.point.z = float(col), float(row), float(fixation)
         self._fixation_pub.publish(point)
         self._publish_command(self._hold, stamp)
+        self.checkpoints.frame_done(frame)
 
     def _change_scene(self, fixation: int, stamp) -> None:
         """Ask the head for a new scene; the held gaze is commanded once it answered."""
@@ -243,6 +281,7 @@ class SaccadeSchedulerNode(Node):
                 reason = "no answer" if result is None else result.message
                 self.get_logger().error(f"scene change at fixation {fixation} failed: {reason}")
             self._publish_command(hold, stamp)
+            self.checkpoints.frame_done(stamp_to_frame(stamp))
 
         self._scene.request(again, answered)
 

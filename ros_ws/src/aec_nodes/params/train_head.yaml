@@ -23,6 +23,9 @@
     # resolve in the head's namespace (aec-launch --namespace)
     start_after_topics: [head/left/image_raw, head/command, aec/vergence_features,
                          aec/saliency_map, aec/vergence_policy, aec/fixation]
+    # the nodes whose state a resumed run needs all carry these two (aec-launch --resume)
+    checkpoint_dir: ""
+    checkpoint_every_frames: 0
 "/**/encoder":
   ros__parameters:
     use_sim_time: false
@@ -53,6 +56,8 @@
     frames_per_fixation: 10
     fixations_per_scene: 30
     hold_every_frame: false  # answer the saccade frames only (sim_head.frames_per_fixation)
+    checkpoint_dir: ""
+    checkpoint_every_frames: 0
 "/**/recorder":
   ros__parameters:
     use_sim_time: true  # bag receive times in sim time
