@@ -1,7 +1,7 @@
 """The main job (the README's quick start): train the default experiment over the ROS graph.
 
 ``python -m aec_nodes.experiment [--frames N] [--saccades lbaim] [--env head] [--seed S]
-[--run-name NAME] [--processes]`` starts ``ros_ws/graphs/train_head.yaml`` through the launcher
+[--run-name NAME] [--processes] [--respawn N] [--resume RUN_DIR]`` starts ``ros_ws/graphs/train_head.yaml`` through the launcher
 (head in lock-step, the four aec nodes, the recorder; composed in one process, which is faster
 (docs/performance.md), unless ``--processes``: the same results bit for bit), prints live
 progress (frames, frames/s, reward, the RMSE of the newest checkpoint), stops the graph after N
@@ -11,10 +11,18 @@ Everything of a run lands in ``bags/<run-name>/``::
 
     bag/                     rosbag2 MCAP bag (recorder node; eye images and saliency maps
                              decimated x10, everything else complete)
-    checkpoints/             encoder_<frames:08d>.npz, vergence_policy_<frames:08d>.npz
+    bag-resume<k>/           the bag of the k-th resumed part, if the run was resumed
+    checkpoints/             encoder_<frames:08d>.npz, vergence_policy_<frames:08d>.npz, and
+                             for a resume sim_head_<frames:08d>.json and
+                             saccade_scheduler_<frames:08d>.npz (resume_log.jsonl: resumes)
+    run.json                 the run's options (what --resume starts again)
     launch.log               the launcher's prefixed node logs
     learning_curve.png       Fig. 5: vergence RMSE at the checkpoints
-    summary.json             RMSE before/after, per checkpoint, throughput
+    summary.json             RMSE before/after, per checkpoint, throughput, restarts
+
+With ``--respawn N`` a node that dies stops the graph, which resumes from the newest complete
+checkpoint set (at most N times; ``aec-launch --respawn``); ``--resume RUN_DIR`` continues a
+run that stopped before its budget (killed, machine down) from there, with its own options.
 
 The RMSE is the paper's vergence test (:func:`aec_nodes.vergence_eval.evaluate_vergence`) on
 the checkpoints, with an in-process simulator of the same kind; live checkpoints use a quick
@@ -24,6 +32,7 @@ subset of the test conditions, the summary the full protocol at the first and la
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -54,6 +63,8 @@ QUICK_CONDITIONS = 20
 # for the default budget; keeping every 10th (eyes: each fixation's first frame) gives ~0.5 GB.
 # Per-frame arrays (features, rewards, policy, joints, ground truth) are all recorded.
 IMAGE_DECIMATION = 10
+RUN_FILE = "run.json"
+SAVERS = ("sim_head", "encoder", "vergence_policy", "saccade_scheduler")  # state for a resume
 DECIMATED = "image_raw$|^/aec/saliency_(responses|map)$"
 
 
@@ -69,6 +80,7 @@ class ExperimentConfig:
     n_checkpoints: int = 10
     composed: bool = True
     bags_dir: Path = ROOT / "bags"
+    respawn: int = 0  # restarts after a node died (aec-launch --respawn)
 
     def __post_init__(self) -> None:
         if self.frames < self.n_checkpoints or self.frames % self.n_checkpoints:
@@ -76,6 +88,8 @@ class ExperimentConfig:
             raise ValueError(msg)
         if self.saccades not in SACCADE_KINDS:
             raise ValueError(f"expected --saccades in {SACCADE_KINDS}, got {self.saccades!r}")
+        if self.respawn < 0:
+            raise ValueError(f"expected --respawn N >= 0, got {self.respawn}")
         if self.env != "head":
             msg = f"expected --env head (the graph's simulator), got {self.env!r}"
             raise ValueError(msg)
@@ -91,6 +105,21 @@ class ExperimentConfig:
     def checkpoint_every(self) -> int:
         return self.frames // self.n_checkpoints
 
+    def options(self) -> dict:
+        """What ``run.json`` keeps: the options that make the run (not where it lies)."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                if f.name not in ("bags_dir", "respawn")}  # fmt: skip
+
+    @classmethod
+    def of_run(cls, run_dir: Path, **changes) -> ExperimentConfig:
+        """The configuration a run folder's ``run.json`` was written with (``changes`` on
+        top, e.g. ``respawn``); ValueError if the folder has none."""
+        path = Path(run_dir) / RUN_FILE
+        if not path.is_file():
+            raise ValueError(f"--resume: expected a run folder with {RUN_FILE}, got {run_dir}")
+        options = json.loads(path.read_text())
+        return cls(**options, bags_dir=Path(run_dir).parent, **changes)
+
 
 def graph_overrides(cfg: ExperimentConfig, run_dir: Path) -> list[str]:
     """``--set`` arguments that turn the default graph into this run."""
@@ -103,7 +132,7 @@ def graph_overrides(cfg: ExperimentConfig, run_dir: Path) -> list[str]:
     ]
     for node in ("sim_head", "encoder", "vergence_policy", "saccade_scheduler"):
         sets.append(f"{node}.seed={cfg.seed}")
-    for node in ("encoder", "vergence_policy"):
+    for node in SAVERS:  # the learners' for the curve; all four for a resume
         sets += [f"{node}.checkpoint_dir={ckpt}", f"{node}.checkpoint_every_frames={cfg.checkpoint_every}"]
     return sets
 
@@ -293,6 +322,17 @@ def _stop(launcher: subprocess.Popen, timeout: float = 60.0) -> int:
     return launcher.returncode
 
 
+def _check_resumable(run_dir: Path) -> None:
+    """ValueError (one line) unless ``run_dir/checkpoints`` holds a complete set of
+    :data:`SAVERS`, so a bad --resume is refused before anything starts."""
+    from aec_nodes.checkpoints import newest_complete_set
+
+    ckpt = Path(run_dir) / "checkpoints"
+    if not ckpt.is_dir() or newest_complete_set(ckpt, SAVERS) is None:
+        msg = f"--resume: no complete checkpoint set of {', '.join(SAVERS)} in {ckpt}"
+        raise ValueError(msg)
+
+
 def _plot_curve(path: Path, frames: Sequence[int], rmse: Sequence[float], unit: str, title: str) -> None:
     """Fig. 5-style learning curve (matplotlib Agg, imported here only)."""
     import matplotlib
@@ -311,8 +351,11 @@ def _plot_curve(path: Path, frames: Sequence[int], rmse: Sequence[float], unit: 
     plt.close(fig)
 
 
-def run_experiment(cfg: ExperimentConfig, *, out=sys.stdout) -> dict:
+def run_experiment(cfg: ExperimentConfig, *, out=sys.stdout, resume: bool = False) -> dict:
     """Train over the graph, then evaluate; returns the summary (also in summary.json).
+
+    With ``resume`` the run folder exists (``ExperimentConfig.of_run``) and the graph continues
+    from its newest complete checkpoint set (``aec-launch --resume``).
 
     Raises
     ------
@@ -320,9 +363,14 @@ def run_experiment(cfg: ExperimentConfig, *, out=sys.stdout) -> dict:
         The graph stopped before the budget was reached (a node died): the log's tail says why.
     """
     run_dir = cfg.bags_dir / cfg.name
-    if run_dir.exists():
+    if resume:
+        if not (run_dir / "checkpoints").is_dir():
+            raise ValueError(f"--resume: expected a run folder with checkpoints/, got {run_dir}")
+    elif run_dir.exists():
         raise FileExistsError(f"{run_dir} exists already, not overwriting; pick another --run-name")
-    (run_dir / "checkpoints").mkdir(parents=True)
+    else:
+        (run_dir / "checkpoints").mkdir(parents=True)
+        (run_dir / RUN_FILE).write_text(json.dumps(cfg.options(), indent=2))
     default_ros_env()
 
     def say(text: str) -> None:
@@ -337,12 +385,16 @@ def run_experiment(cfg: ExperimentConfig, *, out=sys.stdout) -> dict:
         argv += ["--set", item]
     if cfg.composed:
         argv.append("--composed")
+    if cfg.respawn:
+        argv += ["--respawn", str(cfg.respawn)]
+    if resume:
+        argv += ["--resume", str(run_dir)]
     log_path = run_dir / "launch.log"
     ckpt_dir = run_dir / "checkpoints"
     monitor = RewardMonitor()
     live = _LiveEvaluation(seed=cfg.seed)
     t_start = time.monotonic()
-    with log_path.open("w") as log:
+    with log_path.open("a" if resume else "w") as log:
         launcher = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT,
                                     preexec_fn=die_with_parent)
         try:
@@ -388,6 +440,7 @@ def run_experiment(cfg: ExperimentConfig, *, out=sys.stdout) -> dict:
         # relative to the run folder, which moves (a sweep tars it back from its worker)
         "bag": "bag",
         "learning_curve": png.name,
+        **_resumes(ckpt_dir, run_dir),
     }
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     say("")
@@ -397,6 +450,22 @@ def run_experiment(cfg: ExperimentConfig, *, out=sys.stdout) -> dict:
     say(f"throughput: {summary['frames_per_second']} frames/s (wall, incl. start-up)")
     say(f"bag: {run_dir / 'bag'}\nlearning curve: {png}\nsummary: {run_dir / 'summary.json'}")
     return summary
+
+
+def _resumes(ckpt_dir: Path, run_dir: Path) -> dict:
+    """The summary's record of restarts: ``restarts`` (respawns after a node died), the bag
+    folders in order and each resume (frame, bag, reason) from ``resume_log.jsonl``; nothing
+    for a run that never resumed (its summary stays as before)."""
+    from aec_nodes.graph_spec import read_resume_log
+
+    log = read_resume_log(ckpt_dir)
+    if not log:
+        return {}
+    bags = ["bag"] + [Path(e["bag"]).name for e in log if e["bag"]]
+    resumes = [{"frames": e["frames"], "bag": Path(e["bag"]).name if e["bag"] else None,
+                "reason": e["reason"], "time": e["time"]} for e in log]  # fmt: skip
+    restarts = sum(e["reason"].startswith("respawn") for e in log)
+    return {"restarts": restarts, "bags": bags, "resumes": resumes}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -418,18 +487,37 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="only print the vergence RMSE of this checkpoint pair and exit",
     )  # fmt: skip
     parser.add_argument("--conditions", type=int, default=None, help="with --evaluate: subset")
+    parser.add_argument(
+        "--respawn", type=int, default=0, metavar="N",
+        help="when a node dies, resume the graph from the newest complete checkpoint set, at "
+             "most N times (the summary counts the restarts)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--resume", type=Path, metavar="RUN_DIR",
+        help="continue the run in RUN_DIR (its run.json options) from its newest complete "
+             "checkpoint set; its bag goes on in RUN_DIR/bag-resume<k>",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     if args.evaluate:
         rmse, unit = evaluate_checkpoint(*args.evaluate, seed=args.seed,
                                          max_conditions=args.conditions)  # fmt: skip
         print(f"vergence_rmse_{unit}: {rmse:.6f}")
         return 0
+    if args.resume is not None:
+        try:
+            cfg = ExperimentConfig.of_run(args.resume, respawn=args.respawn)
+            _check_resumable(args.resume)
+        except ValueError as exc:
+            print(f"aec-experiment: error: {exc}", file=sys.stderr)
+            return 2
     try:
-        cfg = ExperimentConfig(
-            frames=args.frames, saccades=args.saccades, env=args.env, seed=args.seed,
-            run_name=args.run_name, composed=not args.processes, bags_dir=args.bags_dir,
-        )  # fmt: skip
-        summary = run_experiment(cfg)
+        if args.resume is None:
+            cfg = ExperimentConfig(
+                frames=args.frames, saccades=args.saccades, env=args.env, seed=args.seed,
+                run_name=args.run_name, composed=not args.processes, bags_dir=args.bags_dir,
+                respawn=args.respawn,
+            )  # fmt: skip
+        summary = run_experiment(cfg, resume=args.resume is not None)
     except (ValueError, FileExistsError, RuntimeError) as exc:
         print(f"[experiment] error: {exc}", file=sys.stderr)
         return 1

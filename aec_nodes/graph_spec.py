@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import json
 import os
 import re
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,21 +23,34 @@ from typing import Any
 
 import yaml
 
-from aec_nodes.checkpoints import newest_checkpoint
+from aec_nodes.checkpoints import Checkpoint, newest_checkpoint, newest_complete_set
 from aec_wire.topics import check_namespace
 
 __all__ = [
+    "RESUME_LOG",
     "GraphError",
     "GraphSpec",
     "NodeSpec",
+    "Resume",
+    "append_resume_log",
     "apply_initial_state",
     "apply_overrides",
+    "checkpoint_folder",
     "graph_document",
     "in_namespace",
     "load_graph",
     "read_params_file",
+    "read_resume_log",
+    "resume_graph",
     "ros_params_document",
+    "run_checkpoints",
+    "saving_nodes",
+    "with_checkpoint_dir",
+    "with_params",
 ]
+
+RECORDER_MODULE = "aec_nodes.tools.recorder"
+RESUME_LOG = "resume_log.jsonl"  # in the checkpoint folder: one JSON line per resume
 
 
 class GraphError(ValueError):
@@ -168,9 +183,19 @@ def load_graph(
         return _parse_graph(yaml.safe_load(fh), str(path))
 
 
+def with_params(graph: GraphSpec, values: Mapping[str, Mapping[str, Any]]) -> GraphSpec:
+    """A copy of ``graph`` with ``{node: {param: value}}`` set (values taken as they are)."""
+    for name in values:
+        graph.node(name)  # raises with the known names
+    return dataclasses.replace(graph, nodes=tuple(
+        dataclasses.replace(s, params={**copy.deepcopy(s.params), **values.get(s.name, {})})
+        for s in graph.nodes
+    ))  # fmt: skip
+
+
 def apply_overrides(graph: GraphSpec, overrides: Sequence[str]) -> GraphSpec:
     """Return a copy of ``graph`` with ``node.param=value`` overrides (value parsed as YAML)."""
-    nodes = {spec.name: copy.deepcopy(spec.params) for spec in graph.nodes}
+    nodes: dict[str, dict[str, Any]] = {spec.name: {} for spec in graph.nodes}
     for item in overrides:
         # parameter names may hold dots and slashes: qos_overrides./head/command.publisher.depth
         match = re.fullmatch(r"([A-Za-z_][\w]*)\.([A-Za-z_][\w./]*)=(.*)", item)
@@ -183,9 +208,7 @@ def apply_overrides(graph: GraphSpec, overrides: Sequence[str]) -> GraphSpec:
         except yaml.YAMLError as err:
             problem = getattr(err, "problem", None) or str(err).splitlines()[0]
             raise GraphError(f"--set {item!r}: the value is not YAML ({problem})") from None
-    return dataclasses.replace(graph, nodes=tuple(
-        dataclasses.replace(s, params=nodes[s.name]) for s in graph.nodes
-    ))  # fmt: skip
+    return with_params(graph, nodes)
 
 
 def apply_initial_state(graph: GraphSpec, state_dir: str | os.PathLike[str]) -> GraphSpec:
@@ -206,6 +229,108 @@ def apply_initial_state(graph: GraphSpec, state_dir: str | os.PathLike[str]) -> 
         msg = f"--initial-state: no <node>_<frame>.npz for nodes {graph.names} in {state_dir}"
         raise GraphError(msg)
     return apply_overrides(graph, overrides)
+
+
+def saving_nodes(graph: GraphSpec) -> tuple[str, ...]:
+    """The nodes whose state a resumed run needs: those with a ``checkpoint_every_frames``
+    parameter (the params file gives it to every node with state: the head, the learners and
+    the saccade scheduler)."""
+    return tuple(s.name for s in graph.nodes if "checkpoint_every_frames" in s.params)
+
+
+def checkpoint_folder(graph: GraphSpec, *, option: str = "--resume") -> Path:
+    """The one folder every saving node of ``graph`` checkpoints into periodically; GraphError
+    (naming ``option``) if a saving node does not, or they use different folders."""
+    nodes = saving_nodes(graph)
+    if not nodes:
+        raise GraphError(f"{option}: graph {graph.name!r} has no node that saves its state")
+    params = {n: graph.node(n).params for n in nodes}
+    off = [n for n in nodes if not int(params[n]["checkpoint_every_frames"] or 0) > 0]
+    if off:
+        msg = (f"{option}: {', '.join(off)} save no checkpoints (set NODE.checkpoint_every_frames "
+               "> 0 for every node with state, at the same frames)")  # fmt: skip
+        raise GraphError(msg)
+    folders = sorted({str(params[n].get("checkpoint_dir") or "") for n in nodes})
+    if len(folders) != 1 or not folders[0]:
+        msg = f"{option}: expected one checkpoint_dir for {', '.join(nodes)}, got {folders}"
+        raise GraphError(msg)
+    return Path(folders[0])
+
+
+def with_checkpoint_dir(graph: GraphSpec, folder: Path) -> GraphSpec:
+    """``graph`` with every saving node's ``checkpoint_dir`` set to ``folder``."""
+    return with_params(graph, {n: {"checkpoint_dir": str(folder)} for n in saving_nodes(graph)})
+
+
+def run_checkpoints(run_dir: str | os.PathLike[str]) -> Path:
+    """The checkpoint folder of a run folder: ``RUN_DIR/checkpoints`` (the main job's layout)
+    if there is one, else ``RUN_DIR`` itself."""
+    run_dir = Path(run_dir)
+    return run_dir / "checkpoints" if (run_dir / "checkpoints").is_dir() else run_dir
+
+
+@dataclass(frozen=True)
+class Resume:
+    """A graph restarted from a checkpoint set: every saving node at ``checkpoint.frames``."""
+
+    graph: GraphSpec
+    checkpoint: Checkpoint
+    bag: str | None  # the recorder's new bag folder (None: no recorder with a fixed output)
+
+
+def _next_bag(output: str) -> str:
+    """``<output>-resume<k>``, the first k >= 1 that does not exist: beside the old bag."""
+    output, k = output.rstrip("/") or output, 1
+    while Path(f"{output}-resume{k}").exists():
+        k += 1
+    return f"{output}-resume{k}"
+
+
+def resume_graph(graph: GraphSpec, *, option: str = "--resume") -> Resume:
+    """``graph`` restarted from the newest complete checkpoint set of its saving nodes
+    (:func:`aec_nodes.checkpoints.newest_complete_set`): each node's ``initial_state`` is its
+    file of that set, and a recorder with a fixed ``output`` writes a new bag beside it.
+
+    Raises GraphError (naming ``option``) when there is no complete set.
+    """
+    folder = checkpoint_folder(graph, option=option)
+    nodes = saving_nodes(graph)
+    found = newest_complete_set(folder, nodes) if folder.is_dir() else None
+    if found is None:
+        msg = f"{option}: no complete checkpoint set of {', '.join(nodes)} in {folder}"
+        raise GraphError(msg)
+    values: dict[str, dict[str, Any]] = {
+        n: {"initial_state": str(p.resolve())} for n, p in zip(nodes, found.files)
+    }
+    bag = None
+    for spec in graph.nodes:
+        if spec.module == RECORDER_MODULE and spec.params.get("output"):
+            bag = _next_bag(str(spec.params["output"]))
+            values[spec.name] = {"output": bag}
+    return Resume(with_params(graph, values), found, bag)
+
+
+def append_resume_log(folder: Path, resume: Resume, reason: str) -> dict[str, Any]:
+    """Add a line to ``<folder>/resume_log.jsonl`` (the checkpoint folder): when, from which
+    frame and files, into which bag, and why; returns the entry."""
+    entry = {
+        "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "frames": resume.checkpoint.frames,
+        "files": [p.name for p in resume.checkpoint.files],
+        "bag": resume.bag,
+        "reason": reason,
+    }
+    with (Path(folder) / RESUME_LOG).open("a") as fh:
+        fh.write(json.dumps(entry) + "\n")
+    return entry
+
+
+def read_resume_log(folder: Path) -> list[dict[str, Any]]:
+    """The entries of ``<folder>/resume_log.jsonl`` (none: the run never resumed)."""
+    path = Path(folder) / RESUME_LOG
+    if not path.is_file():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
 def ros_params_document(nodes: Sequence[NodeSpec], namespace: str = "/") -> dict[str, Any]:

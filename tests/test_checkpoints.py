@@ -1,5 +1,6 @@
 """Checkpoint files: one naming rule, found the same way by the launcher, the main job and the
-offline evaluation; half-written ``*.npz.tmp.npz`` leftovers are never taken for checkpoints."""
+offline evaluation; half-written ``*.npz.tmp.npz`` leftovers are never taken for checkpoints;
+a resumed graph starts from a complete set only (every saving node's file of one frame)."""
 
 from __future__ import annotations
 
@@ -7,9 +8,12 @@ import numpy as np
 import pytest
 
 from aec_nodes.checkpoints import (
+    checkpoint_frames,
     checkpoint_name,
+    complete_sets,
     find_checkpoints,
     newest_checkpoint,
+    newest_complete_set,
     parse_checkpoint_name,
 )
 from aec_nodes.graph_spec import GraphError, GraphSpec, NodeSpec, apply_initial_state
@@ -56,3 +60,113 @@ def test_newest_is_by_frames_per_node_and_the_launcher_uses_it(tmp_path):
     _touch(tmp_path / "empty", "encoder_00000010.npz.tmp.npz")
     with pytest.raises(GraphError, match="no <node>_<frame>.npz"):
         apply_initial_state(graph, tmp_path / "empty")
+
+
+SET = ("sim_head", "encoder", "vergence_policy", "saccade_scheduler")
+
+
+def _save_set(folder, frames, nodes=SET, *, said=None):
+    """Every node's checkpoint file of ``frames`` (the head's JSON, the others' state files),
+    each saying ``said`` (default ``frames``) inside."""
+    from aec_wire.checkpoint_files import write_json_atomically
+
+    said = frames if said is None else said
+    for node in nodes:
+        if node == "sim_head":
+            write_json_atomically(folder / checkpoint_name(node, frames, ".json"),
+                                  {"format": "sim_head-state", "version": 1, "frames": said})
+        else:
+            save_state(folder / checkpoint_name(node, frames), {"node": {"frames": said}})
+
+
+def test_a_set_missing_one_learners_file_is_not_chosen(tmp_path):
+    """A run killed between two nodes' files of frame 1 500 (the encoder's written, the
+    policy's not): the newest complete set is frame 1 000's, whatever the file times."""
+    _save_set(tmp_path, 1000)
+    _save_set(tmp_path, 1500, [n for n in SET if n != "vergence_policy"])
+    save_state(tmp_path / "vergence_policy_00001500.npz.tmp.npz", {"node": {"frames": 1500}})
+    found = newest_complete_set(tmp_path, SET)
+    assert found is not None and found.frames == 1000
+    assert [p.name for p in found.files] == [
+        "sim_head_00001000.json", "encoder_00001000.npz", "vergence_policy_00001000.npz",
+        "saccade_scheduler_00001000.npz"]
+    assert [c.frames for c in complete_sets(tmp_path, SET)] == [1000]
+    # the learners alone (a graph without the head and the scheduler) have both frames
+    assert newest_complete_set(tmp_path, ("encoder", "saccade_scheduler")).frames == 1500
+    _save_set(tmp_path, 1500, ["vergence_policy"])
+    assert newest_complete_set(tmp_path, SET).frames == 1500
+
+
+def test_a_file_that_says_another_frame_is_not_paired(tmp_path):
+    _save_set(tmp_path, 500)
+    _save_set(tmp_path, 1000)
+    _save_set(tmp_path, 1000, ["saccade_scheduler"], said=900)  # a copied-in foreign file
+    assert newest_complete_set(tmp_path, SET).frames == 500
+    assert checkpoint_frames(tmp_path / "sim_head_00001000.json") == 1000
+    assert newest_complete_set(tmp_path / "nothing", SET) is None
+
+
+def test_resume_graph_starts_every_saving_node_from_the_newest_set(tmp_path):
+    from aec_nodes.graph_spec import (
+        append_resume_log,
+        read_resume_log,
+        resume_graph,
+        saving_nodes,
+    )
+
+    ckpt = tmp_path / "checkpoints"
+    ckpt.mkdir()
+    _save_set(ckpt, 0)
+    _save_set(ckpt, 500)
+    _save_set(ckpt, 1000, SET[:2])
+    saver = {"checkpoint_dir": str(ckpt), "checkpoint_every_frames": 500}
+    graph = GraphSpec("g", (
+        NodeSpec("recorder", "aec_nodes.tools.recorder", params={"output": str(tmp_path / "bag")}),
+        *(NodeSpec(n, "m", params=dict(saver)) for n in SET), NodeSpec("saliency", "m"),
+    ))  # fmt: skip
+    assert saving_nodes(graph) == SET
+    resume = resume_graph(graph)
+    assert resume.checkpoint.frames == 500
+    assert resume.graph.node("sim_head").params["initial_state"] == str(
+        (ckpt / "sim_head_00000500.json").resolve())
+    assert resume.graph.node("saccade_scheduler").params["initial_state"].endswith(
+        "saccade_scheduler_00000500.npz")
+    assert "initial_state" not in resume.graph.node("saliency").params
+    assert resume.bag == f"{tmp_path / 'bag'}-resume1"
+    assert resume.graph.node("recorder").params["output"] == resume.bag
+    append_resume_log(ckpt, resume, "--resume")
+    (tmp_path / "bag-resume1").mkdir()
+    assert resume_graph(graph).bag == f"{tmp_path / 'bag'}-resume2"
+    assert [(e["frames"], e["reason"]) for e in read_resume_log(ckpt)] == [(500, "--resume")]
+    off = apply_overrides_(graph, "saccade_scheduler.checkpoint_every_frames=0")
+    with pytest.raises(GraphError, match="saccade_scheduler save no checkpoints"):
+        resume_graph(off)
+    with pytest.raises(GraphError, match="no complete checkpoint set"):
+        resume_graph(apply_overrides_(graph, *(f"{n}.checkpoint_dir={tmp_path}" for n in SET)))
+
+
+def apply_overrides_(graph, *items):
+    from aec_nodes.graph_spec import apply_overrides
+
+    return apply_overrides(graph, list(items))
+
+
+def test_the_launcher_refuses_a_resume_without_a_complete_set(tmp_path):
+    """One line, exit 2, nothing started."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    (tmp_path / "checkpoints").mkdir()
+    _save_set(tmp_path / "checkpoints", 500, SET[:3])
+    sets = [f"--set={n}.checkpoint_every_frames=500" for n in SET]
+    result = subprocess.run(
+        [sys.executable, "-m", "aec_nodes.tools.launch", "aec_nodes", "train_head.launch.yaml",
+         *sets, "--resume", str(tmp_path)], capture_output=True, text=True, cwd=root, timeout=60,
+        check=False)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert result.stderr.splitlines() == [
+        ("aec-launch: error: --resume: no complete checkpoint set of encoder, vergence_policy, "
+         f"saccade_scheduler, sim_head in {tmp_path / 'checkpoints'}")]
+    assert result.stdout == ""

@@ -30,7 +30,12 @@ any child exits the rest are stopped and the launcher exits with status 0 if tha
 with 0, 2 if it refused its parameters, 3 if it was the recorder on a full disk (both with the
 child's reason as one ``aec-launch: error:`` line on stderr; :mod:`aec_wire.exit_status`), else
 1. Bad ``--set`` items (unknown node, value that is not YAML) are refused before anything
-starts, exit status 2. Children also get SIGTERM if the launcher itself dies (``PR_SET_PDEATHSIG``), so no
+starts, exit status 2. ``--resume RUN_DIR`` starts every node with state (those with a
+``checkpoint_every_frames`` parameter) from the newest complete checkpoint set in
+``RUN_DIR/checkpoints`` (or ``RUN_DIR``), at its frame, and a recorder with a fixed ``output``
+writes ``<output>-resume<k>`` beside the old bag; ``--respawn N`` does the same, up to N times,
+when a node dies (each resume is a line of ``resume_log.jsonl`` in the checkpoint folder; no
+complete set: exit status 2 at start, 1 at a death). Children also get SIGTERM if the launcher itself dies (``PR_SET_PDEATHSIG``), so no
 orphans are left even after ``kill -9`` of the launcher.
 """
 
@@ -55,12 +60,17 @@ from aec_nodes.graph_spec import (
     GraphError,
     GraphSpec,
     NodeSpec,
+    append_resume_log,
     apply_initial_state,
     apply_overrides,
+    checkpoint_folder,
     graph_document,
     in_namespace,
     load_graph,
+    resume_graph,
     ros_params_document,
+    run_checkpoints,
+    with_checkpoint_dir,
 )
 from aec_wire.exit_status import BAD_PARAMETERS, DISK_FULL, launcher_status
 
@@ -186,35 +196,14 @@ def _node_argv(spec: NodeSpec, params_file: Path, namespace: str = "/") -> list[
     ]  # fmt: skip
 
 
-def run_graph(graph: GraphSpec, *, composed: bool = False) -> int:
-    """Start ``graph``, block until a node exits or SIGINT/SIGTERM, stop everything.
-
-    Returns
-    -------
-    int
-        0 when stopped on request or when the first node to end exited with status 0;
-        2 when a node refused its parameters, 3 when the recorder stopped on a full disk
-        (:mod:`aec_wire.exit_status`; the reason is one ``aec-launch: error:`` line on stderr);
-        1 when a node died otherwise (another status, or killed by a signal).
-    """
-    out_lock = threading.Lock()
-
-    def log(text: str) -> None:
-        with out_lock:
-            sys.stdout.write(f"[launch] {text}\n")
-            sys.stdout.flush()
-
-    # A plain flag, not a threading.Event: Event.set takes a lock, and a second signal arriving
-    # while the first handler holds it (SIGTERM from the parent's death beside a Ctrl-C, say)
-    # ran the handler again inside it and deadlocked the launcher with its nodes still running.
-    stop_requested = [False]
-
-    def on_signal(signum: int, _frame: Any) -> None:
-        stop_requested[0] = True
-
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+def _run_once(graph: GraphSpec, composed: bool, stop_requested: list[bool], log,
+              out_lock: threading.Lock) -> tuple[int, str | None]:  # fmt: skip
+    """Start ``graph``, wait until a node exits or a stop is requested, stop everything.
+    Returns the exit status and the label of the child that died (None: stopped on request,
+    finished with 0, or refused / out of disk)."""
     children: list[_Child] = []
     env = child_env()
+    died = None
     with tempfile.TemporaryDirectory(prefix=f"aec-launch-{graph.name}-") as tmp:
         params_file = Path(tmp) / "params.yaml"
         params_file.write_text(yaml.safe_dump(ros_params_document(graph.nodes, graph.namespace)))
@@ -252,6 +241,7 @@ def run_graph(graph: GraphSpec, *, composed: bool = False) -> int:
                             print(f"aec-launch: error: {reason}", file=sys.stderr, flush=True)
                     elif code != 0:
                         log(f"{ended[0].label} died (exit status {code}); stopping the graph")
+                        died = f"{ended[0].label} (exit status {code})"
                     else:
                         log(f"{ended[0].label} finished; stopping the graph")
                     break
@@ -262,9 +252,65 @@ def run_graph(graph: GraphSpec, *, composed: bool = False) -> int:
         finally:
             if any(c.proc.poll() is None for c in children):
                 _stop_all(children, log)
-            for sig, handler in previous.items():
-                signal.signal(sig, handler)
-    log(f"all nodes stopped (exit status {status})")
+    return status, died
+
+
+def run_graph(graph: GraphSpec, *, composed: bool = False, respawn: int = 0,
+              base: GraphSpec | None = None) -> int:  # fmt: skip
+    """Start ``graph``, block until a node exits or SIGINT/SIGTERM, stop everything.
+
+    With ``respawn`` N > 0, a node that dies (not one that refuses its parameters or stops on
+    a full disk) stops the graph, which then starts again from the newest complete checkpoint
+    set of ``base`` (default ``graph``; :func:`aec_nodes.graph_spec.resume_graph`), at most N
+    times; each restart is a line of the checkpoint folder's ``resume_log.jsonl``.
+
+    Returns
+    -------
+    int
+        0 when stopped on request or when the first node to end exited with status 0;
+        2 when a node refused its parameters, 3 when the recorder stopped on a full disk
+        (:mod:`aec_wire.exit_status`; the reason is one ``aec-launch: error:`` line on stderr);
+        1 when a node died otherwise (another status, or killed by a signal) and no respawn
+        was left.
+    """
+    out_lock = threading.Lock()
+
+    def log(text: str) -> None:
+        with out_lock:
+            sys.stdout.write(f"[launch] {text}\n")
+            sys.stdout.flush()
+
+    # A plain flag, not a threading.Event: Event.set takes a lock, and a second signal arriving
+    # while the first handler holds it (SIGTERM from the parent's death beside a Ctrl-C, say)
+    # ran the handler again inside it and deadlocked the launcher with its nodes still running.
+    stop_requested = [False]
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        stop_requested[0] = True
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    base = graph if base is None else base
+    restarts = 0
+    try:
+        while True:
+            status, died = _run_once(graph, composed, stop_requested, log, out_lock)
+            if died is None or restarts >= respawn or stop_requested[0]:
+                break
+            restarts += 1
+            try:
+                resume = resume_graph(base, option="--respawn")
+            except GraphError as exc:
+                log(f"cannot respawn: {exc}")
+                break
+            reason = f"respawn {restarts} of {respawn}: {died} died"
+            append_resume_log(checkpoint_folder(base), resume, reason)
+            graph = resume.graph
+            log(f"{reason}; resuming from frame {resume.checkpoint.frames}"
+                + (f", bag {resume.bag}" if resume.bag else ""))  # fmt: skip
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    log(f"all nodes stopped (exit status {status})" + (f"; {restarts} restart(s)" if respawn else ""))
     return status
 
 
@@ -306,11 +352,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE",
         help="override a node parameter (value parsed as YAML); repeatable",
     )  # fmt: skip
-    parser.add_argument(
+    start = parser.add_mutually_exclusive_group()
+    start.add_argument(
         "--initial-state", type=Path, metavar="DIR",
         help="start learners from their newest <node>_<frame>.npz in DIR",
     )  # fmt: skip
+    start.add_argument(
+        "--resume", type=Path, metavar="RUN_DIR",
+        help="continue the run whose checkpoints are in RUN_DIR/checkpoints (or RUN_DIR): every "
+             "node with state from the newest complete set, at its frame; a recorder with a "
+             "fixed output writes <output>-resume<k>",
+    )  # fmt: skip
+    parser.add_argument(
+        "--respawn", type=int, default=0, metavar="N",
+        help="when a node dies, stop the graph and resume it from the newest complete "
+             "checkpoint set, at most N times (default 0)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
+    if args.respawn < 0:
+        parser.error(f"--respawn: expected N >= 0, got {args.respawn}")
     try:
         path, launch_args = _launch_target(args.graph, args.arguments)
         if args.show_args:
@@ -326,10 +386,24 @@ def main(argv: Sequence[str] | None = None) -> int:
             graph = in_namespace(graph, args.namespace)
         if args.initial_state is not None:
             graph = apply_initial_state(graph, args.initial_state)
+        base, first = graph, graph
+        if args.resume is not None:
+            if not args.resume.is_dir():
+                raise GraphError(f"--resume: expected a run folder, got {args.resume}")
+            base = with_checkpoint_dir(graph, run_checkpoints(args.resume))
+            resume = resume_graph(base)
+            first = resume.graph
+        if args.respawn:
+            checkpoint_folder(base, option="--respawn")  # refused now, not at the first death
     except GraphError as exc:
         print(f"aec-launch: error: {exc}", file=sys.stderr)  # one line, as the other CLIs
         return BAD_PARAMETERS
-    return run_graph(graph, composed=args.composed)
+    if args.resume is not None:
+        append_resume_log(checkpoint_folder(base), resume, "--resume")
+        print(f"[launch] resuming from frame {resume.checkpoint.frames} of {args.resume}"
+              + (f", bag {resume.bag}" if resume.bag else ""), flush=True)  # fmt: skip
+    respawn = {"respawn": args.respawn, "base": base} if args.respawn else {}
+    return run_graph(first, composed=args.composed, **respawn)
 
 
 if __name__ == "__main__":
