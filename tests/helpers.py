@@ -49,7 +49,7 @@ class GraphRun:
     """One launcher process on a graph written to ``tmp``; ``tag`` finds its children."""
 
     def __init__(self, tmp: Path, seed: int = 0, *extra: str, composed: bool = False,
-                 namespace: str | None = None) -> None:
+                 namespace: str | None = None, launcher_args: tuple[str, ...] = ()) -> None:
         self.tmp = tmp
         self.bag = tmp / "bag"
         self.ckpt = tmp / "ckpt"
@@ -72,7 +72,7 @@ class GraphRun:
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "aec_nodes.tools.launch", str(path)]
             + (["--composed"] if composed else [])
-            + (["--namespace", namespace] if namespace else []),
+            + (["--namespace", namespace] if namespace else []) + list(launcher_args),
             stdout=self.log, stderr=subprocess.STDOUT, cwd=ROOT,
         )  # fmt: skip
 
