@@ -23,6 +23,13 @@ writes to ``--out``:
 
 ``summary.json`` is written last, so a folder without it is an unfinished run. Progress lines
 go to stderr every ``--progress-every`` frames.
+
+After every checkpoint the run writes ``resume.npz`` (:data:`SNAPSHOT`), everything it needs to
+go on: the agent, the driver's counters, generators and checkpoints, the saccade chooser, the
+rigs' states and the fixation log so far. The same command on a folder that holds a snapshot
+and no ``summary.json`` resumes from it, and ends exactly as an uninterrupted run would; a
+snapshot of other options is refused (one line, exit 2). The snapshot is removed once
+``summary.json`` is written.
 """
 
 from __future__ import annotations
@@ -33,16 +40,25 @@ import json
 import math
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["FixationLog", "RecordingRig", "InProcessSpec", "run", "main"]
+__all__ = ["SNAPSHOT", "FixationLog", "InProcessSpec", "RecordingRig", "ResumeError", "main",
+           "run", "snapshot_frame"]
 
 FIXATION_COLUMNS = ("frame", "disparity_difference", "saccade_error", "final_error",
                     "entropy_bits", "e_first", "e_last")
+SNAPSHOT = "resume.npz"
+"""The run folder's resume snapshot (one, the newest checkpoint's)."""
+# options that change what a run learns or reports; a snapshot must have been made with these
+_PROGRESS_ONLY = ("progress_every",)
+
+
+class ResumeError(ValueError):
+    """The run folder's snapshot cannot be resumed by this command (other options, other code)."""
 
 
 class RecordingRig:
@@ -76,6 +92,19 @@ class RecordingRig:
             self.starts.append((*self._pending, window_entropy(np.asarray(left, np.uint8))))
             self._pending = None
         return left, right
+
+    def get_state(self) -> dict[str, Any]:
+        """The rig's state (``get_state()``) and what this wrapper noted, JSON-able."""
+        return {"rig": self._rig.get_state(), "recording": self.recording,
+                "pending": None if self._pending is None else [float(x) for x in self._pending],
+                "starts": [[float(x) for x in start] for start in self.starts]}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`get_state` output."""
+        self._rig.set_state(state["rig"])
+        self.recording = bool(state["recording"])
+        self._pending = None if state["pending"] is None else tuple(state["pending"])
+        self.starts = [tuple(start) for start in state["starts"]]
 
 
 @dataclass
@@ -112,10 +141,16 @@ class InProcessSpec:
     vergence_kick: tuple[float, float] | None = None
     vergence_code: int | None = None  # None: AgentConfig's default (9 tuning curves)
     greedy_average_share: float | None = None  # None: NacConfig's default (0.5)
+    eval_conditions: int | None = None  # None: every test condition at every checkpoint
 
     @property
     def name(self) -> str:
         return f"{self.world or self.env}-{self.policy}-s{self.seed}"
+
+    def resume_key(self) -> dict[str, Any]:
+        """The options a resumed run must share with its snapshot (JSON values)."""
+        return {k: v for k, v in json.loads(json.dumps(asdict(self))).items()
+                if k not in _PROGRESS_ONLY}
 
     def agent_config(self) -> Any:
         """The run's ``AgentConfig`` (raises ValueError on a bad option)."""
@@ -135,18 +170,88 @@ class InProcessSpec:
                                        wide_rate_gain=self.wide_rate_gain, **wide)
 
     def training_config(self) -> Any:
-        """The run's ``TrainingConfig``: the full Fig. 5 test at every checkpoint."""
+        """The run's ``TrainingConfig``: the full Fig. 5 test at every checkpoint (or an
+        evenly spaced subset of ``eval_conditions`` set-ups, for quick runs)."""
         from aec_nodes.training import TrainingConfig
 
+        if self.eval_conditions is not None and self.eval_conditions < 1:
+            raise ValueError(f"expected --eval-conditions >= 1, got {self.eval_conditions}")
         return TrainingConfig(frames=self.frames, n_checkpoints=self.checkpoints,
-                              eval_conditions=None, final_eval_conditions=None,
+                              eval_conditions=self.eval_conditions,
+                              final_eval_conditions=self.eval_conditions,
                               progress_every=0, eval_draws=self.eval_draws,
                               vergence_start=self.vergence_start,
                               vergence_kick=self.vergence_kick)
 
 
+def snapshot_frame(out: Path) -> int | None:
+    """The frame of the resume snapshot in the run folder ``out`` (None: there is none)."""
+    path = out / SNAPSHOT
+    if not path.exists():
+        return None
+    with np.load(path, allow_pickle=False) as data:
+        return int(data["meta/frame"])
+
+
+def _read_snapshot(out: Path, spec: InProcessSpec) -> dict[str, Any]:
+    """The snapshot in ``out``, checked against ``spec``; raises ResumeError."""
+    from aec_nodes.state import StateFormatError, load_state
+
+    path = out / SNAPSHOT
+    try:
+        state = load_state(path)
+        saved = json.loads(str(state["meta"]["spec"]))
+    except (StateFormatError, KeyError, ValueError) as exc:
+        raise ResumeError(f"{path} is not a readable resume snapshot ({exc}); remove it to "
+                          "start the run afresh") from exc
+    wanted = spec.resume_key()
+    differ = sorted(k for k in set(saved) | set(wanted) if saved.get(k) != wanted.get(k))
+    if differ:
+        was = ", ".join(f"{k} {saved.get(k)!r}" for k in differ)
+        now = ", ".join(f"{k} {wanted.get(k)!r}" for k in differ)
+        raise ResumeError(f"{out} holds a snapshot of another run ({was}; this command: {now}); "
+                          "resume with the same options or choose another --out")
+    return state
+
+
+def _write_snapshot(out: Path, spec: InProcessSpec, *, agent: Any, trainer: Any, rig: Any,
+                    driver: dict[str, Any]) -> tuple[Path, float]:
+    """Write the resume snapshot atomically (a temporary file, fsync, rename); returns its path
+    and the seconds it took."""
+    from aec_nodes.state import save_state
+
+    t0 = time.perf_counter()
+    parts = {
+        "meta": {"spec": np.array(json.dumps(spec.resume_key())),
+                 "frame": np.int64(trainer.frame_)},
+        "agent": agent.state_dict(),
+        "trainer": trainer.state_dict(),
+        "rigs": {"train": np.array(json.dumps(rig.get_state())),
+                 "eval": np.array(json.dumps(trainer.eval_rig.get_state()))},
+        "driver": driver,
+    }
+    path = save_state(out / SNAPSHOT, parts)
+    return path, time.perf_counter() - t0
+
+
+def _driver_state(fixations: list[tuple], e_first: float, e_last: float, start_frame: int,
+                  elapsed: float, resumed_at: list[int]) -> dict[str, np.ndarray]:
+    """The driver loop's own state, as arrays for the snapshot."""
+    return {"fixation_frames": np.asarray([row[0] for row in fixations], np.int64),
+            "fixation_values": np.asarray([row[1:] for row in fixations],
+                                          np.float64).reshape(-1, len(FIXATION_COLUMNS) - 1),
+            "e_first": np.float64(e_first), "e_last": np.float64(e_last),
+            "start_frame": np.int64(start_frame), "elapsed": np.float64(elapsed),
+            "resumed_at": np.asarray(resumed_at, np.int64)}
+
+
 def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
-    """Train ``spec`` into the run folder ``out``; returns the summary."""
+    """Train ``spec`` into the run folder ``out``; returns the summary.
+
+    A folder holding a resume snapshot (:data:`SNAPSHOT`) and no ``summary.json`` is resumed
+    from it; a snapshot of other options raises :class:`ResumeError`, a finished run
+    FileExistsError.
+    """
     from aec_nodes.agent import AecAgent
     from aec_nodes.learning_curves import run_summary
     from aec_nodes.rigs import make_rig
@@ -154,6 +259,9 @@ def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
     from aec_nodes.state import save_state
     from aec_nodes.training import Trainer
 
+    if (out / "summary.json").exists():
+        raise FileExistsError(f"{out} holds a finished run (summary.json); choose another --out")
+    snapshot = _read_snapshot(out, spec) if (out / SNAPSHOT).exists() else None
     agent_cfg = spec.agent_config()
     cfg = spec.training_config()
     rig = RecordingRig(make_rig(spec.env, seed=spec.seed, world=spec.world))
@@ -162,16 +270,35 @@ def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
     # the tests run on a rig of their own, so checkpoints do not change what is learned
     trainer = Trainer(rig, agent, cfg, saccades=chooser, seed=spec.seed, log=None,
                       eval_rig=make_rig(spec.env, seed=spec.seed, world=spec.world))
-    if (out / "summary.json").exists():
-        raise FileExistsError(f"{out} holds a finished run (summary.json); choose another --out")
     out.mkdir(parents=True, exist_ok=True)
 
     marks = cfg.checkpoint_frames()
     fixations: list[tuple[int, float, float, float, float, float, float]] = []
     e_first = e_last = math.nan
     start_frame = 0
-    t0 = time.perf_counter()
-    for mark in marks:
+    elapsed = 0.0  # wall seconds of the run before this process (resumed runs)
+    resumed_at: list[int] = []
+    if snapshot is not None:
+        from aec_nodes.state import StateFormatError
+
+        try:
+            agent.load_state_dict(snapshot["agent"])
+        except StateFormatError as exc:
+            raise ResumeError(f"{out / SNAPSHOT}: {exc}") from exc
+        trainer.load_state_dict(snapshot["trainer"])
+        rig.set_state(json.loads(str(snapshot["rigs"]["train"])))
+        trainer.eval_rig.set_state(json.loads(str(snapshot["rigs"]["eval"])))
+        d = snapshot["driver"]
+        fixations = [(int(f), *(float(x) for x in values))
+                     for f, values in zip(d["fixation_frames"], d["fixation_values"])]
+        e_first, e_last = float(d["e_first"]), float(d["e_last"])
+        start_frame, elapsed = int(d["start_frame"]), float(d["elapsed"])
+        resumed_at = [int(f) for f in d["resumed_at"]] + [trainer.frame_]
+        print(f"[{spec.name}] resuming at frame {trainer.frame_} from {out / SNAPSHOT}",
+              file=log, flush=True)
+    done = trainer.checkpoints_[-1].frame if trainer.checkpoints_ else -1
+    t0 = time.perf_counter() - elapsed
+    for mark in (m for m in marks if m > done):
         rig.recording = True
         while trainer.frame_ < mark:
             rec = trainer.frame_step()
@@ -190,13 +317,18 @@ def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
                       f"last rmse {last:.3f}", file=log, flush=True)
         rig.recording = False
         rig.starts.clear()
-        cp = trainer.evaluate(None)
+        cp = trainer.evaluate(cfg.final_eval_conditions if mark == cfg.frames
+                              else cfg.eval_conditions)
+        driver = _driver_state(fixations, e_first, e_last, start_frame,
+                               time.perf_counter() - t0, resumed_at)
+        path, seconds = _write_snapshot(out, spec, agent=agent, trainer=trainer, rig=rig,
+                                        driver=driver)
         ev = cp.evaluation
         worst = int(np.argmax(np.abs(ev.final_errors)))
         print(f"[{spec.name}] checkpoint {cp.frame}: rmse {cp.rmse:.4f} {rig.vergence_unit} "
               f"median {ev.median_abs_error:.3f} within1 {ev.fraction_within_1:.3f} worst "
-              f"{ev.final_errors[worst]:+.2f} from {ev.initial_errors[worst]:+.2f}",
-              file=log, flush=True)
+              f"{ev.final_errors[worst]:+.2f} from {ev.initial_errors[worst]:+.2f}; snapshot "
+              f"{path.stat().st_size / 1e6:.1f} MB in {seconds:.2f} s", file=log, flush=True)
     wall = time.perf_counter() - t0
     # the policy as trained beside its average (greedy actions use the average): paired by run
     current = {}
@@ -230,6 +362,9 @@ def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
         "within_1": {str(cp.frame): cp.evaluation.fraction_within_1
                      for cp in trainer.checkpoints_},
         "eval_draws": spec.eval_draws,
+        # only where they apply, so an uninterrupted full-test run's summary is as before
+        **({"eval_conditions": spec.eval_conditions} if spec.eval_conditions else {}),
+        **({"resumed_at_frames": resumed_at} if resumed_at else {}),
         **current,
         "agent_config": json.loads(agent_cfg.to_json()),
         "fixations": "fixations.csv",
@@ -239,6 +374,7 @@ def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
     tmp = out / "summary.json.tmp"
     tmp.write_text(json.dumps(summary, indent=2))
     tmp.replace(out / "summary.json")
+    (out / SNAPSHOT).unlink(missing_ok=True)  # finished: nothing to resume
     return summary
 
 
@@ -273,6 +409,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--frames", type=int, default=100_000)
     p.add_argument("--checkpoints", type=int, default=10)
     p.add_argument("--eval-draws", type=int, default=1)
+    p.add_argument("--eval-conditions", type=int, default=None, metavar="N",
+                   help="test an evenly spaced subset of N set-ups at every checkpoint (quick "
+                        "runs; default: every set-up, the Fig. 5 protocol)")
     p.add_argument("--greedy-average", type=float, default=None, metavar="RATE",
                    help="NacConfig.greedy_average, the rate of the weight average greedy (test) "
                         "actions use (default: NacConfig's; 0 = the current weights, the paper)")
@@ -280,7 +419,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--wide-not-in-reward", action="store_true",
                    help="the wide scale feeds the policy only (AgentConfig.wide_in_reward)")
     p.add_argument("--progress-every", type=int, default=5000)
-    p.add_argument("--out", type=Path, required=True, help="the run folder")
+    p.add_argument("--out", type=Path, required=True,
+                   help="the run folder (one with a resume snapshot and no summary.json is "
+                        "resumed)")
     a = p.parse_args(argv)
     if a.frames < a.checkpoints or a.checkpoints < 1:
         p.error(f"expected 1 <= --checkpoints <= --frames, got {a.checkpoints} and {a.frames}")
@@ -291,7 +432,7 @@ def main(argv: list[str] | None = None) -> int:
                          tuple(a.vergence_start) if a.vergence_start else None,
                          not a.wide_not_in_reward, a.wide_rate_gain,
                          tuple(a.vergence_kick) if a.vergence_kick else None, a.vergence_code,
-                         a.greedy_average_share)
+                         a.greedy_average_share, a.eval_conditions)
     if (a.out / "summary.json").exists():
         p.error(f"{a.out} holds a finished run (summary.json); choose another --out")
     try:
@@ -305,7 +446,11 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError("expected --vergence-start only with --env head")
     except ValueError as exc:
         p.error(str(exc))
-    summary = run(spec, a.out)
+    try:
+        summary = run(spec, a.out)
+    except ResumeError as exc:
+        print(f"{p.prog}: error: {exc}", file=sys.stderr)
+        return 2
     print(f"rmse_final: {summary['rmse_after']:.4f}")
     print(f"run: {a.out}")
     return 0

@@ -1,0 +1,179 @@
+"""Resuming an in-process run: a run killed after a checkpoint and resumed from its snapshot
+ends exactly as the same command run without a break (agent bit for bit, summary, fixation
+log); a snapshot of other options is refused with one line and exit 2."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from aec_nodes.inprocess_run import SNAPSHOT, InProcessSpec, main, run
+
+ROOT = Path(__file__).resolve().parents[1]
+# differ between any two runs, resumed or not
+WALL_CLOCK = ("wall_seconds", "frames_per_second")
+# 1000 frames, checkpoints at 0, 500 and 1000: the run is cut after the snapshot at 500, in
+# the middle of a scene (scenes change every 300 frames), so the resumed run restores a scene
+# and draws new ones. The vergence options use the driver's own generators too.
+FRAMES, CUT = 1000, 500
+OPTIONS = {
+    "head": ("--vergence-start", "0.3", "0", "10", "--vergence-kick", "0.5", "3"),
+    "pairs": ("--vergence-kick", "0.5", "6"),
+}
+
+
+def _command(env: str, out: Path) -> list[str]:
+    return [sys.executable, "-m", "aec_nodes.inprocess_run", "--env", env, "--saccades", "lbaim",
+            "--seed", "3", "--frames", str(FRAMES), "--checkpoints", "2",
+            "--eval-conditions", "42", "--progress-every", "100", *OPTIONS[env], "--out", str(out)]
+
+
+def _env() -> dict[str, str]:
+    return dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+
+
+def _run_and_kill_after(cmd: list[str], log: Path, line: str, timeout: float) -> None:
+    """Start ``cmd`` and SIGKILL it as soon as its stderr holds ``line``."""
+    with open(log, "w") as err:
+        proc = subprocess.Popen(cmd, cwd=ROOT, env=_env(), stdout=subprocess.DEVNULL, stderr=err)
+    deadline = time.monotonic() + timeout
+    try:
+        while line not in log.read_text():
+            assert proc.poll() is None, f"the run ended before {line!r}:\n{log.read_text()}"
+            assert time.monotonic() < deadline, f"no {line!r} in {timeout} s:\n{log.read_text()}"
+            time.sleep(0.1)
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.kill()
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+
+
+def _arrays(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path, allow_pickle=False) as data:
+        return {k: data[k] for k in data.files}
+
+
+def _assert_same_run(whole: Path, cut: Path, resumed_at: list[int]) -> None:
+    a, b = _arrays(whole / "agent.npz"), _arrays(cut / "agent.npz")
+    assert sorted(a) == sorted(b)
+    for key in a:  # weights, GASSOM beliefs, scaler, counters, the policy's generator
+        assert a[key].dtype == b[key].dtype and np.array_equal(a[key], b[key]), key
+    sa = json.loads((whole / "summary.json").read_text())
+    sb = json.loads((cut / "summary.json").read_text())
+    assert sb.pop("resumed_at_frames") == resumed_at and "resumed_at_frames" not in sa
+    for key in WALL_CLOCK:
+        sa.pop(key), sb.pop(key)
+    assert sb == sa  # learning curve, every checkpoint's median and share within 1, ...
+    assert (cut / "fixations.csv").read_bytes() == (whole / "fixations.csv").read_bytes()
+    assert not (whole / SNAPSHOT).exists() and not (cut / SNAPSHOT).exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env", ["head", "pairs"])
+def test_a_killed_run_resumes_to_the_uninterrupted_result(env, tmp_path):
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    done = subprocess.run(_command(env, whole), cwd=ROOT, env=_env(), capture_output=True,
+                          text=True, timeout=1800)
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((whole / "summary.json").read_text())
+    assert list(summary["rmse_curve"]) == ["0", str(CUT), str(FRAMES)]
+    rows = (whole / "fixations.csv").read_text().splitlines()
+    assert any(int(r.split(",")[0]) > CUT for r in rows[1:])  # fixations after the cut count
+
+    _run_and_kill_after(_command(env, cut), tmp_path / "cut.log", f"checkpoint {CUT}:", 1800)
+    assert (cut / SNAPSHOT).exists() and not (cut / "summary.json").exists()
+    again = subprocess.run(_command(env, cut), cwd=ROOT, env=_env(), capture_output=True,
+                           text=True, timeout=1800)
+    assert again.returncode == 0, again.stderr
+    assert f"resuming at frame {CUT}" in again.stderr
+    assert f"checkpoint {CUT}:" not in again.stderr  # not evaluated again
+    _assert_same_run(whole, cut, [CUT])
+
+
+class _Crash(Exception):
+    pass
+
+
+class _CrashingLog(io.StringIO):
+    """A progress stream that raises at the first line holding ``text``: the run dies there,
+    as a killed one would (the snapshot of a checkpoint is written before its line)."""
+
+    def __init__(self, text: str) -> None:
+        super().__init__()
+        self.text = text
+
+    def write(self, s: str) -> int:
+        if self.text in s:
+            raise _Crash(s)
+        return super().write(s)
+
+
+def _synthetic(**kw) -> InProcessSpec:
+    return InProcessSpec("synthetic", "lbaim", 1, 90, checkpoints=3, progress_every=0,
+                         eval_conditions=5, vergence_kick=(0.5, 4.0), **kw)
+
+
+def test_a_run_resumes_twice_to_the_uninterrupted_result(tmp_path):
+    """In-process, on the synthetic rig: cut after the checkpoints at 30 and at 60."""
+    spec = _synthetic()
+    run(spec, tmp_path / "whole", log=io.StringIO())
+    for frame in (30, 60):
+        with pytest.raises(_Crash):
+            run(spec, tmp_path / "cut", log=_CrashingLog(f"checkpoint {frame}:"))
+        assert (tmp_path / "cut" / SNAPSHOT).exists()
+    log = io.StringIO()
+    run(spec, tmp_path / "cut", log=log)
+    assert "resuming at frame 60" in log.getvalue()
+    _assert_same_run(tmp_path / "whole", tmp_path / "cut", [30, 60])
+
+
+def test_a_snapshot_of_other_options_is_refused_with_one_line(tmp_path, capsys):
+    out = tmp_path / "run"
+    with pytest.raises(_Crash):
+        run(_synthetic(), out, log=_CrashingLog("checkpoint 0:"))
+    before = (out / SNAPSHOT).read_bytes()
+    argv = ["--env", "synthetic", "--saccades", "lbaim", "--frames", "90", "--checkpoints", "3",
+            "--eval-conditions", "5", "--vergence-kick", "0.5", "4", "--out", str(out)]
+    assert main([*argv, "--seed", "2"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert "holds a snapshot of another run" in err[0] and "seed 1" in err[0], err[0]
+    assert "seed 2" in err[0]
+    assert (out / SNAPSHOT).read_bytes() == before  # left as it was
+    assert not (out / "summary.json").exists()
+    # the progress interval is not an option of the run: it resumes
+    assert main([*argv, "--seed", "1", "--progress-every", "7"]) == 0
+    assert (out / "summary.json").exists() and not (out / SNAPSHOT).exists()
+
+
+def test_the_head_simulator_state_makes_the_same_frames(tmp_path):
+    """A second simulator given the first's state renders what the first renders, at once and
+    after new scenes (drawn from the restored generator)."""
+    from sim_head.head import HeadSimulator
+
+    a, b = HeadSimulator(seed=5), HeadSimulator(seed=6)
+    for _ in range(3):
+        a.randomize_scene("train")
+    a.saccade_to_pixel(200.0, 90.0)
+    a.apply_vergence_delta(1.5)
+    a.render()
+    b.set_state(json.loads(json.dumps(a.get_state())))  # through JSON, as in a snapshot
+    for _ in range(2):
+        for x, y in zip(a.render(), b.render()):
+            assert np.array_equal(x, y)
+        assert a.vergence_error() == b.vergence_error() and a.frame_index == b.frame_index
+        a.randomize_scene("train"), b.randomize_scene("train")
+    a.set_frontoparallel_scene(0.75, 2)
+    b.set_state(a.get_state())
+    assert np.array_equal(a.render()[1], b.render()[1]) and a.scene.label == b.scene.label
+    a.close(), b.close()
