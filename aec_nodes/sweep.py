@@ -16,6 +16,13 @@ The sweep is resumable: a run whose folder holds ``summary.json`` is not redone.
 reported (its log is kept in ``<sweep>/failed/<run>.log``) and does not stop the others. At the
 end the comparison report across all finished runs is written to ``<sweep>/comparison/``.
 
+On a local cluster in-process runs work in ``<sweep>/unfinished/<run>/`` instead of a scratch
+folder, so a run cut short (the sweep killed, the machine restarted) keeps its resume snapshot
+there (``aec_nodes.inprocess_run`` writes one at every checkpoint) and the next sweep continues
+it from its last checkpoint, to the result an uninterrupted run gives; the folder goes once the
+run is stored under ``runs/``. With ``--scheduler`` runs work in scratch folders on the workers
+and a cut run starts again.
+
 Examples::
 
     python -m aec_nodes.sweep --out runs/sweep-head --policies random lbaim --seeds 0 1 2 \\
@@ -30,6 +37,7 @@ import argparse
 import io
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tarfile
@@ -96,51 +104,73 @@ class RunOutcome:
     message: str
 
 
-def execute_run(spec: RunSpec) -> RunOutcome:
+def execute_run(spec: RunSpec, work_root: str | None = None) -> RunOutcome:
     """Run one experiment on the worker in a scratch folder and return its folder as tar.gz.
 
     Executed on a Dask worker, possibly on another machine: it only needs the project installed
     there. The child gets its own ROS domain and localhost-only discovery; an in-process run
-    also one BLAS thread (one run per core).
+    also one BLAS thread (one run per core). ``work_root`` (in-process runs): work in
+    ``<work_root>/<name>`` instead, a folder kept until the run finishes, so that a run cut
+    short resumes from its snapshot there the next time (``aec_nodes.inprocess_run``).
     """
     start = time.monotonic()
+    if work_root is not None and spec.runner == "in-process":
+        Path(work_root).mkdir(parents=True, exist_ok=True)
+        return _execute_in(spec, Path(work_root), start)
     with tempfile.TemporaryDirectory(prefix=f"aec-{spec.name}-") as scratch:
-        run_dir = Path(scratch) / spec.name
-        log_path = Path(scratch) / f"{spec.name}.log"
-        # The run's domain is held while it lasts, so main jobs and test sessions claim others
-        # meanwhile; one that another live process holds (a main job or a test session that
-        # took it first) stays that process's, and the run claims a free one instead.
-        domain, taken = spec.domain_id, False
-        if spec.runner == "graph" and not holds_domain(domain):
-            taken = hold_domain(domain)
-            if not taken:
-                domain, taken = claim_domain(100, MAX_DOMAIN), True
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-        env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        if spec.runner == "in-process":
-            env.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
-        cmd = spec.command(scratch)
-        try:
-            with open(log_path, "w") as log:
+        return _execute_in(spec, Path(scratch), start)
+
+
+def _execute_in(spec: RunSpec, root: Path, start: float) -> RunOutcome:
+    """:func:`execute_run` with the run's folder and log under ``root``."""
+    from aec_nodes.inprocess_run import snapshot_frame
+
+    run_dir = root / spec.name
+    log_path = root / f"{spec.name}.log"
+    # The run's domain is held while it lasts, so main jobs and test sessions claim others
+    # meanwhile; one that another live process holds (a main job or a test session that
+    # took it first) stays that process's, and the run claims a free one instead.
+    domain, taken = spec.domain_id, False
+    if spec.runner == "graph" and not holds_domain(domain):
+        taken = hold_domain(domain)
+        if not taken:
+            domain, taken = claim_domain(100, MAX_DOMAIN), True
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if spec.runner == "in-process":
+        env.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    cmd = spec.command(str(root))
+    resumed = snapshot_frame(run_dir) if spec.runner == "in-process" else None
+    rc = 0
+    try:
+        # a kept folder's log goes on (append), so it also tells what the cut attempt did
+        with open(log_path, "a") as log:
+            if (run_dir / "summary.json").exists():  # finished, then cut before it was stored
+                log.write(f"{run_dir} holds a finished run: not run again\n")
+            else:
+                if resumed is not None:
+                    log.write(f"resuming from the snapshot at frame {resumed}\n")
                 log.write(" ".join(cmd) + "\n")
                 if domain != spec.domain_id:
                     log.write(f"ROS_DOMAIN_ID {spec.domain_id} is another process's: this run "
                               f"uses {domain}\n")  # fmt: skip
                 log.flush()
                 rc = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, env=env).returncode
-        finally:
-            if taken:
-                release_domain(domain)
-        ok = rc == 0 and (run_dir / "summary.json").exists()
-        buffer = io.BytesIO()
-        with tarfile.open(fileobj=buffer, mode="w:gz") as tar:
-            if ok:
-                tar.add(log_path, arcname=f"{spec.name}/experiment.log")
-                tar.add(run_dir, arcname=spec.name)
-            else:
-                tar.add(log_path, arcname=f"{spec.name}.log")
-        message = "ok" if ok else f"experiment exited with {rc}"
-        return RunOutcome(spec.name, ok, time.monotonic() - start, buffer.getvalue(), message)
+    finally:
+        if taken:
+            release_domain(domain)
+    ok = rc == 0 and (run_dir / "summary.json").exists()
+    buffer = io.BytesIO()
+    with tarfile.open(fileobj=buffer, mode="w:gz") as tar:
+        if ok:
+            tar.add(log_path, arcname=f"{spec.name}/experiment.log")
+            tar.add(run_dir, arcname=spec.name)
+        else:
+            tar.add(log_path, arcname=f"{spec.name}.log")
+    message = "ok" if ok else f"experiment exited with {rc}"
+    if resumed is not None:
+        message += f" (resumed at frame {resumed})"
+    return RunOutcome(spec.name, ok, time.monotonic() - start, buffer.getvalue(), message)
 
 
 def plan_runs(
@@ -227,12 +257,22 @@ def run_sweep(
     """Dispatch the unfinished runs through Dask and collect them as they complete."""
     from distributed import Client, LocalCluster, as_completed
 
+    from aec_nodes.inprocess_run import snapshot_frame
+
     todo = [s for s in specs if not is_finished(sweep_dir, s)]
     for spec in specs:
         if spec not in todo:
             print(f"[sweep] {spec.name}: finished before, skipped", flush=True)
     if not todo:
         return []
+    # in-process runs work in the sweep folder, where a cut run's snapshot survives the sweep
+    work_root = None if scheduler else sweep_dir.resolve() / "unfinished"
+    for spec in todo:
+        frame = None if work_root is None or spec.runner != "in-process" else \
+            snapshot_frame(work_root / spec.name)
+        if frame is not None:
+            print(f"[sweep] {spec.name}: resuming the cut run from its snapshot at frame "
+                  f"{frame} ({work_root / spec.name})", flush=True)
     if scheduler:
         client = Client(scheduler)
         cluster = None
@@ -243,7 +283,8 @@ def run_sweep(
         client = Client(cluster)
     outcomes = []
     try:
-        futures = [client.submit(execute_run, spec, key=f"run-{spec.name}", pure=False)
+        futures = [client.submit(execute_run, spec, None if work_root is None else str(work_root),
+                                 key=f"run-{spec.name}", pure=False)
                    for spec in todo]  # fmt: skip
         for done, future in enumerate(as_completed(futures), start=1):
             try:
@@ -252,8 +293,11 @@ def run_sweep(
                 name = future.key.removeprefix("run-")
                 outcome = RunOutcome(name, False, 0.0, _log_archive(name, repr(error)), repr(error))
             store_outcome(sweep_dir, outcome)
+            if outcome.ok and work_root is not None:  # stored: its work folder is not needed
+                shutil.rmtree(work_root / outcome.name, ignore_errors=True)
+                (work_root / f"{outcome.name}.log").unlink(missing_ok=True)
             outcomes.append(outcome)
-            status = "ok" if outcome.ok else f"FAILED ({outcome.message}; log in failed/)"
+            status = outcome.message if outcome.ok else f"FAILED ({outcome.message}; log in failed/)"
             print(f"[sweep] {done}/{len(todo)} {outcome.name}: {status}, "
                   f"{outcome.seconds:.0f} s", flush=True)  # fmt: skip
     finally:

@@ -75,3 +75,40 @@ def test_failed_runs_are_reported_and_kept(tmp_path, ros_domain_id):
         log = (out / "failed" / f"{name}.log").read_text()
         assert "multiple" in log
     assert not (out / "runs").exists()
+
+
+@pytest.mark.slow
+def test_a_cut_in_process_run_is_resumed_from_its_snapshot(tmp_path):
+    """A run cut after its checkpoint at frame 30 (its folder left in <sweep>/unfinished/)
+    goes on from there, to the uninterrupted run's result; its work folder goes afterwards."""
+    import io
+
+    from aec_nodes.inprocess_run import SNAPSHOT, InProcessSpec, run
+
+    class Cut(Exception):
+        pass
+
+    class CutAt30(io.StringIO):
+        def write(self, s):
+            if "checkpoint 30:" in s:  # printed after the checkpoint's snapshot is written
+                raise Cut(s)
+            return super().write(s)
+
+    out = tmp_path / "sweep"
+    spec = InProcessSpec("synthetic", "random", 0, 60, checkpoints=2, eval_conditions=3)
+    whole = run(spec, tmp_path / "whole", log=io.StringIO())
+    work = out / "unfinished" / "synthetic-random-s0"
+    with pytest.raises(Cut):
+        run(spec, work, log=CutAt30())
+    assert (work / SNAPSHOT).exists()
+    result = run_sweep(out, "--runner", "in-process", "--env", "synthetic", "--policies",
+                       "random", "--seeds", "0", "--frames", "60", "--workers", "1", "--",
+                       "--checkpoints", "2", "--eval-conditions", "3", timeout=600)
+    assert result.returncode == 0, result.stdout + result.stderr
+    lines = [ln for ln in result.stdout.splitlines() if "resuming" in ln]
+    assert len(lines) == 1 and "synthetic-random-s0" in lines[0] and "frame 30" in lines[0]
+    summary = json.loads((out / "runs" / "synthetic-random-s0" / "summary.json").read_text())
+    assert summary["resumed_at_frames"] == [30]
+    assert summary["rmse_curve"] == whole["rmse_curve"]
+    assert summary["median_abs"] == whole["median_abs"]
+    assert not work.exists()
