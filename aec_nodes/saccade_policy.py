@@ -94,7 +94,8 @@ class SaccadeChooser:
         """Restore :meth:`state_dict` output; rejects a state of another saccade policy."""
         kind = str(np.asarray(state["kind"]))
         if kind != self.kind:
-            raise StateFormatError(f"expected a {self.kind!r} saccade chooser's state, got {kind!r}'s")
+            msg = f"expected a {self.kind!r} saccade chooser's state, got {kind!r}'s"
+            raise StateFormatError(msg)
         set_rng_state(self.rng, state["rng"])
         self.ior.load_state_dict(state["ior"])
         self.saccades_ = int(state["saccades"])

@@ -297,7 +297,8 @@ def run_sweep(
                 shutil.rmtree(work_root / outcome.name, ignore_errors=True)
                 (work_root / f"{outcome.name}.log").unlink(missing_ok=True)
             outcomes.append(outcome)
-            status = outcome.message if outcome.ok else f"FAILED ({outcome.message}; log in failed/)"
+            status = (outcome.message if outcome.ok
+                      else f"FAILED ({outcome.message}; log in failed/)")
             print(f"[sweep] {done}/{len(todo)} {outcome.name}: {status}, "
                   f"{outcome.seconds:.0f} s", flush=True)  # fmt: skip
     finally:

@@ -83,7 +83,7 @@ def _assert_same_run(whole: Path, cut: Path, resumed_at: list[int]) -> None:
 def test_a_killed_run_resumes_to_the_uninterrupted_result(env, tmp_path):
     whole, cut = tmp_path / "whole", tmp_path / "cut"
     done = subprocess.run(_command(env, whole), cwd=ROOT, env=_env(), capture_output=True,
-                          text=True, timeout=1800)
+                          text=True, timeout=1800, check=False)
     assert done.returncode == 0, done.stderr
     summary = json.loads((whole / "summary.json").read_text())
     assert list(summary["rmse_curve"]) == ["0", str(CUT), str(FRAMES)]
@@ -93,7 +93,7 @@ def test_a_killed_run_resumes_to_the_uninterrupted_result(env, tmp_path):
     _run_and_kill_after(_command(env, cut), tmp_path / "cut.log", f"checkpoint {CUT}:", 1800)
     assert (cut / SNAPSHOT).exists() and not (cut / "summary.json").exists()
     again = subprocess.run(_command(env, cut), cwd=ROOT, env=_env(), capture_output=True,
-                           text=True, timeout=1800)
+                           text=True, timeout=1800, check=False)
     assert again.returncode == 0, again.stderr
     assert f"resuming at frame {CUT}" in again.stderr
     assert f"checkpoint {CUT}:" not in again.stderr  # not evaluated again
