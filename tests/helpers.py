@@ -16,6 +16,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from aec_nodes.graph_spec import apply_overrides, graph_document, load_graph
@@ -165,3 +166,18 @@ def node_js(packages: tuple[str, ...]) -> str:
         pytest.fail(f"{', '.join(missing)} missing in {modules}: run `bash scripts/setup.sh` "
                     "(or `npm ci --prefix tests/js`)")
     return node
+
+
+def hash_tree(h: Any, tree: object) -> None:
+    """Feed the keys, dtypes, shapes and bytes of a state tree (nested dicts of arrays) into
+    the hash ``h`` (a ``hashlib`` object); the "config" entries (JSON text) are skipped."""
+    if isinstance(tree, dict):
+        for key in sorted(tree):
+            if key == "config":  # JSON text of the configuration, not a learned number
+                continue
+            h.update(str(key).encode())
+            hash_tree(h, tree[key])
+    else:
+        a = np.asarray(tree)
+        h.update(f"{a.dtype.str}{a.shape}".encode())
+        h.update(np.ascontiguousarray(a).tobytes() if a.dtype != object else str(a).encode())

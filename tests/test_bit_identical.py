@@ -24,7 +24,7 @@ import hashlib
 
 import numpy as np
 import pytest
-from test_frame_speed import _hash_tree  # keys, dtypes, shapes and bytes of a state tree
+from helpers import hash_tree  # keys, dtypes, shapes and bytes of a state tree
 
 FRAMES = 2000
 EVAL_CONDITIONS = 6  # an evenly spaced subset of the Fig. 5 test conditions
@@ -49,7 +49,7 @@ EXPECTED: dict[str, dict[str, str]] = {
 
 def _digest(tree: object) -> str:
     h = hashlib.sha256()
-    _hash_tree(h, tree)
+    hash_tree(h, tree)
     return h.hexdigest()
 
 

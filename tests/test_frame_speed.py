@@ -23,6 +23,7 @@ import hashlib
 
 import numpy as np
 import pytest
+from helpers import hash_tree
 
 FRAMES = 2000
 
@@ -32,19 +33,6 @@ EXPECTED = {
     "policy": "786a18530bc13dc8c90dce36eebf4431636f4714f45af3f7795b2bca0b50824e",
     "trajectory": "8241fd04e006d8f02ee8baba60bf3bf25073bdbc2e9f5af13d8f219aa85ca975",
 }
-
-
-def _hash_tree(h: hashlib._Hash, tree: object) -> None:
-    if isinstance(tree, dict):
-        for key in sorted(tree):
-            if key == "config":  # JSON text of the configuration, not a learned number
-                continue
-            h.update(str(key).encode())
-            _hash_tree(h, tree[key])
-    else:
-        a = np.asarray(tree)
-        h.update(f"{a.dtype.str}{a.shape}".encode())
-        h.update(np.ascontiguousarray(a).tobytes() if a.dtype != object else str(a).encode())
 
 
 def _trainer(seed: int = 0, threads: int | None = None):
@@ -81,10 +69,10 @@ def _digests(frames: int, trainer=None) -> dict[str, str]:
     out = {}
     for part in ("encoder", "policy"):
         h = hashlib.sha256()
-        _hash_tree(h, state[part])
+        hash_tree(h, state[part])
         out[part] = h.hexdigest()
     h = hashlib.sha256()
-    _hash_tree(h, {"traj": np.array(traj, dtype=np.float64),
+    hash_tree(h, {"traj": np.array(traj, dtype=np.float64),
                    "pose": np.array([getattr(trainer.rig.pose, k) for k in ("tilt", "version", "vergence")]),
                    "fixation_errors": np.array(trainer.fixation_errors_, dtype=np.float64)})
     out["trajectory"] = h.hexdigest()
