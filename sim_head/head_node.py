@@ -14,6 +14,12 @@ at start-up; run ``sim_head_node --help`` for the table) choose the renderer, se
   (same stamp, same pixels), so a subscriber that connected late still gets it. Consumers must
   treat a repeated stamp as a duplicate. The rule is :class:`sim_head.lockstep.LockStep`.
 * ``realtime``: a 25 Hz steady timer renders with the latest commands, like a real camera.
+  A command stamped before the newest one already taken for one of its joints is stale and
+  dropped (it would move the joint back to an older decision; :mod:`sim_head.command_stats`).
+
+``~/command_stats`` (std_srvs/Trigger, JSON): frames published, commands taken, late (the next
+frame was out when they arrived) and stale ones, and the latency of each command from the
+publication of the frame its stamp names to its arrival here (:mod:`sim_head.command_stats`).
 
 What a frame publishes, in which order: :mod:`sim_head.head_frames`. Invalid parameters make the node refuse to start, naming the parameter and the reason; bad
 commands (non-finite, unknown joints, mismatched lengths, off-grid or stale stamps) are dropped
@@ -65,6 +71,7 @@ from aec_wire import topics
 from aec_wire.checkpoint_files import CheckpointSchedule, write_json_atomically
 from aec_wire.drops import DropCounter
 from aec_wire.messages import (
+    FRAME_PERIOD_NS,
     JointCommandError,
     MessageFormatError,
     frame_stamp,
@@ -76,6 +83,7 @@ from aec_wire.params import check_overrides, declare_config
 from aec_wire.params import parameters_help as params_help
 from aec_wire.qos import COMMAND_QOS, make_subscription
 from aec_wire.spin import init_stoppable, node_name_of, refuse_start, spin_events
+from sim_head.command_stats import COMMAND_STATS_SERVICE, CommandStats
 from sim_head.head import HeadConfig, HeadSimulator
 from sim_head.head_frames import POSE_FIELDS, FrameOutput
 from sim_head.head_params import HeadNodeConfig
@@ -135,6 +143,8 @@ class HeadNode(Node):
         self._command_topic = self._command_sub.topic_name  # resolved: for the log lines
         self.drops = DropCounter(self)
         self.create_service(Trigger, topics.RANDOMIZE_SCENE, self._on_randomize_scene)
+        self.command_stats = CommandStats()
+        self.create_service(Trigger, COMMAND_STATS_SERVICE, self._on_command_stats)
 
         self._frame = -1  # index of the last published frame; -1 before frame 0
         # self._frame at the last randomize_scene call that changed the scene (not the same as
@@ -194,6 +204,7 @@ class HeadNode(Node):
         self._frame = frame
         scene, self._scene_pending = (self.sim.scene.label if self._scene_pending else None), False
         self._out.publish(frame, scene=scene)
+        self.command_stats.published(frame * FRAME_PERIOD_NS, self._out.sent_at)
         if self._robot is not None:
             self._robot.publish(frame_stamp(frame), urdf_joint_positions(self.sim.pose))
 
@@ -283,22 +294,37 @@ class HeadNode(Node):
         self._out.send_again()
 
     def _on_command(self, data: bytes) -> None:
+        arrived = time.monotonic()
         lockstep = self.config.mode == "lockstep"
         try:
             msg = parse_joint_state(data)
             targets = parse_joint_command(msg, JOINT_NAMES)
-            # Only lock-step reads the stamp; in real time the latest command wins.
+            # Lock-step needs the stamp on the frame grid; real time takes any stamp and
+            # only refuses one older than a command already taken (stale).
             frame = stamp_to_frame(msg.header.stamp) if lockstep else self._frame
         except (JointCommandError, MessageFormatError) as err:
             self.drops.drop(self._command_topic, str(err))
             return
-        reason = LockStep.drop_reason(frame, self._frame) if lockstep else None
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        current_ns = self._frame * FRAME_PERIOD_NS if self._frame >= 0 else None
+        self.command_stats.arrived(stamp_ns, arrived, current_ns)
+        if lockstep:
+            reason = LockStep.drop_reason(frame, self._frame)
+        else:
+            reason = self.command_stats.realtime_stale_reason(stamp_ns, targets)
         if reason is not None:
             self.drops.drop(self._command_topic, reason)
             return
+        self.command_stats.taken(stamp_ns, targets)
         self._targets.update(targets)
         if lockstep and self._lockstep.answer(self._frame, targets):
             self._advance()
+
+    def _on_command_stats(self, _request: Trigger.Request, response: Trigger.Response
+                          ) -> Trigger.Response:
+        response.success = True
+        response.message = json.dumps(self.command_stats.as_dict())
+        return response
 
     def _on_randomize_scene(
         self, request: Trigger.Request, response: Trigger.Response

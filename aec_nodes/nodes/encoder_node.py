@@ -16,17 +16,23 @@ Publishes, stamped with the pair's stamp (README topic table):
   (K x rows) x cols, the coarse response maps of K features drawn afresh each fixation (paper:
   "25 randomly selected feature extractors"), stacked vertically, from the bases before the
   frame's update.
+
+``~/pair_counts`` (std_srvs/Trigger, JSON): ``pairs`` encoded, ``stereo_mismatches`` (pairs
+whose two images carried different stamps: dropped, never learned from) and
+``frames_skipped`` (frames missing between consecutive pairs: a head in real time ran ahead).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import json
 from typing import Any
 
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import Image
+from std_srvs.srv import Trigger
 
 from aec_nodes.agent import AecEncoder
 from aec_nodes.nodes.common import (
@@ -102,6 +108,8 @@ class EncoderNode(Node):
         self._responses_pub = make_publisher(self, Image, topics.SALIENCY_RESPONSES, FRAME_QOS)
         self._sent: dict[str, bytes] = {}  # the last serialized message of each output
         self.drops = DropCounter(self)
+        self.pair_counts = {"pairs": 0, "stereo_mismatches": 0, "frames_skipped": 0}
+        self.create_service(Trigger, "~/pair_counts", self._on_pair_counts)
         self._joiner = StampJoiner(("left", "right"), self._on_pair, self._on_repeat,
                                    self._on_stale)  # fmt: skip
         for side in ("left", "right"):
@@ -127,8 +135,19 @@ class EncoderNode(Node):
         for side in ("left", "right"):
             self.drops.drop(topics.image_raw(side), reason)
 
+    def _on_pair_counts(self, _request: Trigger.Request, response: Trigger.Response
+                        ) -> Trigger.Response:
+        response.success, response.message = True, json.dumps(self.pair_counts)
+        return response
+
     def _on_pair(self, frame: int, pair: dict) -> None:
-        (left, stamp), (right, _) = pair["left"], pair["right"]
+        (left, stamp), (right, right_stamp) = pair["left"], pair["right"]
+        # the joiner pairs by the frame a stamp names; checked again on the stamps themselves
+        if (stamp.sec, stamp.nanosec) != (right_stamp.sec, right_stamp.nanosec):
+            self.pair_counts["stereo_mismatches"] += 1
+            self._drop_pair(f"frame {frame}: left stamped {stamp.sec}.{stamp.nanosec:09d}, "
+                            f"right {right_stamp.sec}.{right_stamp.nanosec:09d}")  # fmt: skip
+            return
         if left.shape != right.shape:
             self._drop_pair(f"frame {frame}: expected equal eye sizes, got {left.shape} and "
                             f"{right.shape}")  # fmt: skip
@@ -141,6 +160,8 @@ class EncoderNode(Node):
         # A fixation starts on the fixation clock, and the slowness filter also restarts after
         # a gap (frames the head skipped): the previous frame seen is then not this one's past.
         new_fixation = frame % self.cfg.frames_per_fixation == 0 or frame != self._last_frame + 1
+        self.pair_counts["pairs"] += 1
+        self.pair_counts["frames_skipped"] += max(0, frame - self._last_frame - 1)
         self._last_frame = frame
         result, pending = self.encoder.encode_frame(left, right, learn=self.cfg.learn)
         row = np.array([[result.reward, *result.errors.values()]], np.float32)
