@@ -267,6 +267,17 @@ def _bag_readable(bag: Path) -> bool:
     return True
 
 
+def _reindexed_readable(bag: Path) -> bool:
+    """Whether ``aec-bag reindex`` (:func:`aec_nodes.bagio.reindex`) makes ``bag`` readable."""
+    from aec_nodes.bagio import reindex
+
+    try:
+        reindex(bag)
+    except Exception:  # noqa: BLE001 (any failure to recover is the answer)
+        return False
+    return _bag_readable(bag)
+
+
 def _run_sets(run_dir: Path, frames: int, every: int, seed: int, *extra: str) -> list[str]:
     """The main job's ``--set`` items (:func:`aec_nodes.experiment.graph_overrides`) for a run
     of ``frames`` with every node with state checkpointing every ``every`` frames."""
@@ -345,6 +356,8 @@ def node_kill_campaign(workdir: Path, *, nodes: Sequence[str] = KILLED_NODES, ki
     lost = [k["frame"] - k["resumed_at"] for k in kills_done]
     bags = sorted(p for p in run_dir.glob("bag*") if p.is_dir())
     readable = [b.name for b in bags if _bag_readable(b)]
+    # a part the recorder was writing when killed has no footer: the documented way back
+    recovered = [b.name for b in bags if b.name not in readable and _reindexed_readable(b)]
     diffs: list[str] | None = None
     if compare and not failure:
         t1 = time.monotonic()
@@ -362,12 +375,13 @@ def node_kill_campaign(workdir: Path, *, nodes: Sequence[str] = KILLED_NODES, ki
         "node kills frames redone mean": round(float(np.mean(lost)), 1) if lost else 0,
         "node kills wall s": round(wall),
         "node kills bags readable": f"{len(readable)} of {len(bags)}",
+        "node kills bags readable after reindex": f"{len(readable) + len(recovered)} of {len(bags)}",
         "node kills final state equals undisturbed": ("not compared" if diffs is None else
                                                       "yes" if not diffs else "no: " + "; ".join(diffs[:5])),
     }  # fmt: skip
     if failure:
         figures["node kills failure"] = failure
-    unreadable = [b.name for b in bags if b.name not in readable]
+    unreadable = [b.name for b in bags if b.name not in readable and b.name not in recovered]
     survived = (f"{'yes' if ok else 'NO'}: {len(kills_done)} of {n} kills respawned, launcher exit "
                 f"status {status}, `{restarts} restart(s)` counted, budget reached in {wall:.0f} s"
                 + ("" if diffs is None else
@@ -382,8 +396,9 @@ def node_kill_campaign(workdir: Path, *, nodes: Sequence[str] = KILLED_NODES, ki
         survived=survived,
         lost=(f"frames computed again: {sum(lost)} in all, {max(lost, default=0)} at most, "
               f"{np.mean(lost) if lost else 0:.0f} on average (kill frame - resume frame); the "
-              f"recorder's killed bags are cut (readable: {len(readable)} of {len(bags)}"
-              + (f", not: {', '.join(unreadable)}" if unreadable else "") + ")"),
+              f"recorder's killed bags are cut ({len(readable)} of {len(bags)} open as written, "
+              f"{len(readable) + len(recovered)} after `aec-bag reindex`"
+              + (f"; not: {', '.join(unreadable)}" if unreadable else "") + ")"),
         ok=ok, figures=figures,
     )  # fmt: skip
 
