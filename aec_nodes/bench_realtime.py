@@ -4,9 +4,9 @@
 
 Runs ``ros_ws/graphs/train_head.yaml`` without the recorder, one process per node, the head in
 ``mode:=realtime`` (a steady 25 Hz timer renders with the latest commands; nobody waits for
-anybody), optionally beside N busy-loop processes (started first, stopped last, always). The
-timed window opens once the loop is closed (the head took a command and the encoder paired a
-frame) and lasts ``--seconds``. Prints ``name: value`` lines:
+anybody), optionally beside N busy-loop processes (started first, stopped with the graph,
+always). The timed window opens once the loop is closed (the head took a command and the
+encoder paired a frame) and lasts ``--seconds``. Prints ``name: value`` lines:
 
 - ``frames_published``: the head's count (``/sim_head/command_stats``) over the window.
 - ``frames_learned``: frames the encoder's bases learned from over the window: ``n_frames`` of
@@ -203,7 +203,8 @@ def run_benchmark(seconds: float, *, hogs: int, conditions: int, seed: int) -> d
         procs: list[subprocess.Popen] = []
         services = None
         try:
-            procs += [_start([sys.executable, "-c", HOG]) for _ in range(hogs)]
+            procs += [_start([sys.executable, "-c", HOG], stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL) for _ in range(hogs)]  # fmt: skip
             with log_path.open("w") as log:
                 launcher = _start([sys.executable, "-m", "aec_nodes.tools.launch", str(path)],
                                   stdout=log, stderr=subprocess.STDOUT)  # fmt: skip

@@ -17,11 +17,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import psutil
 import yaml
 
 from aec_nodes.graph_spec import apply_overrides, graph_document, load_graph
 
-__all__ = ["FPF", "FRAMES", "PER_SCENE", "ROOT", "GraphRun", "NodeGroup", "children", "node_group"]
+__all__ = ["FPF", "FRAMES", "PER_SCENE", "ROOT", "GraphRun", "NodeGroup", "assert_nothing_left",
+           "children", "kill", "node_group"]  # fmt: skip
 
 ROOT = Path(__file__).resolve().parents[1]
 FRAMES = 120
@@ -44,6 +46,32 @@ def children(tag: str) -> list[int]:
             if tag in cmdline and "Z (zombie)" not in state:
                 pids.append(int(entry.name))
     return pids
+
+
+def kill(pid: int) -> None:
+    """SIGKILL ``pid`` if it is still there."""
+    try:
+        psutil.Process(pid).kill()
+    except psutil.Error:
+        pass
+
+
+def assert_nothing_left(tag: str, seen: set[int], parent: str = "the launcher") -> None:
+    """Fail (after killing them) if a process of ``seen`` (the pids watched below ``parent``)
+    or one whose command line mentions ``tag`` (its temporary folder) still runs."""
+    alive = []
+    for pid in seen:
+        try:
+            p = psutil.Process(pid)
+            if p.status() != psutil.STATUS_ZOMBIE:
+                alive.append((pid, " ".join(p.cmdline())))
+        except psutil.NoSuchProcess:
+            pass
+    left = children(tag)
+    for pid in [p for p, _ in alive] + left:  # clean up before failing
+        kill(pid)
+    assert not alive, f"children of {parent} still running: {alive}"
+    assert not left, f"processes started from {parent}'s folder still running: {left}"
 
 
 class GraphRun:

@@ -18,9 +18,8 @@ import sys
 import time
 from pathlib import Path
 
-import psutil
 import pytest
-from helpers import ROOT, children
+from helpers import ROOT, assert_nothing_left, kill
 
 from aec_nodes.tools.launch import descendants
 
@@ -52,34 +51,11 @@ def _run_launcher(
     finally:
         if proc.poll() is None:
             for pid in descendants(proc.pid):
-                _kill(pid)
+                kill(pid)
             proc.kill()
             proc.wait()
     out.seek(0), err.seek(0)
     return proc.returncode, out.read(), err.read(), seen
-
-
-def _kill(pid: int) -> None:
-    try:
-        psutil.Process(pid).kill()
-    except psutil.Error:
-        pass
-
-
-def _assert_nothing_left(tmp_path: Path, seen: set[int]) -> None:
-    alive = []
-    for pid in seen:
-        try:
-            p = psutil.Process(pid)
-            if p.status() != psutil.STATUS_ZOMBIE:
-                alive.append((pid, " ".join(p.cmdline())))
-        except psutil.NoSuchProcess:
-            pass
-    left = children(str(tmp_path))
-    for pid in [p for p, _ in alive] + left:  # clean up before failing
-        _kill(pid)
-    assert not alive, f"children of the launcher still running: {alive}"
-    assert not left, f"processes started from the launcher's folder still running: {left}"
 
 
 def _one_error_line(stderr: str) -> str:
@@ -126,7 +102,7 @@ def test_node_refusing_its_parameters_stops_the_graph(
     assert f"{node} did not start (exit status 2)" in line and says in line, line
     assert seen, "the launcher started no node (the test proves nothing)"
     assert "all nodes stopped (exit status 2)" in out, out
-    _assert_nothing_left(tmp_path, seen)
+    assert_nothing_left(str(tmp_path), seen)
 
 
 def test_composed_graph_refuses_an_unknown_parameter(tmp_path: Path) -> None:
@@ -136,7 +112,7 @@ def test_composed_graph_refuses_an_unknown_parameter(tmp_path: Path) -> None:
     line = _one_error_line(err)
     assert "composed did not start (exit status 2)" in line, line
     assert "unknown parameter(s) ['nosuchparam'] for node vergence_policy" in line, line
-    _assert_nothing_left(tmp_path, seen)
+    assert_nothing_left(str(tmp_path), seen)
 
 
 def test_composed_graph_refusing_a_parameter_closes_the_recorders_bag(tmp_path: Path) -> None:
@@ -155,7 +131,7 @@ def test_composed_graph_refusing_a_parameter_closes_the_recorders_bag(tmp_path: 
     assert status == 2, (out, err)
     line = _one_error_line(err)
     assert "composed did not start (exit status 2)" in line, line
-    _assert_nothing_left(tmp_path, seen)
+    assert_nothing_left(str(tmp_path), seen)
     if bag.exists():
         assert not (bag / ".reserve").exists(), sorted(p.name for p in bag.iterdir())
         with BagReader(bag) as reader:

@@ -16,9 +16,8 @@ import sys
 import time
 from pathlib import Path
 
-import psutil
 import pytest
-from helpers import ROOT, children
+from helpers import ROOT, assert_nothing_left
 
 from aec_nodes.tools.launch import descendants
 from sim_head.command_stats import CommandStats
@@ -42,25 +41,6 @@ def _watch(proc: subprocess.Popen, seen: set[int], until) -> None:
             proc.kill()
             pytest.fail(f"the benchmark still ran after {TIMEOUT_S} s")
         time.sleep(0.1)
-
-
-def _assert_nothing_left(tmp_path: Path, seen: set[int]) -> None:
-    alive = []
-    for pid in seen:
-        try:
-            p = psutil.Process(pid)
-            if p.status() != psutil.STATUS_ZOMBIE:
-                alive.append((pid, " ".join(p.cmdline())))
-        except psutil.NoSuchProcess:
-            pass
-    left = children(str(tmp_path))
-    for pid in [p for p, _ in alive] + left:  # clean up before failing
-        try:
-            psutil.Process(pid).kill()
-        except psutil.Error:
-            pass
-    assert not alive, f"children of the benchmark still running: {alive}"
-    assert not left, f"processes started from the benchmark's folder still running: {left}"
 
 
 def test_command_stats_latency_late_and_stale() -> None:
@@ -120,7 +100,7 @@ def test_short_run_prints_the_figures_and_cleans_up(tmp_path: Path) -> None:
     assert 0 < n["command_latency_ms_p50"] <= n["command_latency_ms_p99"]
     assert math.isfinite(n["rmse_after"]) and n["rmse_after"] > 0
     assert len(seen) >= 6, seen  # the launcher and its five nodes were watched
-    _assert_nothing_left(tmp_path, seen)
+    assert_nothing_left(str(tmp_path), seen, "the benchmark")
 
 
 @pytest.mark.ros
@@ -137,4 +117,4 @@ def test_ctrl_c_stops_the_graph_and_the_hogs(tmp_path: Path) -> None:
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err[-3000:]
     assert "every child process stopped" in err and not out
-    _assert_nothing_left(tmp_path, seen)
+    assert_nothing_left(str(tmp_path), seen, "the benchmark")
