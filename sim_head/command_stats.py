@@ -5,7 +5,8 @@ stamp names one of them, the latency from that publication to the command's arri
 frames published, commands taken, late ones (the next frame was already out) and stale ones.
 The rule for stale commands in real time is :meth:`CommandStats.realtime_stale_reason`: a
 command stamped before the newest command already taken for one of its joints would move the
-joint back to an older decision, so it is rejected. (Lock-step has its own rule,
+joint back to an older decision, and one stamped more than ``max_age`` frames before the frame
+now out answers a view long gone; both are rejected. (Lock-step has its own rule,
 :class:`sim_head.lockstep.LockStep`.) The head node answers ``~/command_stats`` with
 :meth:`CommandStats.as_dict` as JSON.
 """
@@ -59,19 +60,29 @@ class CommandStats:
             if current_ns is not None and stamp_ns < current_ns:
                 self.commands_late += 1
 
-    def realtime_stale_reason(self, stamp_ns: int, joints: Iterable[str]) -> str | None:
+    def realtime_stale_reason(self, stamp_ns: int, joints: Iterable[str],
+                              current_ns: int | None = None,
+                              max_age_ns: int | None = None) -> str | None:
         """Why a command of ``joints`` stamped ``stamp_ns`` is stale in real time, or None.
 
-        Stale: stamped before the newest command already taken for one of its joints.
-        A stale command is counted in :attr:`stale_rejected`.
+        Stale: stamped before the newest command already taken for one of its joints, or
+        (with ``current_ns``, the stamp of the frame now out, and ``max_age_ns``) stamped more
+        than ``max_age_ns`` before it. An unstamped command (stamp 0) has no age. A stale
+        command is counted in :attr:`stale_rejected`.
         """
+        joints = list(joints)
         older = [j for j in joints if stamp_ns < self._newest.get(j, stamp_ns)]
-        if not older:
-            return None
-        self.stale_rejected += 1
-        newest = max(self._newest[j] for j in older)
-        return (f"stale: stamped {stamp_ns} ns, before the newest command taken for {older} "
-                f"({newest} ns)")  # fmt: skip
+        if older:
+            self.stale_rejected += 1
+            newest = max(self._newest[j] for j in older)
+            return (f"stale: stamped {stamp_ns} ns, before the newest command taken for {older} "
+                    f"({newest} ns)")  # fmt: skip
+        if (stamp_ns > 0 and current_ns is not None and max_age_ns is not None
+                and current_ns - stamp_ns > max_age_ns):
+            self.stale_rejected += 1
+            return (f"stale: stamped {stamp_ns} ns, {(current_ns - stamp_ns) / 1e6:.0f} ms before "
+                    f"the frame now out ({current_ns} ns; at most {max_age_ns / 1e6:.0f} ms)")
+        return None
 
     def taken(self, stamp_ns: int, joints: Iterable[str]) -> None:
         """A command of ``joints`` stamped ``stamp_ns`` was taken (its targets applied next)."""

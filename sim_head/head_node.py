@@ -14,8 +14,10 @@ at start-up; run ``sim_head_node --help`` for the table) choose the renderer, se
   (same stamp, same pixels), so a subscriber that connected late still gets it. Consumers must
   treat a repeated stamp as a duplicate. The rule is :class:`sim_head.lockstep.LockStep`.
 * ``realtime``: a 25 Hz steady timer renders with the latest commands, like a real camera.
-  A command stamped before the newest one already taken for one of its joints is stale and
-  dropped (it would move the joint back to an older decision; :mod:`sim_head.command_stats`).
+  A command stamped before the newest one already taken for one of its joints, or more than
+  ``realtime_max_command_age`` frames before the frame now out, is stale and dropped (it would
+  move the joint back to an older decision, or answer a view long gone;
+  :mod:`sim_head.command_stats`).
 
 ``~/command_stats`` (std_srvs/Trigger, JSON): frames published, commands taken, late (the next
 frame was out when they arrived) and stale ones, and the latency of each command from the
@@ -300,7 +302,7 @@ class HeadNode(Node):
             msg = parse_joint_state(data)
             targets = parse_joint_command(msg, JOINT_NAMES)
             # Lock-step needs the stamp on the frame grid; real time takes any stamp and
-            # only refuses one older than a command already taken (stale).
+            # only refuses a stale one (older than a command taken, or too old).
             frame = stamp_to_frame(msg.header.stamp) if lockstep else self._frame
         except (JointCommandError, MessageFormatError) as err:
             self.drops.drop(self._command_topic, str(err))
@@ -311,7 +313,9 @@ class HeadNode(Node):
         if lockstep:
             reason = LockStep.drop_reason(frame, self._frame)
         else:
-            reason = self.command_stats.realtime_stale_reason(stamp_ns, targets)
+            reason = self.command_stats.realtime_stale_reason(
+                stamp_ns, targets, current_ns,
+                self.config.realtime_max_command_age * FRAME_PERIOD_NS)
         if reason is not None:
             self.drops.drop(self._command_topic, reason)
             return

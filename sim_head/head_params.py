@@ -51,6 +51,14 @@ class HeadNodeConfig(CheckpointParams):
         low=1,
         high=10000,
     )
+    realtime_max_command_age: int = param(
+        4,
+        "real time: a command stamped more than this many frames before the frame now out is "
+        "stale and dropped (it answers a view long gone), as is one older than a command "
+        "already taken for its joints; unstamped commands are always taken",
+        low=0,
+        high=10000,
+    )
     stall_timeout: float = param(
         5.0,
         "lock-step: seconds without the awaited commands before a stall warning (repeated) "

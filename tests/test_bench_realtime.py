@@ -63,6 +63,14 @@ def test_command_stats_latency_late_and_stale() -> None:
     assert got["latency_ms"] == pytest.approx([50.0, 7.0])
     assert (got["frames_published"], got["commands_taken"], got["commands_late"],
             got["stale_commands_rejected"], got["latencies_seen"]) == (3, 2, 1, 1, 2)  # fmt: skip
+    # the age rule: with frame 10 out and at most 4 frames of age, frame 5's answer is stale,
+    # frame 6's is not; an unstamped command (0) has no age
+    now = 10 * ms
+    assert "before the frame now out" in stats.realtime_stale_reason(
+        5 * ms, ["eyes_tilt"], now, 4 * ms)
+    assert stats.realtime_stale_reason(6 * ms, ["eyes_tilt"], now, 4 * ms) is None
+    assert stats.realtime_stale_reason(0, ["eyes_tilt"], now, 4 * ms) is None
+    assert stats.as_dict()["stale_commands_rejected"] == 2
 
 
 @pytest.mark.parametrize(

@@ -385,12 +385,18 @@ def test_realtime_mode_free_runs_at_25_hz_with_the_latest_command(ros_graph):
     _, client = ros_graph({"mode": "realtime", "publish_depth": True})
     start_frame = client.next_frame()[0]
     t0 = time.monotonic()
-    client.send(0, ["eyes_vergence"], [0.07], stamp=messages.Time(sec=0, nanosec=7))  # not read
+    client.send(start_frame, ["eyes_vergence"], [0.07])  # answers the frame now out: taken
     for _ in range(10):
         frame, _, _, joints = client.next_frame()
     elapsed = time.monotonic() - t0
     assert frame == start_frame + 10
     assert 0.2 < elapsed < 1.5  # 10 frames at 25 Hz = 0.4 s, loosely (shared machine)
+    assert _vergence(joints) == pytest.approx(0.07)
+    # stamped 9 frames back (realtime_max_command_age is 4): stale, dropped (a stamp of 0,
+    # frame 0's, would count as unstamped)
+    client.send(start_frame + 1, ["eyes_vergence"], [0.02])
+    for _ in range(3):
+        frame, _, _, joints = client.next_frame()
     assert _vergence(joints) == pytest.approx(0.07)
     depth = messages.image_to_array(client.next("/head/left/depth"), encoding="32FC1")
     assert depth.shape == (240, 320) and not np.isnan(depth).any() and depth.min() > 0.1
