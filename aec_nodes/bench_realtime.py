@@ -16,8 +16,9 @@ encoder paired a frame) and lasts ``--seconds``. Prints ``name: value`` lines:
   ``/encoder/pair_counts``) over the window.
 - ``stereo_mismatches``: pairs whose left and right stamps differed (the encoder checks the two
   messages' stamps and drops such a pair), over the whole run.
-- ``stale_commands_rejected``: commands the head rejected as stamped before the newest command
-  it took for the same joint (``/sim_head/command_stats``), over the window; also
+- ``stale_commands_rejected``: commands the head rejected as stale (stamped before the newest
+  command it took for the same joint, or more than ``realtime_max_command_age`` frames before
+  the frame then out; ``/sim_head/command_stats``), over the window; also
   ``commands_late``: commands taken after the next frame was out.
 - ``command_latency_ms_p50`` / ``_p99``: from the head's publication of a frame (after its
   eyes and joint states went out) to the arrival at the head of each command stamped with it.
@@ -41,6 +42,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -103,9 +105,11 @@ class Services:
             client = self._clients[name] = self.node.create_client(Trigger, name)
         if not client.service_is_ready():
             self.executor.spin_once(timeout_sec=0.05)
+            _check_stop()
             return None
         future = client.call_async(Trigger.Request())
         self.executor.spin_until_future_complete(future, timeout_sec=timeout)
+        _check_stop()
         result = future.result() if future.done() else None
         if result is None:
             client.remove_pending_request(future)
@@ -150,6 +154,7 @@ def _wait_closed(services: Services, launcher: subprocess.Popen) -> tuple[dict, 
     """Poll until the head took a command and the encoder paired a frame: both nodes' counts."""
     deadline = time.monotonic() + START_TIMEOUT_S
     while time.monotonic() < deadline:
+        _check_stop()
         if launcher.poll() is not None:
             msg = f"the graph stopped during start-up (launcher exit status {launcher.returncode})"
             raise RuntimeError(msg)
@@ -216,6 +221,7 @@ def run_benchmark(seconds: float, *, hogs: int, conditions: int, seed: int) -> d
                 load0 = os.getloadavg()[0]
                 end = time.monotonic() + seconds
                 while time.monotonic() < end:
+                    _check_stop()
                     if launcher.poll() is not None:
                         msg = f"the graph stopped (launcher exit status {launcher.returncode})"
                         raise RuntimeError(msg)
@@ -252,8 +258,19 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")  # one line, no usage block
 
 
+_STOP = threading.Event()  # set by Ctrl-C / SIGTERM; checked by every wait loop
+
+
 def _interrupt(_signum: int, _frame: Any) -> None:
+    _STOP.set()
     raise KeyboardInterrupt
+
+
+def _check_stop() -> None:
+    """KeyboardInterrupt once Ctrl-C or SIGTERM came, even if the exception the handler
+    raised was swallowed inside a C call (rclpy's wait)."""
+    if _STOP.is_set():
+        raise KeyboardInterrupt
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -277,6 +294,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"--conditions must be >= 1 and --seed >= 0, got {args.conditions} and {args.seed}"
         )
     signal.signal(signal.SIGTERM, _interrupt)
+    signal.signal(signal.SIGINT, _interrupt)
     default_ros_env()
     try:
         figures = run_benchmark(args.seconds, hogs=args.cpu_hog, conditions=args.conditions,

@@ -80,10 +80,12 @@ def find_checkpoints(folders: Iterable[Path], *, recursive: bool = True) -> list
     return [Checkpoint(frames, tuple(files)) for frames, files in sorted(found.items())]
 
 
-def newest_checkpoint(folder: Path, node: str) -> Path | None:
-    """The checkpoint of ``node`` with the most frames directly in ``folder`` (None: none)."""
+def newest_checkpoint(folder: Path, node: str,
+                      suffixes: Sequence[str] = SUFFIXES) -> Path | None:
+    """The checkpoint of ``node`` with the most frames directly in ``folder`` (None: none),
+    among files ending in one of ``suffixes``."""
     best: tuple[int, Path] | None = None
-    for p in (p for suffix in SUFFIXES for p in Path(folder).glob(f"{node}_*{suffix}")):
+    for p in (p for suffix in suffixes for p in Path(folder).glob(f"{node}_*{suffix}")):
         parsed = parse_checkpoint_name(p.name)
         if parsed is not None and parsed[0] == node and (best is None or parsed[1] > best[0]):
             best = (parsed[1], p)

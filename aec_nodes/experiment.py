@@ -118,6 +118,8 @@ class ExperimentConfig:
         if not path.is_file():
             raise ValueError(f"--resume: expected a run folder with {RUN_FILE}, got {run_dir}")
         options = json.loads(path.read_text())
+        # the folder given is the run, wherever it was moved or whatever it is called now
+        options["run_name"] = Path(run_dir).name
         return cls(**options, bags_dir=Path(run_dir).parent, **changes)
 
 
@@ -327,6 +329,8 @@ def _check_resumable(run_dir: Path) -> None:
     :data:`SAVERS`, so a bad --resume is refused before anything starts."""
     from aec_nodes.checkpoints import newest_complete_set
 
+    if (Path(run_dir) / "summary.json").exists():
+        raise ValueError(f"--resume: {run_dir} holds a finished run (summary.json); nothing to resume")
     ckpt = Path(run_dir) / "checkpoints"
     if not ckpt.is_dir() or newest_complete_set(ckpt, SAVERS) is None:
         msg = f"--resume: no complete checkpoint set of {', '.join(SAVERS)} in {ckpt}"

@@ -158,6 +158,27 @@ def _alive(pid: int) -> bool:
     return "Z (zombie)" not in state
 
 
+def _start_time(pid: int) -> int | None:
+    """The start time of process ``pid`` (clock ticks since boot, ``/proc/<pid>/stat`` field
+    22), or None if it is gone: with the pid it names one process, even after pid reuse."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return int(stat[stat.rindex(")") + 2:].split()[19])
+
+
+def _identities(pids: Iterable[int]) -> set[tuple[int, int]]:
+    """(pid, start time) of the processes ``pids`` that still exist."""
+    return {(p, t) for p in pids if (t := _start_time(p)) is not None}
+
+
+def _still_alive(ident: tuple[int, int]) -> bool:
+    """Whether the process seen as ``ident`` (not another with its pid) is still running."""
+    pid, start = ident
+    return _start_time(pid) == start and _alive(pid)
+
+
 def node_pids(root: int, node: str) -> list[int]:
     """Pids below process ``root`` running the graph node named ``node`` (``__node:=node``)."""
     return [p for p in descendants(root) if f"__node:={node}" in _cmdline(p) and _alive(p)]
@@ -177,10 +198,10 @@ class _Launch:
         with self.log_path.open("w") as out, self.err_path.open("w") as err:
             self.proc = subprocess.Popen(argv, stdout=out, stderr=err, cwd=ROOT, env=env,
                                          preexec_fn=die_with_parent)  # noqa: PLW1509  # fmt: skip
-        self.seen: set[int] = set()
+        self.seen: set[tuple[int, int]] = set()  # (pid, start time) of every process seen
 
     def watch(self) -> None:
-        self.seen.update(descendants(self.proc.pid))
+        self.seen.update(_identities(descendants(self.proc.pid)))
 
     def wait(self, timeout: float) -> int:
         deadline = time.monotonic() + timeout
@@ -198,15 +219,15 @@ class _Launch:
             try:
                 self.proc.wait(timeout=timeout)
             except subprocess.TimeoutExpired:
-                for pid in descendants(self.proc.pid):
-                    os.kill(pid, signal.SIGKILL)
+                _kill_left(_identities(descendants(self.proc.pid)))
                 self.proc.kill()
                 self.proc.wait()
         return self.proc.returncode
 
-    def left(self) -> list[int]:
-        """Processes seen below the launcher that are still alive (after it ended)."""
-        return sorted(p for p in self.seen if _alive(p) and p != self.proc.pid)
+    def left(self) -> list[tuple[int, int]]:
+        """Processes seen below the launcher that are still alive (after it ended), as
+        (pid, start time)."""
+        return sorted(i for i in self.seen if i[0] != self.proc.pid and _still_alive(i))
 
     def tail(self, n: int = 15) -> str:
         return "\n".join(self.log_path.read_text(errors="replace").splitlines()[-n:])
@@ -215,10 +236,14 @@ class _Launch:
         return [x for x in self.err_path.read_text(errors="replace").splitlines() if x.strip()]
 
 
-def _kill_left(pids: Iterable[int]) -> None:
-    for pid in pids:
+def _kill_left(idents: Iterable[tuple[int, int]]) -> None:
+    """SIGKILL the processes seen as (pid, start time) that still run (never a process that
+    took over one of their pids)."""
+    for ident in idents:
+        if not _still_alive(ident):
+            continue
         try:
-            os.kill(pid, signal.SIGKILL)
+            os.kill(ident[0], signal.SIGKILL)
         except ProcessLookupError:
             pass
 
@@ -420,7 +445,7 @@ def main_job_resume_campaign(workdir: Path, *, frames: int = 400, seed: int = 0,
     run_dir = workdir / name
     t0 = time.monotonic()
     failure, at, resumed_at, status = "", -1, -1, None
-    seen: set[int] = set()
+    seen: set[tuple[int, int]] = set()  # (pid, start time)
     with (workdir / "main_job_first.log").open("w") as out:
         job = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT, cwd=ROOT,
                                preexec_fn=die_with_parent)  # noqa: PLW1509  # fmt: skip
@@ -428,9 +453,9 @@ def main_job_resume_campaign(workdir: Path, *, frames: int = 400, seed: int = 0,
     try:
         deadline = time.monotonic() + 600
         while monitor.frame < kill_at and job.poll() is None and time.monotonic() < deadline:
-            seen.update(descendants(job.pid))
+            seen.update(_identities(descendants(job.pid)))
             monitor.spin_for(0.05)
-        seen.update(descendants(job.pid))
+        seen.update(_identities(descendants(job.pid)))
         if job.poll() is None and monitor.frame >= kill_at:
             job.kill()
             at = monitor.frame
@@ -440,9 +465,9 @@ def main_job_resume_campaign(workdir: Path, *, frames: int = 400, seed: int = 0,
     finally:
         monitor.close()
     deadline = time.monotonic() + 60
-    while [p for p in seen if _alive(p)] and time.monotonic() < deadline:
+    while [i for i in seen if _still_alive(i)] and time.monotonic() < deadline:
         time.sleep(0.2)  # the launcher and its nodes stop on their parent's death
-    left = [p for p in seen if _alive(p)]
+    left = [i for i in seen if _still_alive(i)]
     _kill_left(left)
     if not failure:
         log(f"fault_report: main job killed at frame {at}; resuming")

@@ -23,7 +23,7 @@ from typing import Any
 
 import yaml
 
-from aec_nodes.checkpoints import Checkpoint, newest_checkpoint, newest_complete_set
+from aec_nodes.checkpoints import Checkpoint, merged_parts, newest_checkpoint, newest_complete_set
 from aec_wire.topics import check_namespace
 
 __all__ = [
@@ -212,23 +212,35 @@ def apply_overrides(graph: GraphSpec, overrides: Sequence[str]) -> GraphSpec:
 
 
 def apply_initial_state(graph: GraphSpec, state_dir: str | os.PathLike[str]) -> GraphSpec:
-    """Point each node's ``initial_state`` at its newest ``<node>_<frame>.npz`` in ``state_dir``.
+    """Point each learner's ``initial_state`` at its newest ``<node>_<frame>.npz`` in
+    ``state_dir``: a new run from learned weights. Only files that hold learned parts (an
+    ``encoder`` or ``policy``) count, so the head and the saccade scheduler start afresh (a
+    run continued where it stopped is ``--resume``, from one complete checkpoint set).
 
     Nodes without a checkpoint in the folder are left alone; a folder holding no checkpoint for
-    any node of the graph is an error (almost certainly the wrong folder).
+    any learner of the graph is an error (almost certainly the wrong folder).
     """
     state_dir = Path(state_dir)
     if not state_dir.is_dir():
         raise GraphError(f"--initial-state: expected a folder of checkpoints, got {state_dir}")
     overrides = []
     for spec in graph.nodes:
-        found = newest_checkpoint(state_dir, spec.name)
-        if found is not None:
+        found = newest_checkpoint(state_dir, spec.name, suffixes=(".npz",))
+        if found is not None and _holds_learned_parts(found):
             overrides.append(f"{spec.name}.initial_state={found.resolve()}")
     if not overrides:
         msg = f"--initial-state: no <node>_<frame>.npz for nodes {graph.names} in {state_dir}"
         raise GraphError(msg)
     return apply_overrides(graph, overrides)
+
+
+def _holds_learned_parts(path: Path) -> bool:
+    """Whether the state file ``path`` holds an ``encoder`` or ``policy`` part; a file that
+    does not load is passed on (the node then refuses it with its reason)."""
+    try:
+        return bool(merged_parts([path]))
+    except Exception:  # noqa: BLE001 (any failure to read: the node's to report)
+        return True
 
 
 def saving_nodes(graph: GraphSpec) -> tuple[str, ...]:
@@ -322,6 +334,8 @@ def append_resume_log(folder: Path, resume: Resume, reason: str) -> dict[str, An
     }
     with (Path(folder) / RESUME_LOG).open("a") as fh:
         fh.write(json.dumps(entry) + "\n")
+        fh.flush()
+        os.fsync(fh.fileno())
     return entry
 
 
@@ -330,7 +344,13 @@ def read_resume_log(folder: Path) -> list[dict[str, Any]]:
     path = Path(folder) / RESUME_LOG
     if not path.is_file():
         return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    entries = []
+    for line in path.read_text().splitlines():
+        try:
+            entries.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue  # blank, or a line cut by a kill while it was appended
+    return entries
 
 
 def ros_params_document(nodes: Sequence[NodeSpec], namespace: str = "/") -> dict[str, Any]:

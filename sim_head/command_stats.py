@@ -67,9 +67,11 @@ class CommandStats:
 
         Stale: stamped before the newest command already taken for one of its joints, or
         (with ``current_ns``, the stamp of the frame now out, and ``max_age_ns``) stamped more
-        than ``max_age_ns`` before it. An unstamped command (stamp 0) has no age. A stale
-        command is counted in :attr:`stale_rejected`.
+        than ``max_age_ns`` before it. An unstamped command (stamp 0) is never stale (frame 0's
+        stamp is 0 too). A stale command is counted in :attr:`stale_rejected`.
         """
+        if stamp_ns == 0:  # unstamped (e.g. `aec-topic pub`): always taken
+            return None
         joints = list(joints)
         older = [j for j in joints if stamp_ns < self._newest.get(j, stamp_ns)]
         if older:

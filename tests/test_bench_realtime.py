@@ -54,15 +54,18 @@ def test_command_stats_latency_late_and_stale() -> None:
     stats.taken(0, ["eyes_vergence"])
     stats.arrived(ms, at=10.047, current_ns=ms)
     stats.taken(ms, ["eyes_vergence"])
-    # an answer to frame 0 again, after frame 1's was taken, would move the eye back: stale
-    assert "stale" in stats.realtime_stale_reason(0, ["eyes_vergence", "eyes_tilt"])
-    assert stats.realtime_stale_reason(0, ["eyes_tilt"]) is None  # another joint: not stale
     stats.published(2 * ms, at=10.08)  # keeps 2 frames: frame 0's time is forgotten
+    stats.taken(2 * ms, ["eyes_vergence"])
+    # an answer to frame 1 again, after frame 2's was taken, would move the eye back: stale
+    assert "stale" in stats.realtime_stale_reason(ms, ["eyes_vergence", "eyes_tilt"])
+    assert stats.realtime_stale_reason(ms, ["eyes_tilt"]) is None  # another joint: not stale
+    # unstamped (stamp 0, as `aec-topic pub` sends): always taken
+    assert stats.realtime_stale_reason(0, ["eyes_vergence"]) is None
     stats.arrived(0, at=10.09, current_ns=2 * ms)
     got = stats.as_dict()
     assert got["latency_ms"] == pytest.approx([50.0, 7.0])
     assert (got["frames_published"], got["commands_taken"], got["commands_late"],
-            got["stale_commands_rejected"], got["latencies_seen"]) == (3, 2, 1, 1, 2)  # fmt: skip
+            got["stale_commands_rejected"], got["latencies_seen"]) == (3, 3, 1, 1, 2)  # fmt: skip
     # the age rule: with frame 10 out and at most 4 frames of age, frame 5's answer is stale,
     # frame 6's is not; an unstamped command (0) has no age
     now = 10 * ms
@@ -122,7 +125,12 @@ def test_ctrl_c_stops_the_graph_and_the_hogs(tmp_path: Path) -> None:
     # the hog, the launcher and its five nodes: everything is up
     _watch(proc, seen, until=lambda: len(seen) >= 7)
     proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=120)
+    try:
+        out, err = proc.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        proc.kill()  # its children die with it (die_with_parent), so nothing outlives the test
+        proc.communicate()
+        pytest.fail("the benchmark still ran 120 s after Ctrl-C")
     assert proc.returncode == 130, err[-3000:]
     assert "every child process stopped" in err and not out
     assert_nothing_left(str(tmp_path), seen, "the benchmark")

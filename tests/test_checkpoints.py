@@ -22,7 +22,7 @@ from aec_nodes.state import save_state
 
 def _touch(folder, *names):
     for name in names:
-        save_state(folder / name, {"x": np.zeros(1)})
+        save_state(folder / name, {"encoder": {"x": np.zeros(1)}})  # a learned part
 
 
 def test_names_round_trip_and_leftovers_do_not_parse():
@@ -170,3 +170,22 @@ def test_the_launcher_refuses_a_resume_without_a_complete_set(tmp_path):
         ("aec-launch: error: --resume: no complete checkpoint set of encoder, vergence_policy, "
          f"saccade_scheduler, sim_head in {tmp_path / 'checkpoints'}")]
     assert result.stdout == ""
+
+
+def test_initial_state_starts_the_learners_only(tmp_path):
+    """``--initial-state`` is a new run from learned weights: the head's JSON and the
+    scheduler's state are not taken, even when they are newer than the learners' files."""
+    from aec_nodes.state import save_state
+
+    save_state(tmp_path / "encoder_00001000.npz", {"encoder": {"x": np.zeros(2)}})
+    save_state(tmp_path / "vergence_policy_00001000.npz", {"policy": {"x": np.zeros(2)}})
+    save_state(tmp_path / "saccade_scheduler_00002000.npz", {"scheduler": {"x": np.zeros(2)}})
+    (tmp_path / "sim_head_00002000.json").write_text('{"frames": 2000}')
+    graph = GraphSpec("g", tuple(NodeSpec(n, "m") for n in
+                                 ("encoder", "vergence_policy", "saccade_scheduler", "sim_head")))
+    started = apply_initial_state(graph, tmp_path)
+    assert started.node("encoder").params["initial_state"].endswith("encoder_00001000.npz")
+    assert started.node("vergence_policy").params["initial_state"].endswith(
+        "vergence_policy_00001000.npz")
+    assert "initial_state" not in started.node("saccade_scheduler").params
+    assert "initial_state" not in started.node("sim_head").params
