@@ -53,7 +53,13 @@ import yaml
 
 from aec_nodes.experiment import GRAPH, ROOT, default_ros_env, evaluate_checkpoint
 from aec_nodes.graph_spec import GraphSpec, apply_overrides, graph_document, load_graph
+from aec_nodes.nodes.encoder_node import PAIR_COUNTS_SERVICE
 from aec_nodes.tools.launch import child_env, descendants, die_with_parent
+from sim_head.command_stats import COMMAND_STATS_SERVICE
+
+# the nodes' private services, by the names the nodes give them ("~/...")
+HEAD_STATS = "/sim_head/" + COMMAND_STATS_SERVICE.removeprefix("~/")
+PAIR_COUNTS = "/encoder/" + PAIR_COUNTS_SERVICE.removeprefix("~/")
 
 __all__ = ["Services", "main", "realtime_graph", "run_benchmark"]
 
@@ -158,8 +164,8 @@ def _wait_closed(services: Services, launcher: subprocess.Popen) -> tuple[dict, 
         if launcher.poll() is not None:
             msg = f"the graph stopped during start-up (launcher exit status {launcher.returncode})"
             raise RuntimeError(msg)
-        head = services.counts("/sim_head/command_stats")
-        pairs = services.counts("/encoder/pair_counts")
+        head = services.counts(HEAD_STATS)
+        pairs = services.counts(PAIR_COUNTS)
         if head and pairs and head["commands_taken"] > 0 and pairs["pairs"] > 0:
             return head, pairs
         time.sleep(0.2)
@@ -230,8 +236,8 @@ def run_benchmark(seconds: float, *, hogs: int, conditions: int, seed: int) -> d
                     )
                 # the encoder first: the head's count is then at least what the encoder saw
                 files = [_saved(services, node) for node in LEARNERS]
-                pairs1 = services.counts("/encoder/pair_counts")
-                head1 = services.counts("/sim_head/command_stats")
+                pairs1 = services.counts(PAIR_COUNTS)
+                head1 = services.counts(HEAD_STATS)
                 if pairs1 is None or head1 is None:
                     msg = "the nodes' counts did not answer at the end"
                     raise RuntimeError(msg)

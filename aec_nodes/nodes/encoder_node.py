@@ -52,7 +52,10 @@ from aec_wire.qos import FRAME_QOS, make_publisher, make_subscription
 from aec_wire.spin import spin_node
 from aec_wire.stamp_joiner import StampJoiner
 
-__all__ = ["EncoderConfig", "EncoderNode", "main"]
+__all__ = ["PAIR_COUNTS_SERVICE", "EncoderConfig", "EncoderNode", "main"]
+
+PAIR_COUNTS_SERVICE = "~/pair_counts"
+"""std_srvs/Trigger of the encoder; ``message`` is its pair counts as JSON."""
 
 SUBSET_STREAM = 1  # seed stream of the saliency feature subsets
 
@@ -109,7 +112,7 @@ class EncoderNode(Node):
         self._sent: dict[str, bytes] = {}  # the last serialized message of each output
         self.drops = DropCounter(self)
         self.pair_counts = {"pairs": 0, "stereo_mismatches": 0, "frames_skipped": 0}
-        self.create_service(Trigger, "~/pair_counts", self._on_pair_counts)
+        self.create_service(Trigger, PAIR_COUNTS_SERVICE, self._on_pair_counts)
         self._joiner = StampJoiner(("left", "right"), self._on_pair, self._on_repeat,
                                    self._on_stale)  # fmt: skip
         for side in ("left", "right"):
