@@ -138,6 +138,26 @@ def test_pub_once_is_received_by_echo_once(ros_domain_id: int) -> None:
 
 
 @pytest.mark.ros
+def test_echo_before_any_publisher_subscribes_reliably(ros) -> None:
+    """With no publisher discovered the echo is reliable (ros2's default): a best-effort one
+    drops a message its writer sends before the reader has matched it (pub --once's race)."""
+    import rclpy
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    from aec_nodes.tools.topic import _sub_qos
+
+    node = rclpy.create_node("qos_probe", context=ros.context)
+    ros.add_node(node)
+    qos = _sub_qos(node, "/test/nobody/publishes/here")
+    assert qos.reliability == ReliabilityPolicy.RELIABLE
+    assert qos.durability == DurabilityPolicy.VOLATILE
+    node.create_publisher(String, "/test/lossy_probe",
+                          QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    assert _sub_qos(node, "/test/lossy_probe").reliability == ReliabilityPolicy.BEST_EFFORT
+
+
+@pytest.mark.ros
 def test_pub_times_and_rate_into_a_subscriber(ros) -> None:
     import rclpy
     from sensor_msgs.msg import JointState

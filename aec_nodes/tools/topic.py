@@ -196,11 +196,19 @@ def _resolve(node: Any, rclpy: Any, ns: argparse.Namespace) -> tuple[str, Any]:
 
 
 def _sub_qos(node: Any, topic: str, ns: argparse.Namespace | None = None) -> Any:
-    """Adapted to the publishers' QoS (as ros2 topic echo does), unless the user chose."""
+    """Adapted to the publishers' QoS (as ros2 topic echo does), unless the user chose.
+
+    With no publisher discovered yet the subscription is reliable and volatile (ros2's default
+    here too): a best-effort one would lose a message sent before it has matched its writer,
+    such as the only message of ``pub --once`` started after it.
+    """
+    from rclpy.qos import QoSProfile
+
     from aec_wire.qos import subscription_qos
 
     offered = [i.qos_profile for i in node.get_publishers_info_by_topic(topic)]
-    return _override_qos(subscription_qos(offered, depth=10), ns)
+    qos = subscription_qos(offered, depth=10) if offered else QoSProfile(depth=10)
+    return _override_qos(qos, ns)
 
 
 def _override_qos(qos: Any, ns: argparse.Namespace | None) -> Any:
