@@ -298,6 +298,9 @@ def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
               file=log, flush=True)
     done = trainer.checkpoints_[-1].frame if trainer.checkpoints_ else -1
     t0 = time.perf_counter() - elapsed
+    # progress rates count this process's frames only: a resumed run's saved elapsed time
+    # includes whatever the run sat paused or cut
+    t_start, f_start = time.perf_counter(), trainer.frame_
     for mark in (m for m in marks if m > done):
         rig.recording = True
         while trainer.frame_ < mark:
@@ -311,7 +314,7 @@ def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
                 fixations.append((start_frame, difference, sacc, float(rig.vergence_error()),
                                   entropy, e_first, e_last))
             if spec.progress_every and trainer.frame_ % spec.progress_every == 0:
-                fps = trainer.frame_ / max(time.perf_counter() - t0, 1e-9)
+                fps = (trainer.frame_ - f_start) / max(time.perf_counter() - t_start, 1e-9)
                 last = trainer.checkpoints_[-1].rmse if trainer.checkpoints_ else math.nan
                 print(f"[{spec.name}] frames {trainer.frame_}/{spec.frames} {fps:.0f} frames/s "
                       f"last rmse {last:.3f}", file=log, flush=True)
