@@ -204,7 +204,7 @@ class FrameResult(NamedTuple):
         z-score): 324 per scale, 1 296 with the wide scale, 972 without.
     errors : {"coarse", "medium", "fine"(, "wide")} -> E_s, mean reconstruction error per
         scale (Eq. 11).
-    reward : -mean(E_s) (Eq. 10).
+    reward : -mean(E_s) (Eq. 10), rounded to float32 (its precision on the wire).
     raw : (n_features,) float32 pooled responses before scaling.
     """
 
@@ -332,7 +332,9 @@ class AecEncoder:
         pooled = self.scaler(raw, learn=learn and not (freeze and self.n_frames_ >= freeze))
         counted = [e for name, e in errors.items()
                    if name != "wide" or self.config.wide_in_reward]
-        reward = -float(np.mean(counted))
+        # float32: the precision the reward has on the wire (/aec/reward, 32FC1), so the ROS
+        # graph's policy and the in-process driver's learn from the same number
+        reward = float(np.float32(-np.mean(counted)))
         result = FrameResult(pooled, errors, reward, raw.astype(np.float32))
         return result, PendingFrame(coded, self.n_frames_)
 

@@ -146,7 +146,7 @@ def bench_in_process(saccades: str, seed: int, *, warmup: int, frames: int) -> f
     rig = make_rig("head", seed=seed)
     trainer = Trainer(
         rig, default_agent(seed), TrainingConfig(frames=warmup + frames, progress_every=0),
-        saccades=SaccadeChooser(saccades, np.random.default_rng([seed, 1]), rig=rig), log=None,
+        saccades=SaccadeChooser.for_seed(saccades, seed, rig=rig), log=None,
     )  # fmt: skip
     for _ in range(warmup):
         trainer.frame_step()

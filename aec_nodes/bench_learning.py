@@ -162,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:  # e.g. an unknown world, or one of another env
         p.error(str(exc))
     agent = AecAgent(agent_cfg, seed=args.seed)
-    chooser = SaccadeChooser(args.saccades, np.random.default_rng([args.seed, 1]), rig=rig)
+    chooser = SaccadeChooser.for_seed(args.saccades, args.seed, rig=rig)
     trainer = Trainer(rig, agent, cfg, saccades=chooser, seed=args.seed, log=sys.stderr,
                       eval_rig=eval_rig)
     checkpoints = trainer.run()

@@ -52,7 +52,7 @@ def make_head_trainer(seed: int = 0, saccades: str = "lbaim", threads: int | Non
     from aec_nodes.training import Trainer, TrainingConfig, default_agent
 
     rig = make_rig("head", seed=seed)
-    chooser = SaccadeChooser(saccades, np.random.default_rng([seed, 1]), rig=rig)
+    chooser = SaccadeChooser.for_seed(saccades, seed, rig=rig)
     cfg = TrainingConfig(frames=10**9, progress_every=0)
     kwargs: dict[str, Any] = {}
     if threads is not None:

@@ -78,8 +78,14 @@ class RecordingRig:
         return getattr(self._rig, name)
 
     def saccade_to_pixel(self, u: float, v: float) -> None:
+        self._saccade(self._rig.saccade_to_pixel, u, v)
+
+    def set_gaze(self, tilt: float, version: float) -> None:
+        self._saccade(self._rig.set_gaze, tilt, version)
+
+    def _saccade(self, move: Any, *args: float) -> None:
         before = float(self._rig.vergence_error()) if self.recording else math.nan
-        self._rig.saccade_to_pixel(u, v)
+        move(*args)
         if self.recording:
             after = float(self._rig.vergence_error())
             self._pending = (after - before, after)
@@ -266,7 +272,7 @@ def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
     cfg = spec.training_config()
     rig = RecordingRig(make_rig(spec.env, seed=spec.seed, world=spec.world))
     agent = AecAgent(agent_cfg, seed=spec.seed)
-    chooser = SaccadeChooser(spec.policy, np.random.default_rng([spec.seed, 1]), rig=rig)
+    chooser = SaccadeChooser.for_seed(spec.policy, spec.seed, rig=rig)
     # the tests run on a rig of their own, so checkpoints do not change what is learned
     trainer = Trainer(rig, agent, cfg, saccades=chooser, seed=spec.seed, log=None,
                       eval_rig=make_rig(spec.env, seed=spec.seed, world=spec.world))

@@ -6,8 +6,8 @@ A frame's action needs the features of the bases *before* its update
 only by the encoding of frame k+1. So :class:`PipelinedTrainer` acts on frame k, moves the
 eyes, hands the update to a worker thread and renders frame k+1 meanwhile (OpenCV's warp,
 the renderer's compiled merge, the GASSOM's compiled loops and BLAS all release the GIL); it
-waits for the update before encoding frame k+1, before a saccade (the saliency reads the
-coarse bases) and before a test. Every number is computed from the same inputs in the same
+waits for the update before encoding frame k+1 (and before choosing a saccade, which reads
+the coarse bases of that frame) and before a test. Every number is computed from the same inputs in the same
 order as :meth:`Trainer.frame_step`, so a run is bit-identical to the serial one
 (tests/test_frame_speed.py); ``threads=1`` is the serial driver itself.
 """
@@ -62,24 +62,15 @@ class PipelinedTrainer(Trainer):
             self._pool.shutdown()
             self._pool = None
 
-    def between_fixations(self) -> None:
-        """:meth:`Trainer.between_fixations` once the last update is in (the saccade chooser
-        reads the coarse bases)."""
-        self.wait_learning()
-        super().between_fixations()
-
     def frame_step(self) -> FrameRecord:
         """:meth:`Trainer.frame_step`, the GASSOM update left running on the worker."""
         if self.threads == 1:
             return super().frame_step()
-        fpf = self.config.frames_per_fixation
-        new_fixation = self._start_fixation or self.frame_ % fpf == 0
-        if new_fixation and not self._start_fixation:
-            self.between_fixations()
-        self._start_fixation = False
+        new_fixation = self.begin_frame()
         left, right = self.rig.render()  # alongside the previous frame's update
         self._image_shape = left.shape
         self.wait_learning()
+        plan = self.plan_saccade(left, right)
         agent = self.agent
         # AecAgent.step: encode_frame, learn_frame, then the policy on the frame's result;
         # the policy never reads the bases, so the update may come after it
@@ -89,7 +80,7 @@ class PipelinedTrainer(Trainer):
             self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="gassom-update")
         self._learning = self._pool.submit(agent.encoder.learn_frame, pending,
                                            new_fixation=new_fixation)
-        return self._act(action, res.reward, new_fixation)
+        return self._act(action, res.reward, new_fixation, plan)
 
     def evaluate(self, max_conditions: int | None) -> Checkpoint:
         """:meth:`Trainer.evaluate` with the bases up to date."""

@@ -7,12 +7,15 @@ reachable pixels; numpy only.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from aec_nodes.saccades import (
     GazeLimits,
     InhibitionOfReturn,
     box_mask,
+    head_saccade,
     reachable_mask,
     saccade_step,
 )
@@ -26,10 +29,31 @@ from aec_nodes.saliency import (
 from aec_nodes.state import StateFormatError, rng_state, set_rng_state
 from aec_nodes.stereo_rig import StereoRig
 
-__all__ = ["SACCADE_KINDS", "SaccadeChooser"]
+__all__ = ["SACCADE_KINDS", "SUBSET_STREAM", "TARGET_STREAM", "SaccadeChooser", "SaccadePlan"]
 
 SACCADE_KINDS = KINDS
 """The saccade policies: "random" and the saliency models (one definition, in saliency)."""
+BAIM_KINDS = ("gbaim", "lbaim")
+SUBSET_STREAM = 1
+"""Generator ``[seed, SUBSET_STREAM]`` draws the BAIM feature subsets (the encoder node's)."""
+TARGET_STREAM = 3
+"""Generator ``[seed, TARGET_STREAM]`` draws the saccade targets (the scheduler node's)."""
+
+
+class SaccadePlan(NamedTuple):
+    """A saccade chosen at a fixation's last frame, applied after that frame's vergence action.
+
+    Attributes
+    ----------
+    u, v : the target pixel (column, row) of the left image.
+    gaze : for a head, the (tilt, version) to command, radians, converted at the pose of the
+        frame the target was chosen on (as the saccade scheduler node does); None for other
+        rigs, which move to the pixel itself.
+    """
+
+    u: float
+    v: float
+    gaze: tuple[float, float] | None
 
 
 class SaccadeChooser:
@@ -41,7 +65,9 @@ class SaccadeChooser:
     ----------
     kind : "random" (uniform target over the reachable image) or a
         :data:`aec_nodes.saliency.KINDS` kind.
-    rng : generator for feature subsets and target sampling.
+    rng : generator for target sampling (and for the feature subsets unless ``subset_rng``).
+    subset_rng : generator for the BAIM feature subsets. :meth:`for_seed` gives both the
+        ROS graph's streams, so the driver draws what the nodes draw.
     saliency_config : ``aec_nodes.saliency.SaliencyConfig`` (variant, n_features, ...).
     rig : the rig the targets are for, read at every choice for where a saccade can land:
         a head (``pose``, ``camera.K``, ``config.limits``: the joint limits), a stereo-pair rig
@@ -59,11 +85,12 @@ class SaccadeChooser:
     """
 
     def __init__(self, kind: str, rng: np.random.Generator, saliency_config: SaliencyConfig | None = None, *,
-                 rig: StereoRig | None = None) -> None:
+                 rig: StereoRig | None = None, subset_rng: np.random.Generator | None = None) -> None:
         if kind not in SACCADE_KINDS:
             raise ValueError(f"expected a saccade policy in {SACCADE_KINDS}, got {kind!r}")
         self.kind = kind
         self.rng = rng
+        self.subset_rng = rng if subset_rng is None else subset_rng
         self.config = saliency_config or SaliencyConfig()
         self.saliency = make_saliency(kind, self.config)
         self.ior = InhibitionOfReturn()
@@ -73,6 +100,15 @@ class SaccadeChooser:
         self.last_map_: np.ndarray | None = None
         self.last_weights_: np.ndarray | None = None
         self.last_reachable_: np.ndarray | None = None
+
+    @classmethod
+    def for_seed(cls, kind: str, seed: int, saliency_config: SaliencyConfig | None = None, *,
+                 rig: StereoRig | None = None) -> SaccadeChooser:
+        """A chooser drawing from the streams of the graph's nodes for ``seed``: the targets
+        from ``[seed, TARGET_STREAM]`` (the scheduler's), the subsets from
+        ``[seed, SUBSET_STREAM]`` (the encoder's)."""
+        return cls(kind, np.random.default_rng([seed, TARGET_STREAM]), saliency_config, rig=rig,
+                   subset_rng=np.random.default_rng([seed, SUBSET_STREAM]))
 
     @property
     def needs_images(self) -> bool:
@@ -87,6 +123,7 @@ class SaccadeChooser:
         """What the next choices depend on: the generator, the inhibited fixations and the
         counters (the ``last_*`` diagnostics are not kept)."""
         return {"kind": np.array(self.kind), "rng": rng_state(self.rng),
+                "subset_rng": rng_state(self.subset_rng),
                 "ior": self.ior.state_dict(), "saccades": np.int64(self.saccades_),
                 "clamps": np.int64(self.clamps_)}
 
@@ -97,6 +134,11 @@ class SaccadeChooser:
             msg = f"expected a {self.kind!r} saccade chooser's state, got {kind!r}'s"
             raise StateFormatError(msg)
         set_rng_state(self.rng, state["rng"])
+        if self.subset_rng is not self.rng:
+            if "subset_rng" not in state:
+                raise StateFormatError("expected the feature subsets' generator ('subset_rng') "
+                                       "in the saccade chooser's state")
+            set_rng_state(self.subset_rng, state["subset_rng"])
         self.ior.load_state_dict(state["ior"])
         self.saccades_ = int(state["saccades"])
         self.clamps_ = int(state["clamps"])
@@ -106,8 +148,8 @@ class SaccadeChooser:
         """(H, W) bool: the pixels of the current left image a saccade of ``rig`` reaches
         without clamping; None without a rig of a known kind."""
         rig = self.rig
-        if hasattr(rig, "camera") and hasattr(rig, "pose"):  # sim_head.head.HeadSimulator
-            p, lim = rig.pose, rig.config.limits
+        if _is_head(rig):
+            p, lim = rig.joint_state_pose(), rig.config.limits  # the pose the scheduler sees
             return reachable_mask(shape, rig.camera.K, (p.tilt, p.version, p.vergence),
                                   GazeLimits(tilt=lim.tilt, version=lim.version))
         if hasattr(rig, "pair") and hasattr(rig, "fixation"):  # sim_head.stereo_pairs
@@ -122,7 +164,17 @@ class SaccadeChooser:
 
     def choose(self, left: np.ndarray, right: np.ndarray,
                coarse_bases: np.ndarray) -> tuple[float, float]:
-        """Target pixel (u, v) in the current left image; updates the IOR memory.
+        """Target pixel (u, v) in the current left image (:meth:`plan` without the gaze)."""
+        plan = self.plan(left, right, coarse_bases)
+        return plan.u, plan.v
+
+    def plan(self, left: np.ndarray, right: np.ndarray, coarse_bases: np.ndarray) -> SaccadePlan:
+        """The saccade from the current view; updates the IOR memory and the generators.
+
+        Taken at a fixation's last frame, from its images and the bases that frame is encoded
+        with (before its update), and applied (:meth:`apply`) after its vergence action: the
+        order of the ROS graph, whose encoder sends the response maps before it learns and whose
+        head applies the gaze and the vergence action together.
 
         Parameters
         ----------
@@ -130,15 +182,48 @@ class SaccadeChooser:
         coarse_bases : (N, 200, 2) the encoder's coarse bases (BAIM response maps).
         """
         h, w = left.shape
-        centre = (h // 2, w // 2)
+        fixation = (h // 2, w // 2)  # LBAIM's local window, as the saliency node's
         maps = None
-        if self.kind in ("gbaim", "lbaim"):
-            subset = feature_subset(coarse_bases.shape[0], self.config.n_features, self.rng)
+        if self.kind in BAIM_KINDS:
+            subset = feature_subset(coarse_bases.shape[0], self.config.n_features,
+                                    self.subset_rng)
             maps = response_maps(left, right, coarse_bases[subset], self.config.variant)
-        sal = self.saliency(left=left, right=right, maps=maps, fixation=centre, rng=self.rng)
-        reach = self.reachable(sal.shape)
-        target = saccade_step(sal, self.ior, self.rng, centre=centre, reachable=reach)
+        # float32, as the saliency map travels on the wire (32FC1)
+        sal = np.asarray(self.saliency(left=left, right=right, maps=maps, fixation=fixation),
+                         dtype=np.float32)
+        rig = self.rig
+        gaze = None
+        if _is_head(rig):
+            p, lim = rig.joint_state_pose(), rig.config.limits  # the pose the scheduler sees
+            s = head_saccade(sal, self.ior, self.rng, rig.camera.K,
+                             (p.tilt, p.version, p.vergence),
+                             GazeLimits(tilt=lim.tilt, version=lim.version))
+            row, col, weights, reach, clamped = s.row, s.col, s.weights, s.reachable, s.clamped
+            gaze = (s.tilt, s.version)
+        else:
+            reach = self.reachable(sal.shape)
+            target = saccade_step(sal, self.ior, self.rng, centre=fixation, reachable=reach)
+            row, col, weights = target.row, target.col, target.weights
+            clamped = bool(reach is not None and not reach[row, col])
         self.saccades_ += 1
-        self.clamps_ += bool(reach is not None and not reach[target.row, target.col])
-        self.last_map_, self.last_weights_, self.last_reachable_ = sal, target.weights, reach
-        return float(target.col), float(target.row)
+        self.clamps_ += bool(clamped)
+        self.last_map_, self.last_weights_, self.last_reachable_ = sal, weights, reach
+        return SaccadePlan(float(col), float(row), gaze)
+
+    def skip(self, n_bases: int) -> None:
+        """A fixation's last frame without a saccade (a scene change follows): the encoder node
+        still draws that frame's feature subset, so the driver draws it too."""
+        if self.kind in BAIM_KINDS:
+            feature_subset(n_bases, self.config.n_features, self.subset_rng)
+
+    def apply(self, plan: SaccadePlan) -> None:
+        """Move the rig's eyes as ``plan`` says (the head: to its gaze, vergence kept)."""
+        if plan.gaze is not None:
+            self.rig.set_gaze(*plan.gaze)
+        else:
+            self.rig.saccade_to_pixel(plan.u, plan.v)
+
+
+def _is_head(rig: object) -> bool:
+    """A ``sim_head.head.HeadSimulator`` (or a wrapper of one)."""
+    return hasattr(rig, "camera") and hasattr(rig, "pose")

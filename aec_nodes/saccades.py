@@ -6,14 +6,16 @@ Coordinates: image positions are ``(row, col)`` full-resolution pixels of the le
 
 Our eye images are always centred on the current fixation, so after a saccade every remembered
 fixation moves in the image. :func:`saccade_step` is the whole step, the one function both the
-in-process driver (``aec_nodes.training.SaccadeChooser``) and the saccade scheduler node call::
+in-process driver (``aec_nodes.saccade_policy.SaccadeChooser``) and the saccade scheduler node
+call; for the head it is wrapped with the pose and the intrinsics in :func:`head_saccade`::
 
-    reach = reachable_mask(S.shape, K, (tilt, version, vergence), limits)   # or box_mask
+    reach = reachable_mask(S.shape, K, (tilt, version, vergence), limits)
     target = saccade_step(S, ior, rng, centre=(cy, cx), reachable=reach)
     tilt, version, clamped = gaze_command(target.col, target.row, K, pose, limits)
 
-It remembers the fixation that ends (the image centre), samples the target from S x IOR
-(Eq. 19) among the reachable pixels, and moves the remembered fixations with the image.
+It remembers the fixation that ends (the optical axis, the image centre), samples the target
+from S x IOR (Eq. 19) among the reachable pixels, and moves the remembered fixations with the
+image. A stereo-pair rig reaches a box instead (:func:`box_mask`).
 
 Gaze signs (those of ``sim_head.kinematics``, the iCub's joints; ``docs/architecture.md``):
 version positive turns the eyes to the *right*, tilt positive turns them *up*; the left eye's
@@ -34,11 +36,13 @@ from numba import njit
 
 __all__ = [
     "GazeLimits",
+    "HeadSaccade",
     "InhibitionOfReturn",
     "Saccade",
     "box_mask",
     "gaze_after_saccade",
     "gaze_command",
+    "head_saccade",
     "pixel_to_gaze_offset",
     "reachable_mask",
     "saccade_step",
@@ -339,6 +343,61 @@ def saccade_step(
     row, col = sample_target(weights, rng)
     ior.shift(du=centre[1] - col, dv=centre[0] - row)
     return Saccade(row, col, weights)
+
+
+class HeadSaccade(NamedTuple):
+    """The head's saccade (:func:`head_saccade`).
+
+    Attributes
+    ----------
+    row, col : the target pixel of the left image.
+    tilt, version : the gaze joints to command, radians (within the limits).
+    clamped : whether they had to be clamped (only when no pixel was reachable).
+    weights : (H, W) the distribution the target was drawn from.
+    reachable : (H, W) bool, the pixels reachable from the pose.
+    """
+
+    row: int
+    col: int
+    tilt: float
+    version: float
+    clamped: bool
+    weights: np.ndarray
+    reachable: np.ndarray
+
+
+def head_saccade(
+    saliency: np.ndarray,
+    ior: InhibitionOfReturn,
+    rng: np.random.Generator,
+    K: np.ndarray,
+    pose: Sequence[float],
+    limits: GazeLimits,
+) -> HeadSaccade:
+    """The head's whole saccade step, from the pose of the fixation's last frame.
+
+    The current fixation is the optical axis (``K``'s principal point); the target is drawn by
+    :func:`saccade_step` among the pixels :func:`reachable_mask` allows, and converted by
+    :func:`gaze_command` at ``pose``. The saccade scheduler node and the in-process driver
+    (:class:`aec_nodes.saccade_policy.SaccadeChooser`) both take it at the last frame of a
+    fixation, before that frame's vergence action is applied (the head applies the action and
+    the gaze together).
+
+    Parameters
+    ----------
+    saliency : (H, W) non-negative map of the left image.
+    ior : the inhibition-of-return memory, updated in place.
+    rng : the target generator (one uniform draw).
+    K : (3, 3) left intrinsics.
+    pose : (tilt, version, vergence) of that frame, radians.
+    limits : the gaze joints' limits.
+    """
+    k = _intrinsics(K)
+    reach = reachable_mask(np.shape(saliency), k, pose, limits)
+    target = saccade_step(saliency, ior, rng, centre=(float(k[1, 2]), float(k[0, 2])),
+                          reachable=reach)
+    tilt, version, clamped = gaze_command(target.col, target.row, k, pose, limits)
+    return HeadSaccade(target.row, target.col, tilt, version, clamped, target.weights, reach)
 
 
 def sampling_entropy_ratio(weights: np.ndarray, support: np.ndarray | None = None) -> float:

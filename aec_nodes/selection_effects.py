@@ -115,7 +115,7 @@ def _train(rig: Any, a: argparse.Namespace) -> Any:
 
     cfg = AgentConfig.with_policy(NacConfig(), vergence_code_range=vergence_range(a.env))
     agent = AecAgent(cfg, seed=a.seed)
-    chooser = SaccadeChooser(a.train_saccades, np.random.default_rng([a.seed, 1]), rig=rig)
+    chooser = SaccadeChooser.for_seed(a.train_saccades, a.seed, rig=rig)
     trainer = Trainer(rig, agent, TrainingConfig(frames=a.frames, progress_every=0),
                       saccades=chooser, seed=a.seed, log=None)
     t0 = time.perf_counter()

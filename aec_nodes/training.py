@@ -4,9 +4,12 @@ Schedule (paper, Methods): fixations of ``frames_per_fixation`` (10) frames; a v
 every frame; between fixations a saccade chosen by a pluggable saccade policy (vergence is kept
 across saccades); a new scene every ``fixations_per_scene`` (30) fixations; Fig. 5 evaluation at
 equally spaced checkpoints (frame 0 = untrained included). The per-frame work is
-:meth:`aec_nodes.agent.AecAgent.step` and the per-saccade work :meth:`SaccadeChooser.choose`;
-the ROS nodes call the same functions (encoder, vergence, saliency + scheduler nodes), so this
-driver is the reference the graph is measured against.
+:meth:`aec_nodes.agent.AecAgent.step` and the per-saccade work :meth:`SaccadeChooser.plan`;
+the ROS nodes call the same functions (encoder, vergence, saliency + scheduler nodes) in the
+same order and from the same generators, so a lock-step graph run and this driver's run of one
+seed learn the same numbers (``tests/test_runner_alignment.py``): the saccade is chosen at a
+fixation's last frame, from its images and the bases before its update, and applied with its
+vergence action.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from aec_nodes.agent import AecAgent, AgentConfig, vergence_kwargs
-from aec_nodes.saccade_policy import SaccadeChooser
+from aec_nodes.saccade_policy import SaccadeChooser, SaccadePlan
 from aec_nodes.state import rng_state, set_rng_state
 from aec_nodes.stereo_rig import StereoRig
 from aec_nodes.vergence_eval import EVAL_SEED, VergenceEvaluation, evaluate_vergence
@@ -35,6 +38,11 @@ __all__ = [
     "default_agent",
 ]
 
+# The driver's own generators [seed, stream] (the saccade chooser's are SUBSET_STREAM = 1 and
+# TARGET_STREAM = 3, aec_nodes.saccade_policy).
+DISPARITY_STREAM = 2
+KICK_STREAM = 4
+VERGENCE_START_STREAM = 5
 
 
 @dataclass(frozen=True)
@@ -180,11 +188,10 @@ class Trainer:
 
     def __post_init__(self) -> None:
         if self.saccades is None:
-            self.saccades = SaccadeChooser("random", np.random.default_rng([self.seed, 1]),
-                                           rig=self.rig)
-        self._disparity_rng = np.random.default_rng([self.seed, 2])
-        self._vergence_rng = np.random.default_rng([self.seed, 3])
-        self._kick_rng = np.random.default_rng([self.seed, 4])
+            self.saccades = SaccadeChooser.for_seed("random", self.seed, rig=self.rig)
+        self._disparity_rng = np.random.default_rng([self.seed, DISPARITY_STREAM])
+        self._vergence_rng = np.random.default_rng([self.seed, VERGENCE_START_STREAM])
+        self._kick_rng = np.random.default_rng([self.seed, KICK_STREAM])
         if self.config.vergence_start is not None and not hasattr(self.rig, "pose"):
             raise ValueError("expected a head rig (with a pose) for TrainingConfig.vergence_start")
         self._actions = np.asarray(self.rig.vergence_actions, dtype=np.float64)
@@ -194,23 +201,22 @@ class Trainer:
             raise ValueError(msg)
 
     # --- the per-event step functions -------------------------------------------------------
+    def _scene_change_at(self, frame: int) -> bool:
+        """Whether the fixation starting at ``frame`` starts in a new scene (not a saccade)."""
+        fixation = frame // self.config.frames_per_fixation
+        return fixation % self.config.fixations_per_scene == 0
+
     def between_fixations(self) -> None:
-        """Scene change or saccade before the fixation that starts at ``frame_``."""
-        fixation = self.frame_ // self.config.frames_per_fixation
-        if fixation % self.config.fixations_per_scene == 0:
+        """Before the fixation that starts at ``frame_``: the scene change, or after the
+        saccade (taken at the end of the last frame, :meth:`plan_saccade`) the options that
+        set the vergence."""
+        if self._scene_change_at(self.frame_):
             if self.config.reset_on_scene:
                 self.rig.reset()
             else:
                 self.rig.randomize_scene("train")
             self.saccades.reset()
             return
-        if self.saccades.needs_images:
-            left, right = self.rig.render()
-        else:
-            h, w = self._image_shape
-            left = right = np.zeros((h, w), np.uint8)
-        u, v = self.saccades.choose(left, right, self.agent.encoder.coarse_bases)
-        self.rig.saccade_to_pixel(u, v)
         if self.config.fresh_disparity is not None:
             wanted = self._disparity_rng.uniform(*self.config.fresh_disparity)
             self.rig.apply_vergence_delta(wanted - self.rig.vergence_error())
@@ -224,22 +230,48 @@ class Trainer:
             if self._kick_rng.random() < share:
                 self.rig.apply_vergence_delta(self._kick_rng.uniform(-amplitude, amplitude))
 
-    def frame_step(self) -> FrameRecord:
-        """One frame: (saccade/scene change at a fixation start,) render, learn, act."""
-        fpf = self.config.frames_per_fixation
-        new_fixation = self._start_fixation or self.frame_ % fpf == 0
+    def begin_frame(self) -> bool:
+        """The start of frame ``frame_`` (a scene change at a fixation start); returns whether
+        a fixation starts."""
+        new_fixation = self._start_fixation or self.frame_ % self.config.frames_per_fixation == 0
         if new_fixation and not self._start_fixation:
             self.between_fixations()
         self._start_fixation = False
+        return new_fixation
+
+    def plan_saccade(self, left: np.ndarray, right: np.ndarray) -> SaccadePlan | None:
+        """At a fixation's last frame, the saccade that ends it (None on other frames and before
+        a scene change), from this frame's images and the bases it is encoded with: call it
+        before the frame learns. The graph's encoder sends its response maps then, and its
+        scheduler converts the target at this frame's pose."""
+        after = self.frame_ + 1
+        if after % self.config.frames_per_fixation:
+            return None
+        if self._scene_change_at(after):
+            self.saccades.skip(self.agent.encoder.coarse_bases.shape[0])
+            return None
+        if not self.saccades.needs_images:
+            left = right = np.zeros(np.shape(left), np.uint8)
+        return self.saccades.plan(left, right, self.agent.encoder.coarse_bases)
+
+    def frame_step(self) -> FrameRecord:
+        """One frame: (a scene change at a fixation start,) render, (choose the saccade at a
+        fixation's last frame,) learn, act (the vergence action, then the saccade)."""
+        new_fixation = self.begin_frame()
         left, right = self.rig.render()
         self._image_shape = left.shape
+        plan = self.plan_saccade(left, right)
         action, res = self.agent.step(left, right, new_fixation=new_fixation,
                                       **vergence_kwargs(self.agent, self.rig))
-        return self._act(action, res.reward, new_fixation)
+        return self._act(action, res.reward, new_fixation, plan)
 
-    def _act(self, action: int, reward: float, new_fixation: bool) -> FrameRecord:
-        """The end of a frame: apply the chosen vergence action and count the frame."""
+    def _act(self, action: int, reward: float, new_fixation: bool,
+             plan: SaccadePlan | None = None) -> FrameRecord:
+        """The end of a frame: apply the chosen vergence action and the saccade (the head node
+        applies both commands together), and count the frame."""
         self.rig.apply_vergence_delta(float(self._actions[action]))
+        if plan is not None:
+            self.saccades.apply(plan)
         rec = FrameRecord(self.frame_, reward, action, new_fixation)
         self.frame_ += 1
         if self.frame_ % self.config.frames_per_fixation == 0:

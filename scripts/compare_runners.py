@@ -5,7 +5,9 @@
 in-process driver with the same policy and seed, and compares, frame by frame, the features the
 encoder published (``/aec/vergence_features``) and the reward (``/aec/reward``) with the
 driver's. It prints the frames that match and the first that does not, with the head's pose
-in both runs there.
+in both runs there; if all match, it compares the driver's learned state with the run's
+checkpoints of the last frame compared (``--frames`` a multiple of the run's checkpoint
+interval), array for array.
 """
 
 import argparse
@@ -66,7 +68,7 @@ def main(argv=None) -> int:
     features, rewards, joints = _recorded(a.run / "bag")
     rig = make_rig(env, seed=seed)
     agent = AecAgent(_run_config(a.run), seed=seed)
-    chooser = SaccadeChooser(saccades, np.random.default_rng([seed, 1]), rig=rig)
+    chooser = SaccadeChooser.for_seed(saccades, seed, rig=rig)
     trainer = Trainer(rig, agent, TrainingConfig(frames=a.frames, progress_every=0),
                       saccades=chooser, seed=seed, log=None)
     encode = agent.encoder.encode_frame
@@ -94,6 +96,36 @@ def main(argv=None) -> int:
             print(f"pose in-process: {pose}; in the graph: {joints.get(frame)}")
             return 0
     print(f"identical: all {trainer.frame_} frames compared")
+    return _compare_checkpoint(a.run, trainer.frame_, agent.state_dict())
+
+
+def _differences(graph: object, driver: object, path: str) -> list[str]:
+    """Entries of the driver's state tree that the graph's checkpoint lacks or holds otherwise."""
+    if isinstance(driver, dict):
+        if not isinstance(graph, dict):
+            return [path]
+        return [d for key, value in driver.items()
+                for d in (_differences(graph[key], value, f"{path}/{key}") if key in graph
+                          else [f"{path}/{key} (missing)"])]
+    a, b = np.asarray(graph), np.asarray(driver)
+    same = a.dtype == b.dtype and a.shape == b.shape and np.array_equal(
+        a, b, equal_nan=a.dtype.kind in "fc")
+    return [] if same else [path]
+
+
+def _compare_checkpoint(run: Path, frame: int, state: dict) -> int:
+    """The driver's agent after ``frame`` frames against the run's checkpoints of that frame."""
+    files = {"encoder": run / "checkpoints" / f"encoder_{frame:08d}.npz",
+             "policy": run / "checkpoints" / f"vergence_policy_{frame:08d}.npz"}
+    if not all(f.exists() for f in files.values()):
+        print(f"no checkpoints of frame {frame} in the run to compare the learned state with")
+        return 0
+    diffs = [d for part, f in files.items()
+             for d in _differences(load_state(f)[part], state[part], part)]
+    if diffs:
+        print(f"learned state at frame {frame}: differs in {', '.join(diffs)}")
+        return 1
+    print(f"learned state at frame {frame}: identical to the run's checkpoints, bit for bit")
     return 0
 
 

@@ -92,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
                          vergence_kick=None if a.vergence_kick is None else tuple(a.vergence_kick),
                          fresh_disparity=None if a.fresh_disparity is None
                          else tuple(a.fresh_disparity))
-    chooser = SaccadeChooser(a.saccades, np.random.default_rng([a.seed, 1]), rig=rig)
+    chooser = SaccadeChooser.for_seed(a.saccades, a.seed, rig=rig)
     # the readings run on a rig of their own, so they do not change the training run
     trainer = Trainer(rig, agent, cfg, saccades=chooser, seed=a.seed, log=None,
                       eval_rig=make_rig("head", seed=a.seed, **rig_kwargs))

@@ -36,6 +36,7 @@ from sim_head.kinematics import (
     eye_yaws,
     gimbal_angles,
     ideal_vergence_for_point,
+    version_vergence,
 )
 from sim_head.render_fast import RenderResult, render_view
 from sim_head.scene import Scene, SceneConfig, frontoparallel_scene, random_scene, scene_textures
@@ -495,17 +496,38 @@ class HeadSimulator:
         vergence = self._pose.vergence
         self.set_pose(HeadPose(tilt, pan - 0.5 * vergence, vergence))
 
+    def set_gaze(self, tilt: float, version: float) -> tuple[str, ...]:
+        """Turn tilt and version to these angles (radians), vergence kept, clamped to the limits
+        (what a saccade command of the ROS graph does); returns the clamped joints' names."""
+        t, v = float(tilt), float(version)
+        if not (math.isfinite(t) and math.isfinite(v)):
+            raise ValueError(f"set_gaze needs finite angles in radians, got ({tilt!r}, {version!r})")
+        return self.set_pose(self._pose.replace(tilt=t, version=v))
+
+    def joint_state_pose(self) -> HeadPose:
+        """The pose as the head's joint state reports it: the URDF's eye pans read back into
+        version and vergence (``sim_head.kinematics.version_vergence``), which can differ from
+        the pose in the last bit. The motor state every node of the ROS graph sees, and the one
+        the in-process driver acts from, so that both learn the same numbers."""
+        p = self._pose
+        version, vergence = version_vergence(*eye_yaws(p.version, p.vergence))
+        return HeadPose(p.tilt, version, vergence)
+
     def apply_vergence_delta(self, delta: float) -> None:
-        """Change the vergence by ``delta`` degrees (clamped to the limits)."""
+        """Change the vergence by ``delta`` degrees from the reported one
+        (:meth:`joint_state_pose`, as the vergence policy node commands it), clamped to the
+        limits; tilt and version stay."""
         d = float(delta)
         if not math.isfinite(d):
             msg = f"apply_vergence_delta needs a finite delta in degrees, got {delta!r}"
             raise ValueError(msg)
-        self.set_pose(self._pose.replace(vergence=self._pose.vergence + math.radians(d)))
+        target = self.joint_state_pose().vergence + math.radians(d)
+        self.set_pose(self._pose.replace(vergence=target))
 
     def vergence(self) -> float:
-        """The current vergence joint angle, degrees (the eyes' motor state, not ground truth)."""
-        return math.degrees(self._pose.vergence)
+        """The current vergence joint angle as reported (:meth:`joint_state_pose`), degrees:
+        the eyes' motor state, not ground truth."""
+        return math.degrees(self.joint_state_pose().vergence)
 
     def vergence_error(self) -> float:
         """Current minus ideal vergence, degrees (ground truth, evaluation only)."""

@@ -2,20 +2,19 @@
 the pairs rig, set up as ``aec_nodes.inprocess_run`` sets them up (the default agent: four
 scales, a 9-curve vergence code over the rig's range, the policy's averaged weights; lbaim
 saccades; the tests on a rig of their own), learn bit-identical weights and take bit-identical
-rewards and actions to commit 84a8869, and a Fig. 5 test of the result gives bit-identical
+rewards and actions to the recorded ones, and a Fig. 5 test of the result gives bit-identical
 errors.
 
-``EXPECTED`` holds sha256 digests that ``_digests(env, FRAMES)`` of this file printed when run
-against 84a8869 in a separate git worktree (its packages imported first, this file's helpers
-only use names that commit has):
+``EXPECTED`` holds sha256 digests that ``_digests(env, FRAMES)`` of this file printed at the
+commit where the driver took the ROS graph's saccade order and streams (2026-12-18; before it
+they were those of 84a8869, which the speed changes up to then left untouched):
 
-    git worktree add /tmp/aec-84a8869 84a8869
-    cd /tmp/aec-84a8869 && OPENBLAS_NUM_THREADS=1 /work/main/.venv/bin/python -c \\
-        "import sys; sys.path[:0] = ['.', '/work/main/tests']; \\
-         import test_bit_identical as t; print({e: t._digests(e) for e in t.ENVS})"
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python -c "import sys; sys.path[:0] = ['.', 'tests']; \\
+        import test_bit_identical as t; print({e: t._digests(e) for e in t.ENVS})"
 
-A deliberate change of the learner's numbers must re-record ``EXPECTED`` from the commit
-before that change (and say so in its message); a speed change must leave them as they are.
+(for an older commit: run that in a ``git worktree`` of it with this file's directory on the
+path). A deliberate change of the learner's numbers re-records ``EXPECTED`` in the commit that
+makes it (and says so in its message); a speed change must leave them as they are.
 """
 
 from __future__ import annotations
@@ -30,19 +29,20 @@ FRAMES = 2000
 EVAL_CONDITIONS = 6  # an evenly spaced subset of the Fig. 5 test conditions
 ENVS = ("head", "pairs")
 
-# sha256 of each part after FRAMES frames at commit 84a8869 (see the module docstring)
+# sha256 of each part after FRAMES frames, recorded when the driver took the graph's saccade
+# order (see the module docstring)
 EXPECTED: dict[str, dict[str, str]] = {
     "head": {
-        "encoder": "e47b4011c83ba95b60bf1f0b7ed6441b745bd416b66788b3bd36e8ace1cf0cf7",
-        "policy": "c978526d790b77e29d85ac37a11f0e57aaef7433e2115fe0eeed92b5d57aff4f",
-        "trajectory": "b5a38f6d9c901a59ca9bb99063a2f98a9dbbea99c82a42b2383da637a5a8da4e",
-        "evaluation": "83e6351bcf8ab4b4a47c7056292e1435f35bc23e4e32c462e371ce76def8686e",
+        "encoder": "8928aff7f6bfceadde38a21c29a3b41c91a521069e16d29e24bd8e0740bca44c",
+        "policy": "1f489adee13d475f68a6635f5cff59ba0bcc90c9dfea3d8430d5402ce5cc7290",
+        "trajectory": "7f78f9cdce325225e8837dc69ee9fa97e65bdf814b4046754ffbc71278c137ff",
+        "evaluation": "d8ac4fcf540da0245c7982fba9089e2618be36b9b9b736ce2dae6b074c72796d",
     },
     "pairs": {
-        "encoder": "faaffca812f6fe7cdb251fa64e6d95fd063bd7e5e53347b9a030922faf98e8ef",
-        "policy": "ee1dd1c30536f7a7186dd56bc5953fe23b579622e0ec0b5c63c4fb0ed9f09cb6",
-        "trajectory": "25724eb7bc789413b694e9b4b02c3afd72d2614bf1b94369723b6a6c88608abc",
-        "evaluation": "e3ab922ff4da933cc3b3667b8f5316aa231e5b89cc084737179bb91f07fb1705",
+        "encoder": "9a761538e6275507f1dde295d7cf145d68519e85562b2f28372353b2a1a7943d",
+        "policy": "89d74f0c45ae8dd29b2dac02c1a70076d78549498cc7509e7bb0760c2c77905f",
+        "trajectory": "7b0842191d263f30d8012962b4ad67b40e12631266639989757843aba801e6ad",
+        "evaluation": "348650594324f8e8b16738889eda3a0523ea7fec7444c4675654eb762a6b9dcb",
     },
 }
 
@@ -63,7 +63,7 @@ def _trainer(env: str, seed: int = 0):
 
     cfg = AgentConfig.with_policy(NacConfig(), vergence_code_range=vergence_range(env))
     rig = make_rig(env, seed=seed)
-    chooser = SaccadeChooser("lbaim", np.random.default_rng([seed, 1]), rig=rig)
+    chooser = SaccadeChooser.for_seed("lbaim", seed, rig=rig)
     return Trainer(rig, AecAgent(cfg, seed=seed), TrainingConfig(frames=FRAMES, progress_every=0),
                    saccades=chooser, seed=seed, log=None, eval_rig=make_rig(env, seed=seed))
 
@@ -102,5 +102,5 @@ def test_digests_see_a_changed_bit() -> None:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("env", ENVS)
-def test_2000_frames_are_bit_identical_to_84a8869(env: str) -> None:
+def test_2000_frames_are_bit_identical_to_the_recorded_run(env: str) -> None:
     assert _digests(env) == EXPECTED[env]

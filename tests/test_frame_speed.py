@@ -2,19 +2,17 @@
 the head rig learn bit-identical weights to the code before it, and the per-stage profile
 (``python -m aec_nodes.bench --profile``) times the driver without changing what it computes.
 
-``EXPECTED`` was computed by ``_digests(2000)`` of this file run against commit 540a398 (before
-the speed changes; its cores are those of 7252795) in a separate git worktree, and the same
-digests come out of c17ada8, the last commit before the speed changes:
+``EXPECTED`` was computed by ``_digests(2000)`` of this file at the commit where the driver took
+the ROS graph's saccade order and streams (2026-12-18; before it, those of 540a398, which the
+speed changes up to then left untouched):
 
-    git worktree add /tmp/aec-old 540a398
-    cd /tmp/aec-old && OPENBLAS_NUM_THREADS=1 /work/main/.venv/bin/python -c \\
-        "import sys; sys.path[:0] = ['.', '/work/main/tests']; \\
-         import test_frame_speed as t; print(t._digests(2000))"
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python -c "import sys; sys.path[:0] = ['.', 'tests']; \\
+        import test_frame_speed as t; print(t._digests(2000))"
 
 The configuration is spelled out (four scales, a 9-curve vergence code, no averaged weights,
 lbaim saccades) so a
 later change of a default does not silently change what is compared; a deliberate change of
-the learner's numbers must re-record ``EXPECTED`` from the commit before that change.
+the learner's numbers re-records ``EXPECTED`` in the commit that makes it.
 """
 
 from __future__ import annotations
@@ -27,11 +25,11 @@ from helpers import hash_tree
 
 FRAMES = 2000
 
-# sha256 of the state after FRAMES frames at commit 540a398 (see the module docstring)
+# sha256 of the state after FRAMES frames (see the module docstring)
 EXPECTED = {
-    "encoder": "e47b4011c83ba95b60bf1f0b7ed6441b745bd416b66788b3bd36e8ace1cf0cf7",
-    "policy": "786a18530bc13dc8c90dce36eebf4431636f4714f45af3f7795b2bca0b50824e",
-    "trajectory": "8241fd04e006d8f02ee8baba60bf3bf25073bdbc2e9f5af13d8f219aa85ca975",
+    "encoder": "8928aff7f6bfceadde38a21c29a3b41c91a521069e16d29e24bd8e0740bca44c",
+    "policy": "4951c206880b7dc06e15ded3539e18cffac7278acc09a00788e8661dcf08b8f7",
+    "trajectory": "9966bd23f2b2dc815d814337b3939213d8842d29197579126a8c4c312c5cd6fd",
 }
 
 
@@ -47,7 +45,7 @@ def _trainer(seed: int = 0, threads: int | None = None):
     cfg = AgentConfig.with_policy(NacConfig(greedy_average_share=0.0), wide_scale=12,
                                   vergence_code=9, vergence_code_range=(0.0, 16.0))
     rig = make_rig("head", seed=seed)
-    chooser = SaccadeChooser("lbaim", np.random.default_rng([seed, 1]), rig=rig)
+    chooser = SaccadeChooser.for_seed("lbaim", seed, rig=rig)
     kwargs = {}
     if threads is not None:  # the pipelined driver (not at 540a398)
         from aec_nodes.pipelined import PipelinedTrainer as Trainer
@@ -80,7 +78,7 @@ def _digests(frames: int, trainer=None) -> dict[str, str]:
 
 
 @pytest.mark.slow
-def test_2000_head_frames_learn_the_old_commits_weights() -> None:
+def test_2000_head_frames_learn_the_recorded_weights() -> None:
     assert _digests(FRAMES) == EXPECTED
 
 

@@ -63,7 +63,7 @@ def test_an_in_process_run_trains_exactly_like_the_driver(tmp_path):
     trainer = Trainer(rig, AecAgent(AgentConfig(), seed=2),
                       TrainingConfig(frames=60, n_checkpoints=2, eval_conditions=None,
                                      progress_every=0),
-                      saccades=SaccadeChooser("lbaim", np.random.default_rng([2, 1]), rig=rig),
+                      saccades=SaccadeChooser.for_seed("lbaim", 2, rig=rig),
                       seed=2, log=None, eval_rig=make_rig("head", seed=2))
     plain = {str(cp.frame): cp.rmse for cp in trainer.run()}
     assert summary["rmse_curve"] == plain

@@ -467,7 +467,7 @@ def test_vergence_start_sets_the_heads_vergence_after_a_share_of_the_saccades():
 
     from aec_nodes.agent import AecAgent
     from aec_nodes.rigs import make_rig
-    from aec_nodes.training import Trainer, TrainingConfig
+    from aec_nodes.training import VERGENCE_START_STREAM, Trainer, TrainingConfig
 
     with pytest.raises(ValueError, match="vergence_start"):
         TrainingConfig(vergence_start=(0.0, 0.0, 10.0))
@@ -476,7 +476,7 @@ def test_vergence_start_sets_the_heads_vergence_after_a_share_of_the_saccades():
     rig = make_rig("head", seed=4)
     trainer = Trainer(rig, AecAgent(seed=4), TrainingConfig(frames=20, vergence_start=(1.0, 0.0, 10.0)),
                       seed=4, log=None)
-    draws = np.random.default_rng([4, 3])  # the trainer's own stream for these draws
+    draws = np.random.default_rng([4, VERGENCE_START_STREAM])  # the trainer's own stream
     for fixation in (1, 2, 3):
         trainer.frame_ = 10 * fixation
         trainer.between_fixations()

@@ -42,6 +42,7 @@ from aec_nodes.nodes.common import (
     load_initial,
     receive_image,
 )
+from aec_nodes.saccade_policy import SUBSET_STREAM
 from aec_nodes.saliency import VARIANTS, feature_subset, response_maps
 from aec_nodes.state import rng_state, set_rng_state
 from aec_wire import topics
@@ -57,7 +58,6 @@ __all__ = ["PAIR_COUNTS_SERVICE", "EncoderConfig", "EncoderNode", "main"]
 PAIR_COUNTS_SERVICE = "~/pair_counts"
 """std_srvs/Trigger of the encoder; ``message`` is its pair counts as JSON."""
 
-SUBSET_STREAM = 1  # seed stream of the saliency feature subsets
 
 
 @dataclasses.dataclass(frozen=True)

@@ -6,11 +6,11 @@ With ``hold_every_frame`` the node answers every frame with a ``/head/command`` 
 without, only the last frame of each fixation (the head's ``frames_per_fixation`` set to the
 same N: the training graph, one message and one wake-up less per frame). On the last frame it
 waits for ``/aec/saliency_map`` of that frame and takes the saccade step of the in-process driver
-(:func:`aec_nodes.saccades.saccade_step`): the next target is sampled from saliency x IOR among
+(:func:`aec_nodes.saccades.head_saccade`): the next target is sampled from saliency x IOR among
 the pixels reachable from the current pose within ``tilt_limits_deg`` / ``version_limits_deg``
 (the head's joint limits), then converted with the left ``camera_info`` K into the exact tilt
-and version that look through it (:func:`aec_nodes.saccades.gaze_command`), and commanded; the
-head renders the next frame there. A target that still needs clamping (only when nothing is
+and version that look through it at that pose, and commanded; the head applies them with the
+frame's vergence action and renders the next frame there. A target that still needs clamping (only when nothing is
 reachable) is clamped here, counted in ``clamps_`` and logged at debug level (before the first
 camera_info the answer waits for one: the lock-step head re-sends a frame it waits for, its
 camera_info included, so a subscription that matched late still gets one). It publishes the
@@ -52,13 +52,8 @@ from aec_nodes.nodes.common import (
     receive_joints,
 )
 from aec_nodes.nodes.scene_client import SceneClient
-from aec_nodes.saccades import (
-    GazeLimits,
-    InhibitionOfReturn,
-    gaze_command,
-    reachable_mask,
-    saccade_step,
-)
+from aec_nodes.saccade_policy import TARGET_STREAM
+from aec_nodes.saccades import GazeLimits, InhibitionOfReturn, head_saccade
 from aec_nodes.state import rng_state, set_rng_state
 from aec_wire import topics
 from aec_wire.checkpoint_files import CheckpointParams
@@ -72,7 +67,6 @@ from aec_wire.stamp_joiner import StampJoiner
 __all__ = ["SaccadeSchedulerConfig", "SaccadeSchedulerNode", "main"]
 
 TILT, VERSION, VERGENCE = "eyes_tilt", "eyes_version", "eyes_vergence"
-SEED_STREAM = 3  # distinct from the learners' streams when every node gets the same seed
 
 
 @dataclasses.dataclass(frozen=True)
@@ -128,7 +122,7 @@ class SaccadeSchedulerNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("saccade_scheduler", **kwargs)
         self.cfg = declare_config(self, SaccadeSchedulerConfig)
-        self._rng = np.random.default_rng([self.cfg.seed, SEED_STREAM])
+        self._rng = np.random.default_rng([self.cfg.seed, TARGET_STREAM])
         self._ior = InhibitionOfReturn(sigma1=self.cfg.ior_sigma1, sigma2=self.cfg.ior_sigma2)
         self._limits = self.cfg.gaze_limits()
         self.saccades_ = 0  # saccades commanded
@@ -246,13 +240,10 @@ class SaccadeSchedulerNode(Node):
             self._waiting.wait(frame, "a valid /head/left/camera_info",
                                partial(self._on_saccade_frame, frame, got))  # fmt: skip
             return
-        saliency = got["saliency"]
-        centre = (float(K[1, 2]), float(K[0, 2]))  # (row, col) of the optical axis
-        reach = reachable_mask(saliency.shape, K, pose, self._limits)
-        row, col, _ = saccade_step(saliency, self._ior, self._rng, centre=centre, reachable=reach)
-        new_tilt, new_version, clamped = gaze_command(col, row, K, pose, self._limits)
+        s = head_saccade(got["saliency"], self._ior, self._rng, K, pose, self._limits)
+        row, col, new_tilt, new_version = s.row, s.col, s.tilt, s.version
         self.saccades_ += 1
-        if clamped:
+        if s.clamped:
             self.clamps_ += 1
             self.get_logger().debug(
                 f"frame {frame}: target ({col}, {row}) is beyond the gaze limits from this pose; "
