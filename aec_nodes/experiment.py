@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import math
 import os
@@ -64,7 +65,6 @@ QUICK_CONDITIONS = 20
 # Per-frame arrays (features, rewards, policy, joints, ground truth) are all recorded.
 IMAGE_DECIMATION = 10
 RUN_FILE = "run.json"
-SAVERS = ("sim_head", "encoder", "vergence_policy", "saccade_scheduler")  # state for a resume
 DECIMATED = "image_raw$|^/aec/saliency_(responses|map)$"
 
 
@@ -123,6 +123,16 @@ class ExperimentConfig:
         return cls(**options, bags_dir=Path(run_dir).parent, **changes)
 
 
+@functools.cache
+def savers() -> tuple[str, ...]:
+    """The main job's nodes with state (:func:`aec_nodes.graph_spec.saving_nodes` of
+    :data:`GRAPH`: the head, the learners, the saccade scheduler). Each is seeded and saves
+    its state at the checkpoints: the learners' for the curve, all of them for a resume."""
+    from aec_nodes.graph_spec import load_graph, saving_nodes
+
+    return saving_nodes(load_graph(GRAPH))
+
+
 def graph_overrides(cfg: ExperimentConfig, run_dir: Path) -> list[str]:
     """``--set`` arguments that turn the default graph into this run."""
     ckpt = run_dir / "checkpoints"
@@ -132,10 +142,9 @@ def graph_overrides(cfg: ExperimentConfig, run_dir: Path) -> list[str]:
         f"recorder.decimate_topics={DECIMATED}",
         f"saliency.kind={cfg.saccades}",
     ]
-    for node in ("sim_head", "encoder", "vergence_policy", "saccade_scheduler"):
-        sets.append(f"{node}.seed={cfg.seed}")
-    for node in SAVERS:  # the learners' for the curve; all four for a resume
-        sets += [f"{node}.checkpoint_dir={ckpt}", f"{node}.checkpoint_every_frames={cfg.checkpoint_every}"]
+    for node in savers():
+        sets += [f"{node}.seed={cfg.seed}", f"{node}.checkpoint_dir={ckpt}",
+                 f"{node}.checkpoint_every_frames={cfg.checkpoint_every}"]
     return sets
 
 
@@ -326,14 +335,14 @@ def _stop(launcher: subprocess.Popen, timeout: float = 60.0) -> int:
 
 def _check_resumable(run_dir: Path) -> None:
     """ValueError (one line) unless ``run_dir/checkpoints`` holds a complete set of
-    :data:`SAVERS`, so a bad --resume is refused before anything starts."""
+    :func:`savers`, so a bad --resume is refused before anything starts."""
     from aec_nodes.checkpoints import newest_complete_set
 
     if (Path(run_dir) / "summary.json").exists():
         raise ValueError(f"--resume: {run_dir} holds a finished run (summary.json); nothing to resume")
     ckpt = Path(run_dir) / "checkpoints"
-    if not ckpt.is_dir() or newest_complete_set(ckpt, SAVERS) is None:
-        msg = f"--resume: no complete checkpoint set of {', '.join(SAVERS)} in {ckpt}"
+    if not ckpt.is_dir() or newest_complete_set(ckpt, savers()) is None:
+        msg = f"--resume: no complete checkpoint set of {', '.join(savers())} in {ckpt}"
         raise ValueError(msg)
 
 

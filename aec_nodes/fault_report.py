@@ -46,10 +46,10 @@ from aec_nodes.checkpoints import checkpoint_name, newest_complete_set
 from aec_nodes.experiment import (
     GRAPH,
     ROOT,
-    SAVERS,
     ExperimentConfig,
     FrameMonitor,
     graph_overrides,
+    savers,
 )
 from aec_nodes.graph_spec import read_resume_log
 from aec_nodes.tools.launch import child_env, descendants, die_with_parent
@@ -251,7 +251,7 @@ def _kill_left(idents: Iterable[tuple[int, int]]) -> None:
 def _wait_for_set(folder: Path, frames: int, alive: Callable[[], bool], timeout: float,
                   on_wait: Callable[[], None] = lambda: time.sleep(0.5)) -> None:  # fmt: skip
     deadline = time.monotonic() + timeout
-    while (found := newest_complete_set(folder, SAVERS)) is None or found.frames < frames:
+    while (found := newest_complete_set(folder, savers())) is None or found.frames < frames:
         if not alive():
             raise FaultReportError(f"the graph ended before the checkpoint set at {frames}")
         if time.monotonic() > deadline:
@@ -263,7 +263,7 @@ def state_differences(a: Path, b: Path, frames: int) -> list[str]:
     """What differs between two checkpoint folders' sets at ``frames`` (each saving node's
     arrays, the head's JSON text); empty: the same state bit for bit."""
     out = []
-    for node in SAVERS:
+    for node in savers():
         suffix = ".json" if node == "sim_head" else ".npz"
         pa, pb = (Path(f) / checkpoint_name(node, frames, suffix) for f in (a, b))
         if not (pa.is_file() and pb.is_file()):

@@ -7,12 +7,13 @@ read a clock around each call, so the run computes the same numbers as an unwrap
 
 Stages (``STAGES``):
 
-- ``render``: ``rig.render()`` (both eyes; also the extra render a saliency saccade needs);
+- ``render``: ``rig.render()`` (both eyes);
 - ``patches``: ``vergence_patches`` and the wide scale's ``scale_patches``;
 - ``encode``: ``Gassom.encode`` of every scale;
 - ``gassom_update``: ``Gassom.partial_fit`` of every scale;
 - ``nac``: ``VergencePolicy.step`` (vergence code, NAC update and action);
-- ``saliency``: ``SaccadeChooser.choose`` (saliency map, reachable pixels, target);
+- ``saliency``: ``SaccadeChooser.plan`` (response maps, saliency map, reachable pixels,
+  target, gaze);
 - ``bookkeeping``: the rest of ``frame_step`` (scaler, reward, rig moves, scene changes).
 
 Each stage's figure is the median over fixations of its time per frame within the fixation,
@@ -139,7 +140,7 @@ def profile_frames(trainer: Any, n_frames: int = 1000, warmup: int = 100) -> Fra
         trainer.frame_step()
     patches = [(agent_mod, "vergence_patches"), (agent_mod, "scale_patches")]
     instance = [(rig, "render", "render"), (agent.policy, "step", "nac"),
-                (trainer.saccades, "choose", "saliency")]
+                (trainer.saccades, "plan", "saliency")]
     instance += [(g, "encode", "encode") for g in enc.gassoms.values()]
     instance += [(g, "partial_fit", "gassom_update") for g in enc.gassoms.values()]
     n_blocks = max(n_frames // fpf, 1)

@@ -105,6 +105,24 @@ def test_node_refusing_its_parameters_stops_the_graph(
     assert_nothing_left(str(tmp_path), seen)
 
 
+def test_a_checkpoint_of_another_node_is_refused_as_initial_state(tmp_path: Path) -> None:
+    """The scheduler given the encoder's checkpoint (a readable state file without the
+    scheduler's parts) refuses it in one line instead of dying on a missing key."""
+    import numpy as np
+
+    from aec_nodes.state import save_state
+
+    other = tmp_path / "encoder_00001000.npz"
+    save_state(other, {"encoder": {"bases": np.zeros(3)}, "node": {"frames": np.int64(1000)}})
+    status, out, err, seen = _run_launcher(tmp_path, "--set",
+                                           f"saccade_scheduler.initial_state={other}")  # fmt: skip
+    assert status == 2, (out, err)
+    line = _one_error_line(err)
+    assert "saccade_scheduler did not start (exit status 2)" in line, line
+    assert "lacks the part(s) scheduler of a saccade_scheduler checkpoint" in line, line
+    assert_nothing_left(str(tmp_path), seen)
+
+
 def test_composed_graph_refuses_an_unknown_parameter(tmp_path: Path) -> None:
     status, out, err, seen = _run_launcher(tmp_path, "--composed", "--set",
                                            "vergence_policy.nosuchparam=1")  # fmt: skip

@@ -99,7 +99,8 @@ def test_profiled_run_computes_the_same_numbers() -> None:
     for _ in range(150):
         plain.frame_step()
     prof = profile_frames(profiled, n_frames=50, warmup=100)
-    assert set(STAGES) <= set(prof) and all(prof[s] >= 0 for s in STAGES[:-1])
+    # every timed stage ran (lbaim: a saliency map per fixation) and took time
+    assert set(STAGES) <= set(prof) and all(prof[s] > 0 for s in STAGES[:-1]), prof
     assert abs(sum(prof.shares().values()) - 1.0) < 1e-9
     assert profiled.frame_ == plain.frame_ == 150
     assert _digests(0, plain) == _digests(0, profiled)

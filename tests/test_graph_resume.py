@@ -22,12 +22,13 @@ import pytest
 from helpers import ROOT, GraphRun, children
 
 from aec_nodes.checkpoints import checkpoint_name, newest_complete_set
+from aec_nodes.experiment import savers
 from aec_nodes.graph_spec import read_resume_log
 
 FRAMES = 4000
 EVERY = 1000
 KILL_AT = 2500  # between the sets at 2 000 and 3 000
-SAVERS = ("sim_head", "encoder", "vergence_policy", "saccade_scheduler")
+SAVERS = savers()  # every node of the training graph with state
 LEARNERS = ("encoder", "vergence_policy")
 COMMAND = "/head/command"
 

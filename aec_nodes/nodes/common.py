@@ -21,7 +21,7 @@ from std_srvs.srv import Trigger
 
 from aec_nodes.agent import AgentConfig
 from aec_nodes.nac import NacConfig
-from aec_nodes.state import load_state, save_state
+from aec_nodes.state import StateFormatError, load_state, save_state
 from aec_wire.checkpoint_files import CheckpointParams, CheckpointSchedule
 from aec_wire.drops import DropCounter
 from aec_wire.messages import (
@@ -228,10 +228,19 @@ class Checkpointer(CheckpointSchedule):
         return response
 
 
-def load_initial(node: Node, cfg: CheckpointParams) -> dict[str, Any] | None:
-    """The parts of ``cfg.initial_state`` (None when empty), logged so runs are traceable."""
+def load_initial(node: Node, cfg: CheckpointParams, required: Sequence[str]) -> dict[str, Any] | None:
+    """The parts of ``cfg.initial_state`` (None when empty), logged so runs are traceable.
+
+    Raises ``StateFormatError`` (a start error: one line, exit 2) for a file without the
+    ``required`` parts, such as another node's checkpoint."""
     if not cfg.initial_state:
         return None
     parts = load_state(cfg.initial_state)
+    missing = [p for p in required if p not in parts]
+    if missing:
+        msg = (f"parameter 'initial_state': {cfg.initial_state} lacks the part(s) "
+               f"{', '.join(missing)} of a {node.get_name()} checkpoint (it holds "
+               f"{', '.join(sorted(parts)) or 'none'})")
+        raise StateFormatError(msg)
     node.get_logger().info(f"starting from {cfg.initial_state}")
     return parts

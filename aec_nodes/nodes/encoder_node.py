@@ -98,7 +98,7 @@ class EncoderNode(Node):
         self.encoder = AecEncoder(agent_cfg, encoder_rng)
         self._subset_rng = np.random.default_rng([self.cfg.seed, SUBSET_STREAM])
         self.checkpoints = Checkpointer(self, self.cfg, self._state_parts)
-        initial = load_initial(self, self.cfg)
+        initial = load_initial(self, self.cfg, ("encoder", "node"))
         if initial is not None:
             self.encoder.load_state_dict(initial["encoder"])
             set_rng_state(self._subset_rng, initial["node"]["subset_rng"])

@@ -143,7 +143,7 @@ class SaccadeSchedulerNode(Node):
         self._joiner = StampJoiner(("joints", "saliency"), self._on_saccade_frame, self._resend,
                                    self._on_stale)  # fmt: skip
         self.checkpoints = Checkpointer(self, self.cfg, self._state_parts)
-        initial = load_initial(self, self.cfg)
+        initial = load_initial(self, self.cfg, ("scheduler", "node"))
         if initial is not None:
             self._load_state(initial)
         self.checkpoints.start()

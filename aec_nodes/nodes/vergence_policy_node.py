@@ -88,7 +88,7 @@ class VergencePolicyNode(Node):
         _, policy_rng = np.random.default_rng(self.cfg.seed).spawn(2)
         self.policy = VergencePolicy(agent_cfg, policy_rng)
         self.checkpoints = Checkpointer(self, self.cfg, self._state_parts)
-        initial = load_initial(self, self.cfg)
+        initial = load_initial(self, self.cfg, ("policy", "node"))
         if initial is not None:
             self.policy.load_state_dict(initial["policy"])
             self.checkpoints.frames = int(initial["node"]["frames"])
