@@ -46,12 +46,15 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["SNAPSHOT", "FixationLog", "InProcessSpec", "RecordingRig", "ResumeError", "main",
+__all__ = ["SNAPSHOT", "SNAPSHOT_VERSION", "FixationLog", "InProcessSpec", "RecordingRig", "ResumeError", "main",
            "run", "snapshot_frame"]
 
 FIXATION_COLUMNS = ("frame", "disparity_difference", "saccade_error", "final_error",
                     "entropy_bits", "e_first", "e_last")
 SNAPSHOT = "resume.npz"
+SNAPSHOT_VERSION = 2
+"""The layout and the frame order of :data:`SNAPSHOT`; a snapshot of another version (version 1:
+the saccade drawn after the vergence action, no feature-subset stream) is refused."""
 """The run folder's resume snapshot (one, the newest checkpoint's)."""
 # options that change what a run learns or reports; a snapshot must have been made with these
 _PROGRESS_ONLY = ("progress_every",)
@@ -207,9 +210,14 @@ def _read_snapshot(out: Path, spec: InProcessSpec) -> dict[str, Any]:
     try:
         state = load_state(path)
         saved = json.loads(str(state["meta"]["spec"]))
-    except (StateFormatError, KeyError, ValueError) as exc:
+        version = int(state["meta"].get("version", 1))
+    except (StateFormatError, KeyError, ValueError, TypeError) as exc:
         raise ResumeError(f"{path} is not a readable resume snapshot ({exc}); remove it to "
                           "start the run afresh") from exc
+    if version != SNAPSHOT_VERSION:
+        raise ResumeError(f"{path} is a version {version} snapshot, this code resumes version "
+                          f"{SNAPSHOT_VERSION} only (it learns in another order); remove it to "
+                          "start the run afresh")
     wanted = spec.resume_key()
     differ = sorted(k for k in set(saved) | set(wanted) if saved.get(k) != wanted.get(k))
     if differ:
@@ -229,7 +237,7 @@ def _write_snapshot(out: Path, spec: InProcessSpec, *, agent: Any, trainer: Any,
     t0 = time.perf_counter()
     parts = {
         "meta": {"spec": np.array(json.dumps(spec.resume_key())),
-                 "frame": np.int64(trainer.frame_)},
+                 "frame": np.int64(trainer.frame_), "version": np.int64(SNAPSHOT_VERSION)},
         "agent": agent.state_dict(),
         "trainer": trainer.state_dict(),
         "rigs": {"train": np.array(json.dumps(rig.get_state())),
@@ -289,17 +297,18 @@ def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
 
         try:
             agent.load_state_dict(snapshot["agent"])
-        except StateFormatError as exc:
-            raise ResumeError(f"{out / SNAPSHOT}: {exc}") from exc
-        trainer.load_state_dict(snapshot["trainer"])
-        rig.set_state(json.loads(str(snapshot["rigs"]["train"])))
-        trainer.eval_rig.set_state(json.loads(str(snapshot["rigs"]["eval"])))
-        d = snapshot["driver"]
-        fixations = [(int(f), *(float(x) for x in values))
-                     for f, values in zip(d["fixation_frames"], d["fixation_values"])]
-        e_first, e_last = float(d["e_first"]), float(d["e_last"])
-        start_frame, elapsed = int(d["start_frame"]), float(d["elapsed"])
-        resumed_at = [int(f) for f in d["resumed_at"]] + [trainer.frame_]
+            trainer.load_state_dict(snapshot["trainer"])
+            rig.set_state(json.loads(str(snapshot["rigs"]["train"])))
+            trainer.eval_rig.set_state(json.loads(str(snapshot["rigs"]["eval"])))
+            d = snapshot["driver"]
+            fixations = [(int(f), *(float(x) for x in values))
+                         for f, values in zip(d["fixation_frames"], d["fixation_values"])]
+            e_first, e_last = float(d["e_first"]), float(d["e_last"])
+            start_frame, elapsed = int(d["start_frame"]), float(d["elapsed"])
+            resumed_at = [int(f) for f in d["resumed_at"]] + [trainer.frame_]
+        except (StateFormatError, KeyError, ValueError, TypeError) as exc:
+            raise ResumeError(f"{out / SNAPSHOT} does not fit this run ({exc!r}); remove it "
+                              "to start the run afresh") from exc
         print(f"[{spec.name}] resuming at frame {trainer.frame_} from {out / SNAPSHOT}",
               file=log, flush=True)
     done = trainer.checkpoints_[-1].frame if trainer.checkpoints_ else -1
@@ -317,7 +326,7 @@ def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
             if trainer.frame_ % cfg.frames_per_fixation == 0 and rig.starts:
                 difference, sacc, entropy = rig.starts.pop()
                 rig.starts.clear()
-                fixations.append((start_frame, difference, sacc, float(rig.vergence_error()),
+                fixations.append((start_frame, difference, sacc, trainer.fixation_errors_[-1][1],
                                   entropy, e_first, e_last))
             if spec.progress_every and trainer.frame_ % spec.progress_every == 0:
                 fps = (trainer.frame_ - f_start) / max(time.perf_counter() - t_start, 1e-9)

@@ -68,7 +68,6 @@ class PipelinedTrainer(Trainer):
             return super().frame_step()
         new_fixation = self.begin_frame()
         left, right = self.rig.render()  # alongside the previous frame's update
-        self._image_shape = left.shape
         self.wait_learning()
         plan = self.plan_saccade(left, right)
         agent = self.agent

@@ -1,8 +1,9 @@
 """The driver's saccade step: saliency x inhibition of return, sampled among reachable pixels.
 
-:class:`SaccadeChooser` wraps :func:`aec_nodes.saccades.saccade_step` (the step the saccade
-scheduler node takes too) with a saliency model of :mod:`aec_nodes.saliency` and the rig's
-reachable pixels; numpy only.
+:class:`SaccadeChooser` wraps the saccade step with a saliency model of
+:mod:`aec_nodes.saliency` and the rig's reachable pixels: for the head
+:func:`aec_nodes.saccades.head_saccade` (the step the saccade scheduler node takes), for other
+rigs :func:`aec_nodes.saccades.saccade_step` on the pixels they reach; numpy only.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from aec_nodes.saccades import (
     saccade_step,
 )
 from aec_nodes.saliency import (
+    BAIM_KINDS,
     KINDS,
     SaliencyConfig,
     feature_subset,
@@ -33,7 +35,6 @@ __all__ = ["SACCADE_KINDS", "SUBSET_STREAM", "TARGET_STREAM", "SaccadeChooser", 
 
 SACCADE_KINDS = KINDS
 """The saccade policies: "random" and the saliency models (one definition, in saliency)."""
-BAIM_KINDS = ("gbaim", "lbaim")
 SUBSET_STREAM = 1
 """Generator ``[seed, SUBSET_STREAM]`` draws the BAIM feature subsets (the encoder node's)."""
 TARGET_STREAM = 3
@@ -45,14 +46,16 @@ class SaccadePlan(NamedTuple):
 
     Attributes
     ----------
-    u, v : the target pixel (column, row) of the left image.
+    saliency : (H, W) float32, the map of that frame (as it travels on the wire).
+    target : (u, v), the pixel (column, row) of that frame's left image; for a head drawn at
+        planning, as the saccade scheduler node draws it; None for other rigs, which draw it
+        when the plan is applied, among the pixels they reach then.
     gaze : for a head, the (tilt, version) to command, radians, converted at the pose of the
-        frame the target was chosen on (as the saccade scheduler node does); None for other
-        rigs, which move to the pixel itself.
+        frame the target was chosen on; None for other rigs, which move to the pixel itself.
     """
 
-    u: float
-    v: float
+    saliency: np.ndarray
+    target: tuple[float, float] | None
     gaze: tuple[float, float] | None
 
 
@@ -70,9 +73,9 @@ class SaccadeChooser:
         ROS graph's streams, so the driver draws what the nodes draw.
     saliency_config : ``aec_nodes.saliency.SaliencyConfig`` (variant, n_features, ...).
     rig : the rig the targets are for, read at every choice for where a saccade can land:
-        a head (``pose``, ``camera.K``, ``config.limits``: the joint limits), a stereo-pair rig
-        (``pair``, ``fixation``, ``shift``: where its windows fit) or None / any other rig (no
-        restriction, as before). Without it targets beyond the limits are clamped by the rig
+        a head (``joint_state_pose()``, ``camera.K``, ``config.limits``: the joint limits;
+        ``set_gaze`` moves it), a stereo-pair rig (``pair``, ``fixation``, ``shift``: where
+        its windows fit; ``saccade_to_pixel``) or None / any other rig (no restriction). Without it targets beyond the limits are clamped by the rig
         and land elsewhere than the saliency chose.
 
     Attributes
@@ -110,11 +113,6 @@ class SaccadeChooser:
         return cls(kind, np.random.default_rng([seed, TARGET_STREAM]), saliency_config, rig=rig,
                    subset_rng=np.random.default_rng([seed, SUBSET_STREAM]))
 
-    @property
-    def needs_images(self) -> bool:
-        """Whether :meth:`choose` looks at the images at all (random does not)."""
-        return self.kind != "random"
-
     def reset(self) -> None:
         """New scene: forget the inhibited fixations."""
         self.ior.reset()
@@ -149,9 +147,7 @@ class SaccadeChooser:
         without clamping; None without a rig of a known kind."""
         rig = self.rig
         if _is_head(rig):
-            p, lim = rig.joint_state_pose(), rig.config.limits  # the pose the scheduler sees
-            return reachable_mask(shape, rig.camera.K, (p.tilt, p.version, p.vergence),
-                                  GazeLimits(tilt=lim.tilt, version=lim.version))
+            return reachable_mask(shape, rig.camera.K, *_head_pose_limits(rig))
         if hasattr(rig, "pair") and hasattr(rig, "fixation"):  # sim_head.stereo_pairs
             # saccade_to_pixel moves the fixation by (u - W // 2, v - H // 2) and clamps it
             # into this box, where both eyes' coarse windows fit at the current shift
@@ -164,17 +160,21 @@ class SaccadeChooser:
 
     def choose(self, left: np.ndarray, right: np.ndarray,
                coarse_bases: np.ndarray) -> tuple[float, float]:
-        """Target pixel (u, v) in the current left image (:meth:`plan` without the gaze)."""
+        """Target pixel (u, v) in the current left image, drawn now; updates the IOR memory
+        (:meth:`plan` and, for a rig other than the head, the draw of :meth:`apply`, without
+        moving the rig)."""
         plan = self.plan(left, right, coarse_bases)
-        return plan.u, plan.v
+        return plan.target if plan.target is not None else self._draw(plan.saliency)
 
     def plan(self, left: np.ndarray, right: np.ndarray, coarse_bases: np.ndarray) -> SaccadePlan:
-        """The saccade from the current view; updates the IOR memory and the generators.
+        """The saccade from the current view; updates the generators (and, for the head, which
+        draws its target now, the IOR memory).
 
         Taken at a fixation's last frame, from its images and the bases that frame is encoded
         with (before its update), and applied (:meth:`apply`) after its vergence action: the
-        order of the ROS graph, whose encoder sends the response maps before it learns and whose
-        head applies the gaze and the vergence action together.
+        order of the ROS graph, whose encoder sends the response maps before it learns, whose
+        scheduler converts the target at that frame's pose and whose head applies the gaze and
+        the vergence action together.
 
         Parameters
         ----------
@@ -182,33 +182,36 @@ class SaccadeChooser:
         coarse_bases : (N, 200, 2) the encoder's coarse bases (BAIM response maps).
         """
         h, w = left.shape
-        fixation = (h // 2, w // 2)  # LBAIM's local window, as the saliency node's
         maps = None
         if self.kind in BAIM_KINDS:
             subset = feature_subset(coarse_bases.shape[0], self.config.n_features,
                                     self.subset_rng)
             maps = response_maps(left, right, coarse_bases[subset], self.config.variant)
-        # float32, as the saliency map travels on the wire (32FC1)
-        sal = np.asarray(self.saliency(left=left, right=right, maps=maps, fixation=fixation),
+        # float32, as the saliency map travels on the wire (32FC1); LBAIM's local window is
+        # around the image centre, as the saliency node's
+        sal = np.asarray(self.saliency(left=left, right=right, maps=maps, fixation=(h // 2, w // 2)),
                          dtype=np.float32)
-        rig = self.rig
-        gaze = None
-        if _is_head(rig):
-            p, lim = rig.joint_state_pose(), rig.config.limits  # the pose the scheduler sees
-            s = head_saccade(sal, self.ior, self.rng, rig.camera.K,
-                             (p.tilt, p.version, p.vergence),
-                             GazeLimits(tilt=lim.tilt, version=lim.version))
-            row, col, weights, reach, clamped = s.row, s.col, s.weights, s.reachable, s.clamped
-            gaze = (s.tilt, s.version)
-        else:
-            reach = self.reachable(sal.shape)
-            target = saccade_step(sal, self.ior, self.rng, centre=fixation, reachable=reach)
-            row, col, weights = target.row, target.col, target.weights
-            clamped = bool(reach is not None and not reach[row, col])
+        if not _is_head(self.rig):
+            self.last_map_ = sal
+            return SaccadePlan(sal, None, None)
+        s = head_saccade(sal, self.ior, self.rng, self.rig.camera.K, *_head_pose_limits(self.rig))
+        self._count(sal, s.weights, s.reachable, s.clamped)
+        return SaccadePlan(sal, (float(s.col), float(s.row)), (s.tilt, s.version))
+
+    def _draw(self, sal: np.ndarray) -> tuple[float, float]:
+        """A target from ``sal`` among the pixels the (non-head) rig reaches now."""
+        h, w = sal.shape
+        reach = self.reachable(sal.shape)
+        target = saccade_step(sal, self.ior, self.rng, centre=(h // 2, w // 2), reachable=reach)
+        self._count(sal, target.weights, reach,
+                    reach is not None and not reach[target.row, target.col])
+        return float(target.col), float(target.row)
+
+    def _count(self, sal: np.ndarray, weights: np.ndarray, reach: np.ndarray | None,
+               clamped: bool) -> None:
         self.saccades_ += 1
         self.clamps_ += bool(clamped)
         self.last_map_, self.last_weights_, self.last_reachable_ = sal, weights, reach
-        return SaccadePlan(float(col), float(row), gaze)
 
     def skip(self, n_bases: int) -> None:
         """A fixation's last frame without a saccade (a scene change follows): the encoder node
@@ -217,13 +220,23 @@ class SaccadeChooser:
             feature_subset(n_bases, self.config.n_features, self.subset_rng)
 
     def apply(self, plan: SaccadePlan) -> None:
-        """Move the rig's eyes as ``plan`` says (the head: to its gaze, vergence kept)."""
+        """Move the rig's eyes as ``plan`` says: the head to its gaze (vergence kept), another
+        rig to a target drawn now from the plan's map, among the pixels it reaches after the
+        vergence action (a stereo-pair rig's windows must fit at its new shift)."""
         if plan.gaze is not None:
             self.rig.set_gaze(*plan.gaze)
-        else:
-            self.rig.saccade_to_pixel(plan.u, plan.v)
+            return
+        target = plan.target if plan.target is not None else self._draw(plan.saliency)
+        self.rig.saccade_to_pixel(*target)
+
+
+def _head_pose_limits(rig: object) -> tuple[tuple[float, float, float], GazeLimits]:
+    """The head's pose as its joint state reports it (what the scheduler node sees) and its
+    gaze limits."""
+    p, lim = rig.joint_state_pose(), rig.config.limits
+    return (p.tilt, p.version, p.vergence), GazeLimits(tilt=lim.tilt, version=lim.version)
 
 
 def _is_head(rig: object) -> bool:
     """A ``sim_head.head.HeadSimulator`` (or a wrapper of one)."""
-    return hasattr(rig, "camera") and hasattr(rig, "pose")
+    return all(hasattr(rig, a) for a in ("camera", "joint_state_pose", "set_gaze", "config"))

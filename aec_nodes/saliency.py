@@ -48,6 +48,7 @@ import numpy as np
 from aec_nodes.patches import PATCH_SIZE, image_patches, saliency_input, saliency_patches
 
 __all__ = [
+    "BAIM_KINDS",
     "KINDS",
     "SHARPENINGS",
     "VARIANTS",
@@ -68,6 +69,8 @@ __all__ = [
 ]
 
 KINDS: tuple[str, ...] = ("random", "itti", "aim", "gbaim", "lbaim")
+BAIM_KINDS: tuple[str, ...] = ("gbaim", "lbaim")
+"""The binocular kinds: their maps come from the encoder's coarse bases (:func:`response_maps`)."""
 VARIANTS: tuple[str, ...] = ("paper", "released")
 SHARPENINGS: tuple[str, ...] = ("none", "smooth_square", "stretch")
 COARSE_FACTOR = 4
@@ -377,7 +380,7 @@ def saliency_support(
     h, w = image_shape
     if kind in ("random", "itti"):
         return np.ones((h, w), dtype=bool)
-    if kind in ("gbaim", "lbaim") and variant == "released":
+    if kind in BAIM_KINDS and variant == "released":
         out = np.zeros((h, w), dtype=bool)
         out[_PAD_BEFORE : h - _PAD_AFTER, _PAD_BEFORE : w - _PAD_AFTER] = True
         return out

@@ -184,7 +184,6 @@ class Trainer:
     checkpoints_: list[Checkpoint] = field(default_factory=list, init=False)
     fixation_errors_: list[tuple[int, float]] = field(default_factory=list, init=False)
     _start_fixation: bool = field(default=True, init=False, repr=False)
-    _image_shape: tuple[int, int] = field(default=(240, 320), init=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.saccades is None:
@@ -224,7 +223,7 @@ class Trainer:
             share, lo, hi = self.config.vergence_start
             if self._vergence_rng.random() < share:
                 angle = self._vergence_rng.uniform(lo, hi)
-                self.rig.apply_vergence_delta(angle - math.degrees(self.rig.pose.vergence))
+                self.rig.apply_vergence_delta(angle - self.rig.vergence())
         if self.config.vergence_kick is not None:
             share, amplitude = self.config.vergence_kick
             if self._kick_rng.random() < share:
@@ -250,8 +249,6 @@ class Trainer:
         if self._scene_change_at(after):
             self.saccades.skip(self.agent.encoder.coarse_bases.shape[0])
             return None
-        if not self.saccades.needs_images:
-            left = right = np.zeros(np.shape(left), np.uint8)
         return self.saccades.plan(left, right, self.agent.encoder.coarse_bases)
 
     def frame_step(self) -> FrameRecord:
@@ -259,7 +256,6 @@ class Trainer:
         fixation's last frame,) learn, act (the vergence action, then the saccade)."""
         new_fixation = self.begin_frame()
         left, right = self.rig.render()
-        self._image_shape = left.shape
         plan = self.plan_saccade(left, right)
         action, res = self.agent.step(left, right, new_fixation=new_fixation,
                                       **vergence_kwargs(self.agent, self.rig))
@@ -267,15 +263,16 @@ class Trainer:
 
     def _act(self, action: int, reward: float, new_fixation: bool,
              plan: SaccadePlan | None = None) -> FrameRecord:
-        """The end of a frame: apply the chosen vergence action and the saccade (the head node
-        applies both commands together), and count the frame."""
+        """The end of a frame: apply the chosen vergence action, count the frame (at a
+        fixation's end noting its vergence error), then the saccade (the head node applies
+        the action and the gaze together)."""
         self.rig.apply_vergence_delta(float(self._actions[action]))
-        if plan is not None:
-            self.saccades.apply(plan)
         rec = FrameRecord(self.frame_, reward, action, new_fixation)
         self.frame_ += 1
         if self.frame_ % self.config.frames_per_fixation == 0:
             self.fixation_errors_.append((self.frame_, float(self.rig.vergence_error())))
+        if plan is not None:
+            self.saccades.apply(plan)
         return rec
 
     def evaluate(self, max_conditions: int | None) -> Checkpoint:
@@ -303,7 +300,6 @@ class Trainer:
         return {
             "frame": np.int64(self.frame_),
             "start_fixation": np.bool_(self._start_fixation),
-            "image_shape": np.asarray(self._image_shape, np.int64),
             "disparity_rng": rng_state(self._disparity_rng),
             "vergence_rng": rng_state(self._vergence_rng),
             "kick_rng": rng_state(self._kick_rng),
@@ -322,7 +318,6 @@ class Trainer:
         """Restore :meth:`state_dict` output into a trainer built like the saved one."""
         self.frame_ = int(state["frame"])
         self._start_fixation = bool(state["start_fixation"])
-        self._image_shape = tuple(int(v) for v in state["image_shape"])
         set_rng_state(self._disparity_rng, state["disparity_rng"])
         set_rng_state(self._vergence_rng, state["vergence_rng"])
         set_rng_state(self._kick_rng, state["kick_rng"])

@@ -6,8 +6,9 @@ rewards and actions to the recorded ones, and a Fig. 5 test of the result gives 
 errors.
 
 ``EXPECTED`` holds sha256 digests that ``_digests(env, FRAMES)`` of this file printed at the
-commit where the driver took the ROS graph's saccade order and streams (2026-12-18; before it
-they were those of 84a8869, which the speed changes up to then left untouched):
+commit where the pairs rig came to draw its saccade target after the vergence action and a
+fixation's error came to be noted before its saccade (2026-12-18; before it they were those of
+84a8869, which the speed changes up to then left untouched):
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python -c "import sys; sys.path[:0] = ['.', 'tests']; \\
         import test_bit_identical as t; print({e: t._digests(e) for e in t.ENVS})"
@@ -29,20 +30,19 @@ FRAMES = 2000
 EVAL_CONDITIONS = 6  # an evenly spaced subset of the Fig. 5 test conditions
 ENVS = ("head", "pairs")
 
-# sha256 of each part after FRAMES frames, recorded when the driver took the graph's saccade
-# order (see the module docstring)
+# sha256 of each part after FRAMES frames (see the module docstring)
 EXPECTED: dict[str, dict[str, str]] = {
     "head": {
         "encoder": "8928aff7f6bfceadde38a21c29a3b41c91a521069e16d29e24bd8e0740bca44c",
         "policy": "1f489adee13d475f68a6635f5cff59ba0bcc90c9dfea3d8430d5402ce5cc7290",
-        "trajectory": "7f78f9cdce325225e8837dc69ee9fa97e65bdf814b4046754ffbc71278c137ff",
+        "trajectory": "73dc8a648e705d0d9225892030004e48cbf49d65340a4f991d37419bc44d91aa",
         "evaluation": "d8ac4fcf540da0245c7982fba9089e2618be36b9b9b736ce2dae6b074c72796d",
     },
     "pairs": {
-        "encoder": "9a761538e6275507f1dde295d7cf145d68519e85562b2f28372353b2a1a7943d",
-        "policy": "89d74f0c45ae8dd29b2dac02c1a70076d78549498cc7509e7bb0760c2c77905f",
-        "trajectory": "7b0842191d263f30d8012962b4ad67b40e12631266639989757843aba801e6ad",
-        "evaluation": "348650594324f8e8b16738889eda3a0523ea7fec7444c4675654eb762a6b9dcb",
+        "encoder": "5dd63cc616811301205259dcc0cfc60ce24a806e8fe72a037eaa203bc4d2cb41",
+        "policy": "ee3c794aa48eb4354377759405c4d9cc8155a0a75f5b9f1e6ed271445cdd8586",
+        "trajectory": "b180bc47938c0c7d16bbc22ad08d3b825bac23ae6573725a6f14145772b7e5b5",
+        "evaluation": "6dd4dcf175326ad847dc30c1af727847fc51cc3947fa851acfc2d5cb1696fc8f",
     },
 }
 

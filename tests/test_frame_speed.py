@@ -2,9 +2,10 @@
 the head rig learn bit-identical weights to the code before it, and the per-stage profile
 (``python -m aec_nodes.bench --profile``) times the driver without changing what it computes.
 
-``EXPECTED`` was computed by ``_digests(2000)`` of this file at the commit where the driver took
-the ROS graph's saccade order and streams (2026-12-18; before it, those of 540a398, which the
-speed changes up to then left untouched):
+``EXPECTED`` was computed by ``_digests(2000)`` of this file at the commit where a fixation's
+vergence error came to be noted before its saccade (2026-12-18; the weights are those since the
+driver took the ROS graph's saccade order, and before it those of 540a398, which the speed
+changes up to then left untouched):
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python -c "import sys; sys.path[:0] = ['.', 'tests']; \\
         import test_frame_speed as t; print(t._digests(2000))"
@@ -29,7 +30,7 @@ FRAMES = 2000
 EXPECTED = {
     "encoder": "8928aff7f6bfceadde38a21c29a3b41c91a521069e16d29e24bd8e0740bca44c",
     "policy": "4951c206880b7dc06e15ded3539e18cffac7278acc09a00788e8661dcf08b8f7",
-    "trajectory": "9966bd23f2b2dc815d814337b3939213d8842d29197579126a8c4c312c5cd6fd",
+    "trajectory": "86da2609fdf070c2052cf8ea9710460391dd1f515d80c191b2d6aa8bf984f499",
 }
 
 

@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from aec_nodes.inprocess_run import SNAPSHOT, InProcessSpec, main, run
+from aec_nodes.inprocess_run import SNAPSHOT, SNAPSHOT_VERSION, InProcessSpec, main, run
+from aec_nodes.state import load_state, save_state
 
 ROOT = Path(__file__).resolve().parents[1]
 # differ between any two runs, resumed or not
@@ -154,6 +155,33 @@ def test_a_snapshot_of_other_options_is_refused_with_one_line(tmp_path, capsys):
     # the progress interval is not an option of the run: it resumes
     assert main([*argv, "--seed", "1", "--progress-every", "7"]) == 0
     assert (out / "summary.json").exists() and not (out / SNAPSHOT).exists()
+
+
+@pytest.mark.parametrize("damage", ["old_version", "no_trainer_rng"])
+def test_an_older_or_incomplete_snapshot_is_refused_with_one_line(tmp_path, capsys, damage):
+    """A snapshot of an older layout (it learned in another order) or one missing a part is
+    refused with one line, exit 2, and left as it was; it is never resumed into a wrong run."""
+    out = tmp_path / "run"
+    with pytest.raises(_Crash):
+        run(_synthetic(), out, log=_CrashingLog("checkpoint 30:"))
+    state = load_state(out / SNAPSHOT)
+    assert int(state["meta"]["version"]) == SNAPSHOT_VERSION
+    if damage == "old_version":
+        state["meta"]["version"] = np.int64(SNAPSHOT_VERSION - 1)
+        wanted = f"version {SNAPSHOT_VERSION - 1} snapshot"
+    else:
+        del state["trainer"]["vergence_rng"]
+        wanted = "does not fit this run"
+    save_state(out / SNAPSHOT, state)
+    before = (out / SNAPSHOT).read_bytes()
+    argv = ["--env", "synthetic", "--saccades", "lbaim", "--seed", "1", "--frames", "90",
+            "--checkpoints", "3", "--eval-conditions", "5", "--vergence-kick", "0.5", "4",
+            "--out", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and wanted in err[0], err
+    assert (out / SNAPSHOT).read_bytes() == before
+    assert not (out / "summary.json").exists()
 
 
 def test_the_head_simulator_state_makes_the_same_frames(tmp_path):

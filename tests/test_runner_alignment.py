@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from helpers import FPF, PER_SCENE, GraphRun
 
-FRAMES = 200  # 19 saccades and 4 scene changes (PER_SCENE fixations each)
+FRAMES = 200  # 15 saccades and 5 scene changes (a scene every PER_SCENE fixations)
 
 
 def _assert_same_tree(graph: object, driver: object, path: str = "") -> None:

@@ -23,7 +23,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image
 
 from aec_nodes.nodes.common import last_of_fixation, receive_image
-from aec_nodes.saliency import KINDS, VARIANTS, SaliencyConfig, make_saliency
+from aec_nodes.saliency import BAIM_KINDS, KINDS, VARIANTS, SaliencyConfig, make_saliency
 from aec_wire import topics
 from aec_wire.drops import DropCounter
 from aec_wire.messages import image_cdr
@@ -32,8 +32,6 @@ from aec_wire.qos import FRAME_QOS, make_publisher, make_subscription
 from aec_wire.spin import spin_node
 
 __all__ = ["SaliencyNode", "SaliencyNodeConfig", "main"]
-
-BINOCULAR = ("gbaim", "lbaim")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -67,7 +65,7 @@ class SaliencyNode(Node):
         self._out: bytes | None = None  # the last map sent, serialized
         self._last_frame = -1
         self.drops = DropCounter(self)
-        if self.cfg.kind in BINOCULAR:
+        if self.cfg.kind in BAIM_KINDS:
             make_subscription(
                 self, Image, topics.SALIENCY_RESPONSES, self._on_responses, FRAME_QOS, raw=True
             )
