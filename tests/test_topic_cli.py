@@ -154,6 +154,10 @@ def test_echo_before_any_publisher_subscribes_reliably(ros) -> None:
     assert qos.durability == DurabilityPolicy.VOLATILE
     node.create_publisher(String, "/test/lossy_probe",
                           QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    deadline = time.monotonic() + 10  # the graph cache learns of the writer by discovery
+    while node.count_publishers("/test/lossy_probe") < 1:
+        assert time.monotonic() < deadline, "the probe's own publisher was never discovered"
+        time.sleep(0.05)
     assert _sub_qos(node, "/test/lossy_probe").reliability == ReliabilityPolicy.BEST_EFFORT
 
 
