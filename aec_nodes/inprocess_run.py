@@ -28,7 +28,8 @@ After every checkpoint the run writes ``resume.npz`` (:data:`SNAPSHOT`), everyth
 go on: the agent, the driver's counters, generators and checkpoints, the saccade chooser, the
 rigs' states and the fixation log so far. The same command on a folder that holds a snapshot
 and no ``summary.json`` resumes from it, and ends exactly as an uninterrupted run would; a
-snapshot of other options is refused (one line, exit 2). The snapshot is removed once
+snapshot of other options, of another :data:`SNAPSHOT_VERSION` or missing a part is refused
+(one line, exit 2). The snapshot is removed once
 ``summary.json`` is written.
 """
 
@@ -46,16 +47,17 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["SNAPSHOT", "SNAPSHOT_VERSION", "FixationLog", "InProcessSpec", "RecordingRig", "ResumeError", "main",
-           "run", "snapshot_frame"]
+__all__ = ["SNAPSHOT", "SNAPSHOT_VERSION", "FixationLog", "InProcessSpec", "RecordingRig",
+           "ResumeError", "main", "run", "snapshot_frame", "snapshot_version"]
 
 FIXATION_COLUMNS = ("frame", "disparity_difference", "saccade_error", "final_error",
                     "entropy_bits", "e_first", "e_last")
 SNAPSHOT = "resume.npz"
-SNAPSHOT_VERSION = 2
-"""The layout and the frame order of :data:`SNAPSHOT`; a snapshot of another version (version 1:
-the saccade drawn after the vergence action, no feature-subset stream) is refused."""
 """The run folder's resume snapshot (one, the newest checkpoint's)."""
+SNAPSHOT_VERSION = 2
+"""The layout and frame order of :data:`SNAPSHOT` this code resumes. Version 1 is any snapshot
+without a version (written before 2026-12-18's alignment fixes: another saccade order or
+fixation log); a snapshot of another version is refused."""
 # options that change what a run learns or reports; a snapshot must have been made with these
 _PROGRESS_ONLY = ("progress_every",)
 
@@ -202,6 +204,16 @@ def snapshot_frame(out: Path) -> int | None:
         return int(data["meta/frame"])
 
 
+def snapshot_version(out: Path) -> int | None:
+    """The format version of the resume snapshot in ``out`` (1: none recorded; None: no
+    snapshot)."""
+    path = out / SNAPSHOT
+    if not path.exists():
+        return None
+    with np.load(path, allow_pickle=False) as data:
+        return int(data["meta/version"]) if "meta/version" in data.files else 1
+
+
 def _read_snapshot(out: Path, spec: InProcessSpec) -> dict[str, Any]:
     """The snapshot in ``out``, checked against ``spec``; raises ResumeError."""
     from aec_nodes.state import StateFormatError, load_state
@@ -211,7 +223,8 @@ def _read_snapshot(out: Path, spec: InProcessSpec) -> dict[str, Any]:
         state = load_state(path)
         saved = json.loads(str(state["meta"]["spec"]))
         version = int(state["meta"].get("version", 1))
-    except (StateFormatError, KeyError, ValueError, TypeError) as exc:
+    except (StateFormatError, KeyError, IndexError, AttributeError, ValueError,
+            TypeError) as exc:
         raise ResumeError(f"{path} is not a readable resume snapshot ({exc}); remove it to "
                           "start the run afresh") from exc
     if version != SNAPSHOT_VERSION:
@@ -306,7 +319,7 @@ def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
             e_first, e_last = float(d["e_first"]), float(d["e_last"])
             start_frame, elapsed = int(d["start_frame"]), float(d["elapsed"])
             resumed_at = [int(f) for f in d["resumed_at"]] + [trainer.frame_]
-        except (StateFormatError, KeyError, ValueError, TypeError) as exc:
+        except (StateFormatError, KeyError, IndexError) as exc:  # a part or entry missing
             raise ResumeError(f"{out / SNAPSHOT} does not fit this run ({exc!r}); remove it "
                               "to start the run afresh") from exc
         print(f"[{spec.name}] resuming at frame {trainer.frame_} from {out / SNAPSHOT}",

@@ -257,7 +257,7 @@ def run_sweep(
     """Dispatch the unfinished runs through Dask and collect them as they complete."""
     from distributed import Client, LocalCluster, as_completed
 
-    from aec_nodes.inprocess_run import snapshot_frame
+    from aec_nodes.inprocess_run import SNAPSHOT_VERSION, snapshot_frame, snapshot_version
 
     todo = [s for s in specs if not is_finished(sweep_dir, s)]
     for spec in specs:
@@ -270,7 +270,14 @@ def run_sweep(
     for spec in todo:
         frame = None if work_root is None or spec.runner != "in-process" else \
             snapshot_frame(work_root / spec.name)
-        if frame is not None:
+        if frame is None:
+            continue
+        version = snapshot_version(work_root / spec.name)
+        if version != SNAPSHOT_VERSION:
+            print(f"[sweep] {spec.name}: its snapshot ({work_root / spec.name}) is of version "
+                  f"{version}, this code resumes version {SNAPSHOT_VERSION} only: the run will "
+                  "be refused; remove that folder to run it afresh", flush=True)
+        else:
             print(f"[sweep] {spec.name}: resuming the cut run from its snapshot at frame "
                   f"{frame} ({work_root / spec.name})", flush=True)
     if scheduler:

@@ -16,7 +16,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from aec_nodes.inprocess_run import SNAPSHOT, SNAPSHOT_VERSION, InProcessSpec, main, run
+from aec_nodes.inprocess_run import (
+    SNAPSHOT,
+    SNAPSHOT_VERSION,
+    InProcessSpec,
+    main,
+    run,
+    snapshot_version,
+)
 from aec_nodes.state import load_state, save_state
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -157,7 +164,7 @@ def test_a_snapshot_of_other_options_is_refused_with_one_line(tmp_path, capsys):
     assert (out / "summary.json").exists() and not (out / SNAPSHOT).exists()
 
 
-@pytest.mark.parametrize("damage", ["old_version", "no_trainer_rng"])
+@pytest.mark.parametrize("damage", ["old_version", "no_version", "no_trainer_rng"])
 def test_an_older_or_incomplete_snapshot_is_refused_with_one_line(tmp_path, capsys, damage):
     """A snapshot of an older layout (it learned in another order) or one missing a part is
     refused with one line, exit 2, and left as it was; it is never resumed into a wrong run."""
@@ -167,12 +174,17 @@ def test_an_older_or_incomplete_snapshot_is_refused_with_one_line(tmp_path, caps
     state = load_state(out / SNAPSHOT)
     assert int(state["meta"]["version"]) == SNAPSHOT_VERSION
     if damage == "old_version":
-        state["meta"]["version"] = np.int64(SNAPSHOT_VERSION - 1)
-        wanted = f"version {SNAPSHOT_VERSION - 1} snapshot"
+        state["meta"]["version"] = np.int64(SNAPSHOT_VERSION + 1)
+        wanted = f"version {SNAPSHOT_VERSION + 1} snapshot"
+    elif damage == "no_version":  # written before snapshots had versions: version 1
+        del state["meta"]["version"]
+        wanted = "version 1 snapshot"
     else:
         del state["trainer"]["vergence_rng"]
         wanted = "does not fit this run"
     save_state(out / SNAPSHOT, state)
+    if damage != "no_trainer_rng":
+        assert snapshot_version(out) == int(wanted.split()[1])
     before = (out / SNAPSHOT).read_bytes()
     argv = ["--env", "synthetic", "--saccades", "lbaim", "--seed", "1", "--frames", "90",
             "--checkpoints", "3", "--eval-conditions", "5", "--vergence-kick", "0.5", "4",
