@@ -60,6 +60,7 @@ def _wired(probe) -> bool:
     return all(
         {(n, ns) for n in NODES} <= nodes
         and probe.count_publishers(f"{ns}/head/command") == 2  # policy and scheduler
+        and probe.count_publishers(f"{ns}/head/left/image_raw") >= 1  # the head's camera
         and probe.count_subscribers(f"{ns}/aec/fixation") >= 1  # the recorder found it
         for ns in NAMESPACES
     )
