@@ -48,7 +48,9 @@ def test_encoder_split_equals_observe_and_the_update_it_replaces() -> None:
         pooled = ref.scaler(np.concatenate(raw))
         for res in (a, b):
             np.testing.assert_array_equal(res.pooled, pooled)
-            assert res.reward == -float(np.mean(errs))
+            # -E_avg (Eq. 10), float32 as the reward travels on the wire (/aec/reward)
+            assert res.reward == float(np.float32(-np.mean(errs)))
+            assert abs(res.reward + float(np.mean(errs))) <= 1e-7 * abs(float(np.mean(errs)))
     for name in split.gassoms:
         np.testing.assert_array_equal(split.gassoms[name].bases_, ref.gassoms[name].bases_)
         np.testing.assert_array_equal(whole.gassoms[name].bases_, ref.gassoms[name].bases_)
