@@ -115,8 +115,12 @@ def test_the_wide_scale_can_feed_the_policy_without_joining_the_reward():
     features_only = AecAgent(cfg, seed=3).encoder.observe(left, right, learn=False)
     np.testing.assert_array_equal(features_only.raw, both.raw)
     paper_three = [features_only.errors[k] for k in ("coarse", "medium", "fine")]
-    assert features_only.reward == pytest.approx(-sum(paper_three) / 3, rel=1e-12)
-    assert both.reward == pytest.approx(-sum(both.errors.values()) / 4, rel=1e-12)
+    # the reward is -E_avg rounded to float32 (its precision on the wire, /aec/reward)
+    assert features_only.reward == pytest.approx(-sum(paper_three) / 3, rel=1e-7)
+    assert both.reward == pytest.approx(-sum(both.errors.values()) / 4, rel=1e-7)
+    assert both.reward != pytest.approx(features_only.reward, rel=1e-4)  # the wide error counts
+    for r in (both.reward, features_only.reward):
+        assert r == float(np.float32(r))
 
 
 def _wide_error_after_learning(gain, frames=300):
