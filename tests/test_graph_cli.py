@@ -214,9 +214,10 @@ def test_service_call_randomize_scene_changes_the_scene(graph: Probe) -> None:
 
 
 def test_service_list_type_and_calls_with_requests(graph: Probe) -> None:
-    for _ in range(3):  # a fresh process rediscovers the graph: retry under load
+    wanted = {f"{RANDOMIZE} [std_srvs/srv/Trigger]", "/probe/set_flag [std_srvs/srv/SetBool]"}
+    for _ in range(3):  # a fresh process rediscovers the graph: retry until it has seen both
         out = _cli("service_cli", "list", "-t")
-        if f"{RANDOMIZE} [std_srvs/srv/Trigger]" in out.stdout.splitlines():
+        if wanted <= set(out.stdout.splitlines()):
             break
     assert out.returncode == 0, out.stderr
     assert f"{RANDOMIZE} [std_srvs/srv/Trigger]" in out.stdout.splitlines()
