@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from aec_nodes.checkpoints import checkpoint_name, newest_complete_set
+from aec_nodes.evaluation.pages import replace_block, write_block
 from aec_nodes.experiment import (
     GRAPH,
     ROOT,
@@ -113,30 +114,21 @@ def replace_between_markers(text: str, block: str) -> str:
     """``text`` with what lies between :data:`BEGIN` and :data:`END` replaced by ``block``; a
     page without the markers gets them (with ``block``) before its first ``## `` section, or at
     its end. FaultReportError if the markers are there but not once each, in order."""
-    begins, ends = text.count(BEGIN), text.count(END)
-    body = f"{BEGIN}\n{block.rstrip()}\n{END}"
-    if begins == ends == 0:
-        found = re.search(r"^## ", text, re.MULTILINE)
-        if found is None:
-            return text.rstrip("\n") + "\n\n" + body + "\n"
-        return text[: found.start()] + body + "\n\n" + text[found.start() :]
-    start, stop = text.find(BEGIN), text.find(END)
-    if begins != 1 or ends != 1 or stop < start:
-        msg = f"expected the markers {BEGIN!r} and {END!r} once each, in order"
-        raise FaultReportError(msg)
-    return text[:start] + body + text[stop + len(END) :]
+    try:
+        return replace_block(text, block, BEGIN, END)
+    except ValueError as error:
+        raise FaultReportError(str(error)) from None
 
 
 def write_table(page: Path, rows: Sequence[Row], command: str) -> None:
     """Write the table of ``rows`` (with the ``command`` that measured it) into ``page``
     between the markers, atomically; the rest of the page is kept as it is."""
-    page = Path(page)
-    text = page.read_text() if page.exists() else ""
     stamp = time.strftime("%Y-%m-%d")
     block = f"Measured by `{command}` ({stamp}):\n\n{render_table(rows)}"
-    tmp = page.with_name(page.name + ".tmp")
-    tmp.write_text(replace_between_markers(text, block))
-    tmp.replace(page)
+    try:
+        write_block(Path(page), block, BEGIN, END)
+    except ValueError as error:
+        raise FaultReportError(str(error)) from None
 
 
 # --- processes this campaign started, and only those

@@ -8,13 +8,22 @@ import sys
 
 import pytest
 
-from aec_nodes.evaluation.sweep_report import claims, load_runs, summarise, write_report
+from aec_nodes.evaluation.sweep_report import (
+    BEGIN,
+    END,
+    claims,
+    load_runs,
+    stability,
+    summarise,
+    write_report,
+)
 from aec_nodes.sweep import plan_runs
 
 FRAMES = [0, 10000, 20000, 30000]
 
 
-def _fake_run(root, policy, seed, rmse, difference, entropy, e_first, e_last):
+def _fake_run(root, policy, seed, rmse, difference, entropy, e_first, e_last, frames=FRAMES,
+              **summary_extra):
     """A run folder; the fixations' first half carries other values than the second, which
     the report must leave out (early bases and policy)."""
     run = root / "runs" / f"head_natural-{policy}-s{seed}"
@@ -31,8 +40,8 @@ def _fake_run(root, policy, seed, rmse, difference, entropy, e_first, e_last):
                         e_last if late else e_first])
     summary = {"run": run.name, "runner": "in-process", "env": "head", "world": "head_natural",
                "saccades": policy, "seed": seed, "rmse_unit": "deg",
-               "rmse_curve": {str(f): r for f, r in zip(FRAMES, rmse)},
-               "fixations": "fixations.csv"}
+               "rmse_curve": {str(f): r for f, r in zip(frames, rmse, strict=True)},
+               "fixations": "fixations.csv", **summary_extra}
     (run / "summary.json").write_text(json.dumps(summary))
 
 
@@ -99,6 +108,47 @@ def test_write_report_writes_tables_figures_and_numbers(sweep, capsys):
         assert (sweep / "report" / f"{fig}_head_natural.png").stat().st_size > 1000
     out = capsys.readouterr().out
     assert "head_natural_lbaim_final_rmse_median: 1" in out
+
+
+LONG = [0, 10000, 20000, 30000, 40000, 50000, 60000, 70000]
+
+
+def test_the_stable_learner_table_counts_runs_at_the_target(tmp_path):
+    # three LBAIM seeds: one always at most 0.5 from 50 000 on, one over at 60 000 only, one
+    # over at the end only; the robust figures of each run's last checkpoint
+    curves = {0: [5, 1, 0.4, 0.3, 0.3, 0.2, 0.3, 0.4],
+              1: [5, 1, 0.4, 0.3, 0.3, 0.45, 0.9, 0.5],
+              2: [5, 1, 0.4, 0.3, 0.3, 0.3, 0.3, 0.51]}
+    for s, rmse in curves.items():
+        robust = {"median_abs": {str(f): 0.1 * (s + 1) for f in LONG},
+                  "within_1": {str(f): 1.0 - 0.01 * s for f in LONG}}
+        _fake_run(tmp_path, "lbaim", s, rmse, 2.0, 6.0, 0.8, 0.6, frames=LONG, **robust)
+    e = stability(load_runs(tmp_path))["head_natural"]["lbaim"]
+    assert (e["target"], e["seeds"], e["final_ok"]) == (0.5, 3, 2)
+    assert e["late_checkpoints"] == [50000, 60000, 70000]
+    assert e["ok_at"] == {50000: 3, 60000: 2, 70000: 2}
+    assert (e["fewest_ok"], e["fewest_ok_at"]) == (2, 60000)  # the earlier of the two
+    assert e["worst_of_last"] == 0.51  # per seed 0.4, 0.9, 0.51 over 30 000..70 000
+    assert e["median_abs_final"] == pytest.approx(0.2)
+    assert e["within_1_final"] == pytest.approx(0.99)
+
+
+def test_the_report_goes_into_a_docs_page_between_its_markers(sweep, capsys):
+    page = sweep / "docs" / "results.md"
+    page.parent.mkdir()
+    page.write_text(f"# Results\n\nintro\n\n{BEGIN}\nold\n{END}\n\n## Later\n\nkept\n")
+    write_report(sweep, docs=page)
+    text = page.read_text()
+    before, rest = text.split(BEGIN)
+    inside, after = rest.split(END)
+    assert before == "# Results\n\nintro\n\n" and after == "\n\n## Later\n\nkept\n"
+    assert "old" not in inside and "### head_natural" in inside and "| lbaim | 6 |" in inside
+    assert "![fig5 head_natural](img/headline/fig5_head_natural.png)" in inside
+    assert (page.parent / "img" / "headline" / "fig5_head_natural.png").stat().st_size > 1000
+    page.write_text(f"{END}\n{BEGIN}\n")
+    with pytest.raises(ValueError, match="once each"):
+        write_report(sweep, docs=page)
+    assert page.read_text() == f"{END}\n{BEGIN}\n"  # nothing written
 
 
 def test_plan_runs_in_process_by_world_and_its_errors():

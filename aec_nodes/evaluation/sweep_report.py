@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import shutil
 import sys
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -31,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from aec_nodes.evaluation.pages import write_block
 from aec_nodes.evaluation.stats import (
     CENSORED,
     CRITERION,
@@ -41,9 +43,17 @@ from aec_nodes.evaluation.stats import (
     run_figures,
 )
 
-__all__ = ["RunRecord", "load_runs", "summarise", "claims", "write_report", "main"]
+__all__ = ["RunRecord", "load_runs", "summarise", "stability", "claims", "report_lines",
+           "write_report", "main"]
 
 POLICY_ORDER = ("random", "aim", "itti", "gbaim", "lbaim")
+# the stable learner's targets: an RMSE at most this, at the end and at every checkpoint from
+# STABLE_FROM frames on (deg on the head; on the pairs the paper's 1 px)
+STABLE_TARGET = {"deg": 0.5, "px": 1.0}
+STABLE_FROM = 50_000
+WORST_OF_LAST = 5  # checkpoints
+BEGIN = "<!-- sweep_report: begin (written by python -m aec_nodes.evaluation.sweep_report --docs; edits are lost) -->"
+END = "<!-- sweep_report: end -->"
 SIGNIFICANCE = 0.05
 FIG12_WINDOW = 3000  # fixations of the running mean (the paper's)
 
@@ -64,6 +74,8 @@ class RunRecord:
     fig12_decrease: float
     fig12_curve: list[float]  # running mean, every 50th fixation from the window's end on
     fig12_window: int
+    median_abs: list[float] | None = None  # median |final error| at each checkpoint
+    within_1: list[float] | None = None  # share of set-ups ending within 1 unit, each checkpoint
 
     @cached_property
     def figures(self) -> RunFigures:
@@ -97,13 +109,16 @@ def load_runs(sweep_dir: Path) -> list[RunRecord]:
         decrease = (fx["e_first"] - fx["e_last"]) / fx["e_first"]
         late = slice(len(decrease) // 2, None)  # the second half: learned bases and policy
         dd = fx.get("disparity_difference")
+        robust = {key: [float(s[key][str(f)]) for f, _ in curve]
+                  if all(str(f) in s.get(key, {}) for f, _ in curve) else None
+                  for key in ("median_abs", "within_1")}
         records.append(RunRecord(
             s["run"], s.get("world") or s["env"], s["saccades"], int(s["seed"]),
             [f for f, _ in curve], [r for _, r in curve], s["rmse_unit"],
             float(np.median(fx["entropy_bits"][late])),
             None if dd is None else float(np.mean(np.abs(dd[late]))),
             float(np.mean(decrease[late])), _running_mean(decrease, FIG12_WINDOW)[::50].tolist(),
-            max(1, min(FIG12_WINDOW, len(decrease))),
+            max(1, min(FIG12_WINDOW, len(decrease))), robust["median_abs"], robust["within_1"],
         ))  # fmt: skip
     return records
 
@@ -168,6 +183,37 @@ def summarise(records: list[RunRecord]) -> dict:
                 w["tests"].append({"metric": name, **asdict(t)})
         result[world] = w
     return result
+
+
+def stability(records: list[RunRecord]) -> dict:
+    """Per world and policy, over seeds: how many runs end at most :data:`STABLE_TARGET`,
+    the fewest that are there at any checkpoint from :data:`STABLE_FROM` frames on, and the
+    robust figures (medians over seeds of the worst of the last :data:`WORST_OF_LAST`
+    checkpoints, the final median |error| and the final share within 1 unit)."""
+    out: dict = {}
+    for world, policies in sorted(_by(records).items()):
+        for policy in [p for p in POLICY_ORDER if p in policies]:
+            runs = list(policies[policy].values())
+            unit = runs[0].unit
+            target = STABLE_TARGET.get(unit, 1.0)
+            late = sorted({f for r in runs for f in r.frames if f >= STABLE_FROM})
+            counts = {f: sum(1 for r in runs if f in r.frames and r.rmse[r.frames.index(f)] <= target)
+                      for f in late}  # fmt: skip
+            fewest = min(counts, key=lambda f: (counts[f], f)) if counts else None
+            robust = [r for r in runs if r.median_abs is not None and r.within_1 is not None]
+            out.setdefault(world, {})[policy] = {
+                "unit": unit, "target": target, "seeds": len(runs),
+                "final_ok": sum(r.rmse[-1] <= target for r in runs),
+                "late_checkpoints": late, "ok_at": counts,
+                "fewest_ok": None if fewest is None else counts[fewest],
+                "fewest_ok_at": fewest,
+                "worst_of_last": float(np.median([max(r.rmse[-WORST_OF_LAST:]) for r in runs])),
+                "median_abs_final": (float(np.median([r.median_abs[-1] for r in robust]))
+                                     if robust else None),
+                "within_1_final": (float(np.median([r.within_1[-1] for r in robust]))
+                                   if robust else None),
+            }
+    return out
 
 
 def _test(world: dict, a: str, b: str, metric: str) -> dict | None:
@@ -284,26 +330,26 @@ def _fmt(e: dict | None, digits: str = ".3g") -> str:
     return f"{e['median']:{digits}} [{e['low']:{digits}}, {e['high']:{digits}}]"
 
 
-def write_report(sweep_dir: Path, *, out=None) -> Path | None:
-    """Write ``sweep_dir/report/`` from the finished in-process runs; None if there are none.
-    The headline numbers go to ``out`` (default: stdout) as ``name: value`` lines."""
-    out = out or sys.stdout
-    records = load_runs(sweep_dir)
-    if not records:
+def _planned(sweep_dir: Path) -> int | None:
+    try:
+        return len(json.loads((sweep_dir / "sweep.json").read_text()))
+    except (OSError, ValueError):
         return None
-    report = sweep_dir / "report"
-    report.mkdir(parents=True, exist_ok=True)
-    summary = summarise(records)
-    table = claims(summary)
-    (report / "report.json").write_text(json.dumps({"worlds": summary, "claims": table},
-                                                   indent=1) + "\n")
-    _plots(records, report)
-    lines = [f"# Sweep report: {len(records)} runs", "",
-             f"Medians over seeds with bootstrap 95 % CIs. Frames to criterion: the checkpoint "
-             f"from which the RMSE stays at most {CRITERION:g}; a run that never settles counts "
-             f"as {CENSORED}. Paired tests: Wilcoxon signed-rank by seed.", ""]
+
+
+def report_lines(sweep_dir: Path, records: list[RunRecord], summary: dict, table: list[dict],
+                 *, level: int = 2, images: str = "") -> list[str]:
+    """The report's Markdown: per world its tables and figures, the stable-learner table and
+    the claim table; headings at ``level``, figures under the prefix ``images``."""
+    h = "#" * level
+    planned = _planned(sweep_dir)
+    of = "" if planned is None else f" of the {planned} planned"
+    lines = [f"{len(records)}{of} runs finished. Medians over seeds with bootstrap 95 % CIs. "
+             f"Frames to criterion: the checkpoint from which the RMSE stays at most "
+             f"{CRITERION:g}; a run that never settles counts as {CENSORED}. Paired tests: "
+             f"Wilcoxon signed-rank by seed (two-sided p).", ""]
     for world, w in summary.items():
-        lines += [f"## {world}", "",
+        lines += [f"{h} {world}", "",
                   "| policy | seeds | final RMSE | area under curve | frames to criterion "
                   "(never) | entropy at fixations (bits) | Fig. 11 ratio | Fig. 12 decrease |",
                   "|---|---|---|---|---|---|---|---|"]
@@ -318,12 +364,58 @@ def write_report(sweep_dir: Path, *, out=None) -> Path | None:
             lines.append(f"| {t['a']} vs {t['b']} | {t['metric']} | {t['n']} | "
                          f"{t['median_difference']:.3g} | {t['wins_a']} / {t['wins_b']} | "
                          f"{t['p_value']:.3g} |")
-        lines += ["", *(f"![{f} {world}]({f}_{world}.png)" for f in
+        lines += ["", *(f"![{f} {world}]({images}{f}_{world}.png)" for f in
                         ("fig5", "fig7", "fig11", "fig12")), ""]
-    lines += ["## The paper's claims", "", "| world | claim | measured here | agrees? |",
+    lines += [f"{h} The stable learner, per run", "",
+              f"Runs whose RMSE is at most the target at the end, and the fewest at any "
+              f"checkpoint from {STABLE_FROM} frames on (at that checkpoint); medians over seeds "
+              f"of the worst of the last {WORST_OF_LAST} checkpoints, the final median |error| "
+              f"and the final share of set-ups within 1 unit.", "",
+              "| world | policy | target | final at most target | fewest from "
+              f"{STABLE_FROM} (at) | worst of last {WORST_OF_LAST} | final median \|error\| | "
+              "final within 1 |", "|---|---|---|---|---|---|---|---|"]
+    for world, policies in stability(records).items():
+        for p, e in policies.items():
+            fewest = ("-" if e["fewest_ok"] is None
+                      else f"{e['fewest_ok']} of {e['seeds']} ({e['fewest_ok_at']})")
+            med = "-" if e["median_abs_final"] is None else f"{e['median_abs_final']:.3g}"
+            within = "-" if e["within_1_final"] is None else f"{100 * e['within_1_final']:.1f} %"
+            lines.append(f"| {world} | {p} | {e['target']:g} {e['unit']} | {e['final_ok']} of "
+                         f"{e['seeds']} | {fewest} | {e['worst_of_last']:.3g} | {med} | "
+                         f"{within} |")
+    lines += ["", f"{h} The paper's claims", "", "| world | claim | measured here | agrees? |",
               "|---|---|---|---|"]
     lines += [f"| {c['world']} | {c['claim']} | {c['measured']} | {c['agrees']} |" for c in table]
-    (report / "report.md").write_text("\n".join(lines) + "\n")
+    return lines
+
+
+def write_report(sweep_dir: Path, *, out=None, docs: Path | None = None) -> Path | None:
+    """Write ``sweep_dir/report/`` from the finished in-process runs; None if there are none.
+    The headline numbers go to ``out`` (default: stdout) as ``name: value`` lines. With
+    ``docs``, the report also goes into that Markdown page between :data:`BEGIN` and
+    :data:`END`, and its figures into ``img/headline/`` beside the page."""
+    out = out or sys.stdout
+    records = load_runs(sweep_dir)
+    if not records:
+        return None
+    report = sweep_dir / "report"
+    report.mkdir(parents=True, exist_ok=True)
+    summary = summarise(records)
+    table = claims(summary)
+    (report / "report.json").write_text(json.dumps(
+        {"worlds": summary, "stability": stability(records), "claims": table}, indent=1) + "\n")
+    _plots(records, report)
+    lines = report_lines(sweep_dir, records, summary, table)
+    (report / "report.md").write_text("\n".join([f"# Sweep report: {len(records)} runs", "",
+                                                 *lines]) + "\n")
+    if docs is not None:
+        images = Path(docs).parent / "img" / "headline"
+        images.mkdir(parents=True, exist_ok=True)
+        for png in report.glob("fig*.png"):
+            shutil.copyfile(png, images / png.name)
+        block = report_lines(sweep_dir, records, summary, table, level=3,
+                             images="img/headline/")
+        write_block(Path(docs), "\n".join(block), BEGIN, END)
     for world, w in summary.items():
         for p, e in w["policies"].items():
             for key in ("final_rmse", "frames_to_criterion", "area"):
@@ -337,11 +429,14 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m aec_nodes.evaluation.sweep_report",
                                 description=__doc__.split("\n\n")[0])
     p.add_argument("sweep", type=Path, help="a sweep folder (python -m aec_nodes.sweep --out)")
+    p.add_argument("--docs", type=Path, metavar="PAGE",
+                   help="also write the report into this Markdown page between its markers "
+                        "(e.g. docs/results.md) and its figures into img/headline/ beside it")
     a = p.parse_args(argv)
     if not (a.sweep / "runs").is_dir():
         p.error(f"expected a sweep folder with runs/, got {a.sweep}")
     try:
-        path = write_report(a.sweep)
+        path = write_report(a.sweep, docs=a.docs)
     except (OSError, ValueError, KeyError) as exc:
         p.error(f"cannot read the runs of {a.sweep}: {exc}")
     if path is None:
