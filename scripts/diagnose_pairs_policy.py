@@ -1,4 +1,4 @@
-"""Where a stereo-pair vergence policy fails: the numbers behind docs/results.md (pairs section).
+"""Where a stereo-pair vergence policy fails: the numbers behind docs/investigations.md (the pairs sections).
 
     .venv/bin/python scripts/diagnose_pairs_policy.py runs/learn100k/agent_pairs_lbaim_zscore_seed0.npz
 
