@@ -70,10 +70,6 @@ def main(argv: list[str] | None = None) -> int:
                    help="NAC actor rate (default: NacConfig's 0.5)")
     p.add_argument("--discount", type=float, default=None,
                    help="NAC discount gamma (default: NacConfig's 0.3)")
-    p.add_argument("--weight-decay", type=float, default=None,
-                   help="NAC actor weight decay (default: NacConfig's 0.01); the policy weights "
-                        "settle near the natural-gradient estimate w / decay, so it sets how "
-                        "sharp the policy gets")
     p.add_argument("--reward", choices=REWARDS, default="error",
                    help="what the policy learns from (AgentConfig.reward; default: the paper's)")
     p.add_argument("--reset-on-scene", action="store_true",

@@ -153,6 +153,7 @@ class InProcessSpec:
     vergence_code: int | None = None  # None: AgentConfig's default (9 tuning curves)
     greedy_average_share: float | None = None  # None: NacConfig's default (0.5)
     eval_conditions: int | None = None  # None: every test condition at every checkpoint
+    weight_decay: float | None = None  # None: NacConfig's default (0.01 of the actor rate)
 
     @property
     def name(self) -> str:
@@ -174,7 +175,8 @@ class InProcessSpec:
             wide["vergence_code"] = self.vergence_code
         wide["vergence_code_range"] = vergence_range(self.env)
         nac = {k: v for k, v in (("greedy_average", self.greedy_average),
-                                 ("greedy_average_share", self.greedy_average_share))
+                                 ("greedy_average_share", self.greedy_average_share),
+                                 ("weight_decay", self.weight_decay))
                if v is not None}
         return AgentConfig.with_policy(NacConfig(**nac),
                                        wide_in_reward=self.wide_in_reward,
@@ -463,7 +465,7 @@ def main(argv: list[str] | None = None) -> int:
                          tuple(a.vergence_start) if a.vergence_start else None,
                          not a.wide_not_in_reward, a.wide_rate_gain,
                          tuple(a.vergence_kick) if a.vergence_kick else None, a.vergence_code,
-                         a.greedy_average_share, a.eval_conditions)
+                         a.greedy_average_share, a.eval_conditions, a.weight_decay)
     if (a.out / "summary.json").exists():
         p.error(f"{a.out} holds a finished run (summary.json); choose another --out")
     try:

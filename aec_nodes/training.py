@@ -393,6 +393,11 @@ def add_option_flags(parser: Any) -> None:
                              "(NacConfig."
                              "greedy_average_share, default 0.5; 0 = the current weights, the "
                              "paper; training is the same either way)")
+    parser.add_argument("--weight-decay", type=float, default=None, metavar="DECAY",
+                        help="NAC actor weight decay, a fraction of the actor rate (NacConfig."
+                             "weight_decay, default 0.01); the policy weights settle near the "
+                             "natural-gradient estimate w / decay, so it sets how sharp the "
+                             "policy gets and how long it remembers")
     parser.add_argument("--wide-rate-gain", type=float, default=None, metavar="GAIN",
                         help="the wide GASSOM's learning rates times GAIN "
                              "(AgentConfig.wide_rate_gain; default: 100/9, the patch-count "
