@@ -217,3 +217,19 @@ def test_the_head_simulator_state_makes_the_same_frames(tmp_path):
     b.set_state(a.get_state())
     assert np.array_equal(a.render()[1], b.render()[1]) and a.scene.label == b.scene.label
     a.close(), b.close()
+
+
+def test_the_weight_decay_is_an_option_of_the_run(tmp_path, capsys):
+    """``--weight-decay`` reaches the NAC, and a snapshot without it is not resumed with it."""
+    assert _synthetic(weight_decay=0.002).agent_config().nac.weight_decay == 0.002
+    assert _synthetic().agent_config().nac.weight_decay == 0.01  # NacConfig's default
+    out = tmp_path / "run"
+    with pytest.raises(_Crash):
+        run(_synthetic(), out, log=_CrashingLog("checkpoint 0:"))
+    argv = ["--env", "synthetic", "--saccades", "lbaim", "--seed", "1", "--frames", "90",
+            "--checkpoints", "3", "--eval-conditions", "5", "--vergence-kick", "0.5", "4",
+            "--out", str(out)]
+    assert main([*argv, "--weight-decay", "0.002"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "weight_decay None" in err[0] and "weight_decay 0.002" in err[0], err
+    assert main(argv) == 0
