@@ -274,13 +274,15 @@ def _driver_state(fixations: list[tuple], e_first: float, e_last: float, start_f
             "resumed_at": np.asarray(resumed_at, np.int64)}
 
 
-def run(spec: InProcessSpec, out: Path, *, log=sys.stderr) -> dict:
-    """Train ``spec`` into the run folder ``out``; returns the summary.
+def run(spec: InProcessSpec, out: Path, *, log=None) -> dict:
+    """Train ``spec`` into the run folder ``out``, its progress to ``log`` (default: the
+    standard error of the moment); returns the summary.
 
     A folder holding a resume snapshot (:data:`SNAPSHOT`) and no ``summary.json`` is resumed
     from it; a snapshot of other options raises :class:`ResumeError`, a finished run
     FileExistsError.
     """
+    log = sys.stderr if log is None else log
     from aec_nodes.agent import AecAgent
     from aec_nodes.learning_curves import run_summary
     from aec_nodes.rigs import make_rig

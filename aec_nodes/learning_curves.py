@@ -17,7 +17,8 @@ import numpy as np
 
 __all__ = [
     "CRITERION", "ROBUST_COLUMNS", "WORST_LAST", "compare", "first_below_1", "frames_or_none",
-    "group_by_seed", "plot_curves", "read_curve", "read_curve_robust", "summarize",
+    "group_by_seed", "plot_curves", "read_curve", "read_curve_robust", "stays_at_most",
+    "summarize",
 ]
 
 SEED_SUFFIX = re.compile(r"_seed(\d+)$")  # how a run's name ends: its seed
@@ -107,6 +108,12 @@ def frames_or_none(frames: float) -> str:
     return f"{frames:.0f}" if math.isfinite(frames) else "none"
 
 
+def stays_at_most(frames: list[int], rmse: list[float], criterion: float) -> bool:
+    """Whether every checkpoint of a learning curve from half the run on (frame >= half the
+    last) has an RMSE at most ``criterion``: a run that stays learned."""
+    return all(x <= criterion for f, x in zip(frames, rmse, strict=True) if 2 * f >= frames[-1])
+
+
 def summarize(curves: dict[str, tuple[list[int], list[float]]],
               robust: dict[str, dict[str, list[float]]] | None = None,
               criterion: float = CRITERION) -> dict[str, str]:
@@ -135,8 +142,7 @@ def summarize(curves: dict[str, tuple[list[int], list[float]]],
         out[f"{group}_rmse_mean_median"] = f"{np.median(trained):.4f}"
         out[f"{group}_frames_to_rmse_below_1_median"] = frames_or_none(below)
         final_ok = sum(r[-1] <= criterion for _, r in runs)
-        late_ok = sum(all(x <= criterion for f, x in zip(fr, r) if 2 * f >= fr[-1])
-                      for fr, r in runs)
+        late_ok = sum(stays_at_most(fr, r, criterion) for fr, r in runs)
         out[f"{group}_seeds_final_at_most_{criterion:g}"] = f"{final_ok}/{len(runs)}"
         out[f"{group}_seeds_second_half_at_most_{criterion:g}"] = f"{late_ok}/{len(runs)}"
         for name in ROBUST_COLUMNS:

@@ -13,16 +13,24 @@ export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 PY=.venv/bin/python
 S="$PY -m aec_nodes.sweep --runner in-process --workers 2 --out $OUT"
 stage() { echo "[headline] $(date -Is) $1"; }
+# a sweep exits 1 when some of its runs failed (kept in OUT/failed): go on to the next;
+# any other error (2: bad options or a folder planned otherwise) stops here
+sweep() {
+  local rc=0
+  $S "$@" || rc=$?
+  if [ "$rc" -eq 1 ]; then stage "some runs failed (see above and $OUT/failed); going on";
+  elif [ "$rc" -ne 0 ]; then exit "$rc"; fi
+}
 stage "control world, seeds 0-3 (the negative control)"
-$S --worlds head_control --policies lbaim random --seeds 0 1 2 3 --frames 100000 -- --checkpoints 10
+sweep --worlds head_control --policies lbaim random --seeds 0 1 2 3 --frames 100000 -- --checkpoints 10
 stage "natural head world"
-$S --worlds head_natural --policies random itti aim gbaim lbaim --seeds 0 1 2 3 4 5 6 7 \
+sweep --worlds head_natural --policies random itti aim gbaim lbaim --seeds 0 1 2 3 4 5 6 7 \
    --frames 60000 -- --checkpoints 6 --eval-conditions 420
 stage "natural pairs world"
-$S --worlds pairs_natural --policies random itti aim gbaim lbaim --seeds 0 1 2 3 4 5 6 7 \
+sweep --worlds pairs_natural --policies random itti aim gbaim lbaim --seeds 0 1 2 3 4 5 6 7 \
    --frames 60000 -- --checkpoints 6 --eval-conditions 420
 stage "control world, seeds 0-9 (the stable learner's ten-seed check)"
-$S --worlds head_control --policies lbaim random --seeds 0 1 2 3 4 5 6 7 8 9 --frames 100000 \
+sweep --worlds head_control --policies lbaim random --seeds 0 1 2 3 4 5 6 7 8 9 --frames 100000 \
    -- --checkpoints 10
 stage "report"
 $PY -m aec_nodes.evaluation.sweep_report "$OUT" --docs docs/results.md

@@ -220,12 +220,18 @@ def test_the_head_simulator_state_makes_the_same_frames(tmp_path):
 
 
 def test_the_weight_decay_is_an_option_of_the_run(tmp_path, capsys):
-    """``--weight-decay`` reaches the NAC, and a snapshot without it is not resumed with it."""
+    """``--weight-decay`` reaches the NAC; a snapshot without it is not resumed with it, and a
+    snapshot that predates the option (no such key) resumes without it."""
     assert _synthetic(weight_decay=0.002).agent_config().nac.weight_decay == 0.002
     assert _synthetic().agent_config().nac.weight_decay == 0.01  # NacConfig's default
     out = tmp_path / "run"
     with pytest.raises(_Crash):
         run(_synthetic(), out, log=_CrashingLog("checkpoint 0:"))
+    state = load_state(out / SNAPSHOT)
+    spec = json.loads(str(state["meta"]["spec"]))
+    del spec["weight_decay"]  # as written before the option existed
+    state["meta"]["spec"] = np.array(json.dumps(spec))
+    save_state(out / SNAPSHOT, state)
     argv = ["--env", "synthetic", "--saccades", "lbaim", "--seed", "1", "--frames", "90",
             "--checkpoints", "3", "--eval-conditions", "5", "--vergence-kick", "0.5", "4",
             "--out", str(out)]
@@ -233,3 +239,5 @@ def test_the_weight_decay_is_an_option_of_the_run(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "weight_decay None" in err[0] and "weight_decay 0.002" in err[0], err
     assert main(argv) == 0
+    assert "resuming at frame 0" in capsys.readouterr().err
+    assert (out / "summary.json").exists()

@@ -114,8 +114,9 @@ LONG = [0, 10000, 20000, 30000, 40000, 50000, 60000, 70000]
 
 
 def test_the_stable_learner_table_counts_runs_at_the_target(tmp_path):
-    # three LBAIM seeds: one always at most 0.5 from 50 000 on, one over at 60 000 only, one
-    # over at the end only; the robust figures of each run's last checkpoint
+    # three LBAIM seeds, 0-70 000 frames (half the run: from 40 000 on): one always at most 0.5
+    # there, one over at 60 000 only, one over at the end only; so at every checkpoint 2 of 3
+    # are at the target, but only 1 run stays there throughout
     curves = {0: [5, 1, 0.4, 0.3, 0.3, 0.2, 0.3, 0.4],
               1: [5, 1, 0.4, 0.3, 0.3, 0.45, 0.9, 0.5],
               2: [5, 1, 0.4, 0.3, 0.3, 0.3, 0.3, 0.51]}
@@ -124,12 +125,12 @@ def test_the_stable_learner_table_counts_runs_at_the_target(tmp_path):
                   "within_1": {str(f): 1.0 - 0.01 * s for f in LONG}}
         _fake_run(tmp_path, "lbaim", s, rmse, 2.0, 6.0, 0.8, 0.6, frames=LONG, **robust)
     e = stability(load_runs(tmp_path))["head_natural"]["lbaim"]
-    assert (e["target"], e["seeds"], e["final_ok"]) == (0.5, 3, 2)
-    assert e["late_checkpoints"] == [50000, 60000, 70000]
-    assert e["ok_at"] == {50000: 3, 60000: 2, 70000: 2}
+    assert (e["target"], e["seeds"], e["final_ok"], e["stay_ok"]) == (0.5, 3, 2, 1)
+    assert e["late_checkpoints"] == [40000, 50000, 60000, 70000]
+    assert e["ok_at"] == {40000: 3, 50000: 3, 60000: 2, 70000: 2}
     assert (e["fewest_ok"], e["fewest_ok_at"]) == (2, 60000)  # the earlier of the two
     assert e["worst_of_last"] == 0.51  # per seed 0.4, 0.9, 0.51 over 30 000..70 000
-    assert e["median_abs_final"] == pytest.approx(0.2)
+    assert e["median_abs_final"] == pytest.approx(0.2) and e["robust_seeds"] == 3
     assert e["within_1_final"] == pytest.approx(0.99)
 
 

@@ -33,6 +33,8 @@ from pathlib import Path
 import numpy as np
 
 from aec_nodes.evaluation.pages import write_block
+from aec_nodes.learning_curves import CRITERION as STABLE_RMSE
+from aec_nodes.learning_curves import WORST_LAST, stays_at_most
 from aec_nodes.evaluation.stats import (
     CENSORED,
     CRITERION,
@@ -47,11 +49,9 @@ __all__ = ["RunRecord", "load_runs", "summarise", "stability", "claims", "report
            "write_report", "main"]
 
 POLICY_ORDER = ("random", "aim", "itti", "gbaim", "lbaim")
-# the stable learner's targets: an RMSE at most this, at the end and at every checkpoint from
-# STABLE_FROM frames on (deg on the head; on the pairs the paper's 1 px)
-STABLE_TARGET = {"deg": 0.5, "px": 1.0}
-STABLE_FROM = 50_000
-WORST_OF_LAST = 5  # checkpoints
+# the stable learner's targets: an RMSE at most this at the end and at every checkpoint from
+# half the run on (deg: the head's; px: the paper's 1 px)
+STABLE_TARGET = {"deg": STABLE_RMSE, "px": 1.0}
 BEGIN = "<!-- sweep_report: begin (written by python -m aec_nodes.evaluation.sweep_report --docs; edits are lost) -->"
 END = "<!-- sweep_report: end -->"
 SIGNIFICANCE = 0.05
@@ -186,17 +186,19 @@ def summarise(records: list[RunRecord]) -> dict:
 
 
 def stability(records: list[RunRecord]) -> dict:
-    """Per world and policy, over seeds: how many runs end at most :data:`STABLE_TARGET`,
-    the fewest that are there at any checkpoint from :data:`STABLE_FROM` frames on, and the
-    robust figures (medians over seeds of the worst of the last :data:`WORST_OF_LAST`
-    checkpoints, the final median |error| and the final share within 1 unit)."""
+    """Per world and policy, over seeds: how many runs end at most :data:`STABLE_TARGET`, how
+    many stay there at every checkpoint from half the run on
+    (:func:`aec_nodes.learning_curves.stays_at_most`), the fewest runs there at any one of those
+    checkpoints, and the robust figures: medians over seeds of the worst of the last
+    :data:`~aec_nodes.learning_curves.WORST_LAST` checkpoints, of the final median |error| and
+    of the final share within 1 unit (over the runs that recorded them)."""
     out: dict = {}
     for world, policies in sorted(_by(records).items()):
         for policy in [p for p in POLICY_ORDER if p in policies]:
             runs = list(policies[policy].values())
             unit = runs[0].unit
             target = STABLE_TARGET.get(unit, 1.0)
-            late = sorted({f for r in runs for f in r.frames if f >= STABLE_FROM})
+            late = sorted({f for r in runs for f in r.frames if 2 * f >= r.frames[-1]})
             counts = {f: sum(1 for r in runs if f in r.frames and r.rmse[r.frames.index(f)] <= target)
                       for f in late}  # fmt: skip
             fewest = min(counts, key=lambda f: (counts[f], f)) if counts else None
@@ -204,10 +206,12 @@ def stability(records: list[RunRecord]) -> dict:
             out.setdefault(world, {})[policy] = {
                 "unit": unit, "target": target, "seeds": len(runs),
                 "final_ok": sum(r.rmse[-1] <= target for r in runs),
+                "stay_ok": sum(stays_at_most(r.frames, r.rmse, target) for r in runs),
                 "late_checkpoints": late, "ok_at": counts,
                 "fewest_ok": None if fewest is None else counts[fewest],
                 "fewest_ok_at": fewest,
-                "worst_of_last": float(np.median([max(r.rmse[-WORST_OF_LAST:]) for r in runs])),
+                "worst_of_last": float(np.median([max(r.rmse[-WORST_LAST:]) for r in runs])),
+                "robust_seeds": len(robust),
                 "median_abs_final": (float(np.median([r.median_abs[-1] for r in robust]))
                                      if robust else None),
                 "within_1_final": (float(np.median([r.within_1[-1] for r in robust]))
@@ -367,22 +371,24 @@ def report_lines(sweep_dir: Path, records: list[RunRecord], summary: dict, table
         lines += ["", *(f"![{f} {world}]({images}{f}_{world}.png)" for f in
                         ("fig5", "fig7", "fig11", "fig12")), ""]
     lines += [f"{h} The stable learner, per run", "",
-              f"Runs whose RMSE is at most the target at the end, and the fewest at any "
-              f"checkpoint from {STABLE_FROM} frames on (at that checkpoint); medians over seeds "
-              f"of the worst of the last {WORST_OF_LAST} checkpoints, the final median |error| "
-              f"and the final share of set-ups within 1 unit.", "",
-              "| world | policy | target | final at most target | fewest from "
-              f"{STABLE_FROM} (at) | worst of last {WORST_OF_LAST} | final median \|error\| | "
-              "final within 1 |", "|---|---|---|---|---|---|---|---|"]
+              "Runs whose RMSE is at most the target at the end, and at every checkpoint from "
+              "half the run on; the fewest runs at the target at any one of those checkpoints "
+              f"(and which); medians over seeds of the worst of the last {WORST_LAST} "
+              "checkpoints, of the final median |error| and of the final share of set-ups "
+              "within 1 unit.", "",
+              "| world | policy | target | final at most target | every checkpoint from half "
+              f"the run | fewest at one checkpoint (at) | worst of last {WORST_LAST} | final "
+              "median \\|error\\| | final within 1 |", "|---|---|---|---|---|---|---|---|---|"]
     for world, policies in stability(records).items():
         for p, e in policies.items():
+            n = e["seeds"]
             fewest = ("-" if e["fewest_ok"] is None
-                      else f"{e['fewest_ok']} of {e['seeds']} ({e['fewest_ok_at']})")
+                      else f"{e['fewest_ok']} of {n} ({e['fewest_ok_at']})")
             med = "-" if e["median_abs_final"] is None else f"{e['median_abs_final']:.3g}"
             within = "-" if e["within_1_final"] is None else f"{100 * e['within_1_final']:.1f} %"
             lines.append(f"| {world} | {p} | {e['target']:g} {e['unit']} | {e['final_ok']} of "
-                         f"{e['seeds']} | {fewest} | {e['worst_of_last']:.3g} | {med} | "
-                         f"{within} |")
+                         f"{n} | {e['stay_ok']} of {n} | {fewest} | {e['worst_of_last']:.3g} | "
+                         f"{med} | {within} |")
     lines += ["", f"{h} The paper's claims", "", "| world | claim | measured here | agrees? |",
               "|---|---|---|---|"]
     lines += [f"| {c['world']} | {c['claim']} | {c['measured']} | {c['agrees']} |" for c in table]
@@ -409,13 +415,13 @@ def write_report(sweep_dir: Path, *, out=None, docs: Path | None = None) -> Path
     (report / "report.md").write_text("\n".join([f"# Sweep report: {len(records)} runs", "",
                                                  *lines]) + "\n")
     if docs is not None:
+        block = report_lines(sweep_dir, records, summary, table, level=3,
+                             images="img/headline/")
+        write_block(Path(docs), "\n".join(block), BEGIN, END)  # ValueError: the page is kept
         images = Path(docs).parent / "img" / "headline"
         images.mkdir(parents=True, exist_ok=True)
         for png in report.glob("fig*.png"):
             shutil.copyfile(png, images / png.name)
-        block = report_lines(sweep_dir, records, summary, table, level=3,
-                             images="img/headline/")
-        write_block(Path(docs), "\n".join(block), BEGIN, END)
     for world, w in summary.items():
         for p, e in w["policies"].items():
             for key in ("final_rmse", "frames_to_criterion", "area"):
@@ -435,10 +441,13 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     if not (a.sweep / "runs").is_dir():
         p.error(f"expected a sweep folder with runs/, got {a.sweep}")
+    if a.docs is not None and not a.docs.is_file():
+        p.error(f"--docs {a.docs} is not a page")
     try:
         path = write_report(a.sweep, docs=a.docs)
     except (OSError, ValueError, KeyError) as exc:
-        p.error(f"cannot read the runs of {a.sweep}: {exc}")
+        where = f"the runs of {a.sweep}" if a.docs is None else f"{a.sweep} into {a.docs}"
+        p.error(f"cannot report {where}: {exc}")
     if path is None:
         p.error(f"no finished in-process runs in {a.sweep / 'runs'}")
     print(f"report: {path}")
