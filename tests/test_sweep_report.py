@@ -182,7 +182,7 @@ def test_in_process_sweep_runs_resumes_and_reports(tmp_path):
     out = tmp_path / "sweep"
     cmd = [sys.executable, "-m", "aec_nodes.sweep", "--runner", "in-process", "--env", "head",
            "--policies", "random", "lbaim", "--seeds", "0", "1", "--frames", "40", "--out",
-           str(out), "--", "--checkpoints", "1"]
+           str(out), "--", "--checkpoints", "1", "--eval-conditions", "21"]  # a quick test
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stdout + r.stderr
     runs = sorted(p.name for p in (out / "runs").iterdir())
