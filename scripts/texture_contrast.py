@@ -4,8 +4,12 @@
 the Fig. 5 test's frontoparallel plane at ``--depth`` (default 1.75 m), renders the left eye,
 and prints per texture the median standard deviation (grey levels) of the 10x10 patches, at
 stride 5, of the centred window of each scale after block-averaging by its factor (fine 55 px
-x1, medium 110 px x2, coarse 220 px x4, wide 240 px x12), sorted by the wide scale's. A
-texture whose patches keep little contrast at a scale gives that scale little to match.
+x1, medium 110 px x2, coarse 220 px x4, wide 240 px x12), sorted by the wide scale's, and the
+correlation of the image's centre with itself shifted 10 and 20 px sideways (``corr10``,
+``corr20``; about 4.5 px per degree of vergence error). A texture whose patches keep little
+contrast at a scale gives that scale little to match; one that decorrelates within a few
+pixels gives no binocular signal at large vergence errors except where it keeps coarse
+structure.
 """
 
 import argparse
@@ -32,6 +36,15 @@ def patch_contrast(image: np.ndarray, factor: int, window: int) -> float:
     return float(np.median(stds))
 
 
+def shifted_correlation(image: np.ndarray, shift: int) -> float:
+    """Correlation of the image's centre (120 x 200 px) with itself ``shift`` px to the side."""
+    h, w = image.shape
+    g = image[h // 2 - 60:h // 2 + 60, w // 2 - 100:w // 2 + 100]
+    g = g - g.mean()
+    a, b = g[:, :-shift], g[:, shift:]
+    return float(np.sum(a * b) / np.sqrt(np.sum(a * a) * np.sum(b * b)))
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--depth", type=float, default=1.75, help="plane depth (m)")
@@ -46,9 +59,12 @@ def main(argv=None) -> int:
         rig.set_frontoparallel_scene(a.depth, tex, split="test")
         rig.set_pose(HeadPose(0.0, 0.0, math.radians(a.vergence)))
         left, _ = rig.render()
-        rows.append((name, [patch_contrast(left.astype(np.float64), f, w) for _, f, w in SCALES]))
-    print(f"{'texture':28s} " + " ".join(f"{s:>7s}" for s, _, _ in SCALES))
-    for name, values in sorted(rows, key=lambda r: r[1][-1]):
+        image = left.astype(np.float64)
+        rows.append((name, [*(patch_contrast(image, f, w) for _, f, w in SCALES),
+                            shifted_correlation(image, 10), shifted_correlation(image, 20)]))
+    columns = [s for s, _, _ in SCALES] + ["corr10", "corr20"]
+    print(f"{'texture':28s} " + " ".join(f"{c:>7s}" for c in columns))
+    for name, values in sorted(rows, key=lambda r: r[1][len(SCALES) - 1]):
         print(f"{name:28s} " + " ".join(f"{v:7.2f}" for v in values))
     return 0
 
