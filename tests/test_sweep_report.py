@@ -2,6 +2,7 @@
 in-process runner end to end: run folders, resume, and the report."""
 
 import csv
+import math
 import json
 import subprocess
 import sys
@@ -11,6 +12,7 @@ import pytest
 from aec_nodes.evaluation.sweep_report import (
     BEGIN,
     END,
+    against,
     claims,
     load_runs,
     stability,
@@ -150,6 +152,41 @@ def test_the_report_goes_into_a_docs_page_between_its_markers(sweep, capsys):
     with pytest.raises(ValueError, match="once each"):
         write_report(sweep, docs=page)
     assert page.read_text() == f"{END}\n{BEGIN}\n"  # nothing written
+
+
+def test_two_sweeps_of_other_options_are_compared_run_by_run(tmp_path, capsys):
+    """Sweep a (say, with an option) against sweep b (without): the same worlds, policies and
+    seeds, paired run by run; a is lower on every LBAIM seed and equal on every random seed."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    for s in range(6):
+        for root, final in ((a, 0.2), (b, 0.9 + 0.1 * s)):
+            _fake_run(root, "lbaim", s, [4.0, 1.0, 0.4, final], 2.0, 6.0, 0.8, 0.6)
+        for root in (a, b):
+            _fake_run(root, "random", s, [4.0, 1.0, 0.6, 0.3], 2.0, 6.0, 0.8, 0.6)
+    _fake_run(a, "lbaim", 9, [4.0, 1.0, 0.4, 0.2], 2.0, 6.0, 0.8, 0.6)  # no partner: left out
+    rows = {r["policy"]: r for r in against(load_runs(a), load_runs(b))}
+    lb = rows["lbaim"]
+    assert (lb["n"], lb["stay_a"], lb["stay_b"]) == (6, 6, 0)  # half the run: 20 000 and 30 000
+    final = lb["tests"]["final_rmse"]
+    assert (final["wins_a"], final["wins_b"]) == (6, 0)
+    assert final["median_a"] == 0.2 and final["median_b"] == pytest.approx(1.15)
+    assert final["p_a_lower"] == pytest.approx(1 / 64)  # exact: all 6 differences negative
+    assert rows["random"]["tests"]["final_rmse"]["wins_a"] == 0  # all equal: no test
+    assert math.isnan(rows["random"]["tests"]["final_rmse"]["p_value"])
+    pooled = rows["all"]
+    assert pooled["n"] == 12 and pooled["tests"]["final_rmse"]["wins_a"] == 6
+    # 4 checkpoints: the last 5 hold the untrained 4.0 in every run, a tie on every pair
+    worst = pooled["tests"]["worst_of_last_5"]
+    assert (worst["median_a"], worst["wins_a"], worst["wins_b"]) == (4.0, 0, 0)
+    from aec_nodes.evaluation.sweep_report import main
+
+    assert main([str(a), "--against", str(b)]) == 0
+    out = capsys.readouterr().out
+    assert "against_head_natural_lbaim_stay: 6/0 of 6" in out
+    assert (a / "report" / "against_b.md").read_text().count("| head_natural |") == 9
+    with pytest.raises(SystemExit) as err:
+        main([str(a), "--against", str(tmp_path / "none")])
+    assert err.value.code == 2
 
 
 def test_plan_runs_in_process_by_world_and_its_errors():

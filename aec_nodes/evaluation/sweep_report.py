@@ -46,7 +46,7 @@ from aec_nodes.evaluation.stats import (
 )
 
 __all__ = ["RunRecord", "load_runs", "summarise", "stability", "claims", "report_lines",
-           "write_report", "main"]
+           "write_report", "against", "write_against", "main"]
 
 POLICY_ORDER = ("random", "aim", "itti", "gbaim", "lbaim")
 # the stable learner's targets: an RMSE at most this at the end and at every checkpoint from
@@ -431,6 +431,76 @@ def write_report(sweep_dir: Path, *, out=None, docs: Path | None = None) -> Path
     return report / "report.md"
 
 
+# what two sweeps of one set-up but different options are compared on, run by run (lower is
+# better for each)
+AGAINST_METRICS: dict[str, Callable[[RunRecord], float]] = {
+    "final_rmse": lambda r: r.rmse[-1],
+    f"worst_of_last_{WORST_LAST}": lambda r: max(r.rmse[-WORST_LAST:]),
+    "area": lambda r: r.figures.area,
+}
+
+
+def against(records_a: list[RunRecord], records_b: list[RunRecord]) -> list[dict]:
+    """Two sweeps of the same worlds, policies and seeds under different options, paired run by
+    run (same world, policy and seed): per world and policy, and per world over all its
+    policies' runs, the Wilcoxon signed-rank test of each of :data:`AGAINST_METRICS` (a minus
+    b) and how many runs of each stay at the stable target from half the run on."""
+    by_a, by_b = _by(records_a), _by(records_b)
+    rows = []
+    for world in sorted(by_a.keys() & by_b.keys()):
+        policies = [p for p in POLICY_ORDER if p in by_a[world] and p in by_b[world]]
+        groups = [(p, [p]) for p in policies] + ([("all", policies)] if len(policies) > 1 else [])
+        for label, members in groups:
+            pairs = [(by_a[world][p][s], by_b[world][p][s]) for p in members
+                     for s in sorted(by_a[world][p].keys() & by_b[world][p].keys())]
+            if len(pairs) < 2:
+                continue
+            target = STABLE_TARGET.get(pairs[0][0].unit, 1.0)
+            row = {"world": world, "policy": label, "n": len(pairs),
+                   "stay_a": sum(stays_at_most(a.frames, a.rmse, target) for a, _ in pairs),
+                   "stay_b": sum(stays_at_most(b.frames, b.rmse, target) for _, b in pairs),
+                   "target": target, "unit": pairs[0][0].unit, "tests": {}}
+            for name, fn in AGAINST_METRICS.items():
+                t = paired_test("a", "b", {i: fn(a) for i, (a, _) in enumerate(pairs)},
+                                {i: fn(b) for i, (_, b) in enumerate(pairs)})
+                row["tests"][name] = {"median_a": float(np.median([fn(a) for a, _ in pairs])),
+                                      "median_b": float(np.median([fn(b) for _, b in pairs])),
+                                      **asdict(t)}
+            rows.append(row)
+    return rows
+
+
+def write_against(sweep_a: Path, sweep_b: Path, *, out=None) -> Path | None:
+    """Compare the finished runs of ``sweep_a`` with those of ``sweep_b`` (:func:`against`);
+    writes ``sweep_a/report/against_<b's folder name>.md`` and prints ``name: value`` lines.
+    None if the two share no pair of runs."""
+    out = out or sys.stdout
+    rows = against(load_runs(sweep_a), load_runs(sweep_b))
+    if not rows:
+        return None
+    lines = [f"# {sweep_a.name} against {sweep_b.name}, run by run", "",
+             "Runs paired by world, policy and seed; a minus b; Wilcoxon signed-rank tests "
+             "(two-sided p, and one-sided p that a is lower).", "",
+             "| world | policies | pairs | stay at target a / b | metric | median a | median b "
+             "| wins a / b | p | p (a lower) |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        for name, t in r["tests"].items():
+            lines.append(f"| {r['world']} | {r['policy']} | {r['n']} | {r['stay_a']} / "
+                         f"{r['stay_b']} (at most {r['target']:g} {r['unit']}) | {name} | "
+                         f"{t['median_a']:.3g} | {t['median_b']:.3g} | {t['wins_a']} / "
+                         f"{t['wins_b']} | {t['p_value']:.3g} | {t['p_a_lower']:.3g} |")
+            key = f"against_{r['world']}_{r['policy']}_{name}"
+            print(f"{key}_median_difference: {t['median_difference']:.6g}", file=out)
+            print(f"{key}_p_a_lower: {t['p_a_lower']:.4g}", file=out)
+        print(f"against_{r['world']}_{r['policy']}_stay: {r['stay_a']}/{r['stay_b']} of "
+              f"{r['n']}", file=out)
+    report = sweep_a / "report"
+    report.mkdir(parents=True, exist_ok=True)
+    path = report / f"against_{sweep_b.resolve().name}.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m aec_nodes.evaluation.sweep_report",
                                 description=__doc__.split("\n\n")[0])
@@ -438,9 +508,24 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--docs", type=Path, metavar="PAGE",
                    help="also write the report into this Markdown page between its markers "
                         "(e.g. docs/results.md) and its figures into img/headline/ beside it")
+    p.add_argument("--against", type=Path, metavar="SWEEP_B",
+                   help="instead: compare this sweep's runs with those of SWEEP_B (the same "
+                        "worlds, policies and seeds under other options), paired run by run")
     a = p.parse_args(argv)
-    if not (a.sweep / "runs").is_dir():
-        p.error(f"expected a sweep folder with runs/, got {a.sweep}")
+    for folder in (a.sweep, *([a.against] if a.against else [])):
+        if not (folder / "runs").is_dir():
+            p.error(f"expected a sweep folder with runs/, got {folder}")
+    if a.against is not None:
+        if a.docs is not None:
+            p.error("expected --docs or --against, not both")
+        try:
+            path = write_against(a.sweep, a.against)
+        except (OSError, ValueError, KeyError) as exc:
+            p.error(f"cannot compare {a.sweep} with {a.against}: {exc}")
+        if path is None:
+            p.error(f"{a.sweep} and {a.against} share no pair of finished runs")
+        print(f"report: {path}")
+        return 0
     if a.docs is not None and not a.docs.is_file():
         p.error(f"--docs {a.docs} is not a page")
     try:
