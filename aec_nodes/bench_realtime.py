@@ -35,7 +35,6 @@ is stopped, exit status 130.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import signal
@@ -46,11 +45,12 @@ import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 import numpy as np
 import yaml
 
+from aec_nodes.evaluation.cli import OneLineParser
 from aec_nodes.experiment import GRAPH, ROOT, default_ros_env, evaluate_checkpoint
 from aec_nodes.graph_spec import GraphSpec, apply_overrides, graph_document, load_graph
 from aec_nodes.nodes.encoder_node import PAIR_COUNTS_SERVICE
@@ -259,11 +259,6 @@ def run_benchmark(seconds: float, *, hogs: int, conditions: int, seed: int) -> d
             "rmse_after": rmse, "rmse_unit": unit, "eval_conditions": conditions}  # fmt: skip
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {message}\n")  # one line, no usage block
-
-
 _STOP = threading.Event()  # set by Ctrl-C / SIGTERM; checked by every wait loop
 
 
@@ -280,7 +275,7 @@ def _check_stop() -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = _Parser(
+    parser = OneLineParser(
         prog="python -m aec_nodes.bench_realtime", description=__doc__.split("\n\n")[0]
     )
     parser.add_argument("--seconds", type=float, default=120.0, help="timed window (> 0)")

@@ -13,8 +13,8 @@ export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 PY=.venv/bin/python
 S="$PY -m aec_nodes.sweep --runner in-process --workers 2 --out $OUT"
 stage() { echo "[headline] $(date -Is) $1"; }
-# a sweep exits 1 when some of its runs failed (kept in OUT/failed): go on to the next;
-# any other error (2: bad options or a folder planned otherwise) stops here
+# a sweep exits 1 when some of its runs failed (kept in OUT/failed; a crash of the sweep
+# itself exits 1 too): go on to the next; 2 (bad options, a folder planned otherwise) stops
 sweep() {
   local rc=0
   $S "$@" || rc=$?

@@ -117,8 +117,8 @@ LONG = [0, 10000, 20000, 30000, 40000, 50000, 60000, 70000]
 
 def test_the_stable_learner_table_counts_runs_at_the_target(tmp_path):
     # three LBAIM seeds, 0-70 000 frames (half the run: from 40 000 on): one always at most 0.5
-    # there, one over at 60 000 only, one over at the end only; so at every checkpoint 2 of 3
-    # are at the target, but only 1 run stays there throughout
+    # there, one over at 60 000 only, one over at the end only; so at every checkpoint at
+    # least 2 of 3 are at the target, but only 1 run stays there throughout
     curves = {0: [5, 1, 0.4, 0.3, 0.3, 0.2, 0.3, 0.4],
               1: [5, 1, 0.4, 0.3, 0.3, 0.45, 0.9, 0.5],
               2: [5, 1, 0.4, 0.3, 0.3, 0.3, 0.3, 0.51]}
@@ -182,11 +182,23 @@ def test_two_sweeps_of_other_options_are_compared_run_by_run(tmp_path, capsys):
 
     assert main([str(a), "--against", str(b)]) == 0
     out = capsys.readouterr().out
-    assert "against_head_natural_lbaim_stay: 6/0 of 6" in out
+    assert "against_head_natural_lbaim_stay_a: 6\n" in out
+    assert "against_head_natural_lbaim_stay_b: 0\n" in out
     assert (a / "report" / "against_b.md").read_text().count("| head_natural |") == 9
-    with pytest.raises(SystemExit) as err:
-        main([str(a), "--against", str(tmp_path / "none")])
-    assert err.value.code == 2
+    for bad in ([str(a), "--against", str(tmp_path / "none")],  # not a sweep folder
+                [str(a), "--against", str(b), "--docs", str(tmp_path / "x.md")]):  # not both
+        with pytest.raises(SystemExit) as err:
+            main(bad)
+        assert err.value.code == 2
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert len(lines) == 1 and ": error: " in lines[0], lines
+    # checkpoints that differ between the paired runs are refused, not compared
+    _fake_run(tmp_path / "c", "lbaim", 0, [4.0, 1.0, 0.4, 0.2], 2.0, 6.0, 0.8, 0.6,
+              frames=[0, 5000, 10000, 15000])
+    _fake_run(tmp_path / "c", "lbaim", 1, [4.0, 1.0, 0.4, 0.2], 2.0, 6.0, 0.8, 0.6,
+              frames=[0, 5000, 10000, 15000])
+    with pytest.raises(ValueError, match="other checkpoints"):
+        against(load_runs(tmp_path / "c"), load_runs(b))
 
 
 def test_plan_runs_in_process_by_world_and_its_errors():

@@ -20,7 +20,6 @@ one-sided test in its direction gives p < 0.05.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import shutil
@@ -32,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from aec_nodes.evaluation.cli import OneLineParser
 from aec_nodes.evaluation.pages import write_block
 from aec_nodes.learning_curves import CRITERION as STABLE_RMSE
 from aec_nodes.learning_curves import WORST_LAST, stays_at_most
@@ -455,6 +455,10 @@ def against(records_a: list[RunRecord], records_b: list[RunRecord]) -> list[dict
                      for s in sorted(by_a[world][p].keys() & by_b[world][p].keys())]
             if len(pairs) < 2:
                 continue
+            for x, y in pairs:
+                if x.frames != y.frames or x.unit != y.unit:
+                    raise ValueError(f"runs {x.name} of the two sweeps have other checkpoints "
+                                     f"({x.frames} {x.unit} against {y.frames} {y.unit})")
             target = STABLE_TARGET.get(pairs[0][0].unit, 1.0)
             row = {"world": world, "policy": label, "n": len(pairs),
                    "stay_a": sum(stays_at_most(a.frames, a.rmse, target) for a, _ in pairs),
@@ -478,7 +482,8 @@ def write_against(sweep_a: Path, sweep_b: Path, *, out=None) -> Path | None:
     rows = against(load_runs(sweep_a), load_runs(sweep_b))
     if not rows:
         return None
-    lines = [f"# {sweep_a.name} against {sweep_b.name}, run by run", "",
+    name_a, name_b = sweep_a.resolve().name, sweep_b.resolve().name
+    lines = [f"# {name_a} against {name_b}, run by run", "",
              "Runs paired by world, policy and seed; a minus b; Wilcoxon signed-rank tests "
              "(two-sided p, and one-sided p that a is lower).", "",
              "| world | policies | pairs | stay at target a / b | metric | median a | median b "
@@ -492,17 +497,18 @@ def write_against(sweep_a: Path, sweep_b: Path, *, out=None) -> Path | None:
             key = f"against_{r['world']}_{r['policy']}_{name}"
             print(f"{key}_median_difference: {t['median_difference']:.6g}", file=out)
             print(f"{key}_p_a_lower: {t['p_a_lower']:.4g}", file=out)
-        print(f"against_{r['world']}_{r['policy']}_stay: {r['stay_a']}/{r['stay_b']} of "
-              f"{r['n']}", file=out)
+        print(f"against_{r['world']}_{r['policy']}_pairs: {r['n']}", file=out)
+        print(f"against_{r['world']}_{r['policy']}_stay_a: {r['stay_a']}", file=out)
+        print(f"against_{r['world']}_{r['policy']}_stay_b: {r['stay_b']}", file=out)
     report = sweep_a / "report"
     report.mkdir(parents=True, exist_ok=True)
-    path = report / f"against_{sweep_b.resolve().name}.md"
+    path = report / f"against_{name_b}.md"
     path.write_text("\n".join(lines) + "\n")
     return path
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m aec_nodes.evaluation.sweep_report",
+    p = OneLineParser(prog="python -m aec_nodes.evaluation.sweep_report",
                                 description=__doc__.split("\n\n")[0])
     p.add_argument("sweep", type=Path, help="a sweep folder (python -m aec_nodes.sweep --out)")
     p.add_argument("--docs", type=Path, metavar="PAGE",
@@ -523,7 +529,8 @@ def main(argv: list[str] | None = None) -> int:
         except (OSError, ValueError, KeyError) as exc:
             p.error(f"cannot compare {a.sweep} with {a.against}: {exc}")
         if path is None:
-            p.error(f"{a.sweep} and {a.against} share no pair of finished runs")
+            p.error(f"{a.sweep} and {a.against} share no world and policy with 2 or more "
+                    "seeds finished in both")
         print(f"report: {path}")
         return 0
     if a.docs is not None and not a.docs.is_file():
