@@ -77,6 +77,16 @@ class RunRecord:
     median_abs: list[float] | None = None  # median |final error| at each checkpoint
     within_1: list[float] | None = None  # share of set-ups ending within 1 unit, each checkpoint
 
+    @property
+    def worst_of_last(self) -> float:
+        """The worst RMSE of the last :data:`~aec_nodes.learning_curves.WORST_LAST` checkpoints."""
+        return max(self.rmse[-WORST_LAST:])
+
+    @property
+    def stable_target(self) -> float:
+        """The stable learner's RMSE target in this run's unit (:data:`STABLE_TARGET`)."""
+        return STABLE_TARGET.get(self.unit, 1.0)
+
     @cached_property
     def figures(self) -> RunFigures:
         """Frames to criterion, area and final RMSE of the learning curve (computed once)."""
@@ -196,8 +206,7 @@ def stability(records: list[RunRecord]) -> dict:
     for world, policies in sorted(_by(records).items()):
         for policy in [p for p in POLICY_ORDER if p in policies]:
             runs = list(policies[policy].values())
-            unit = runs[0].unit
-            target = STABLE_TARGET.get(unit, 1.0)
+            unit, target = runs[0].unit, runs[0].stable_target
             late = sorted({f for r in runs for f in r.frames if 2 * f >= r.frames[-1]})
             counts = {f: sum(1 for r in runs if f in r.frames and r.rmse[r.frames.index(f)] <= target)
                       for f in late}  # fmt: skip
@@ -210,7 +219,7 @@ def stability(records: list[RunRecord]) -> dict:
                 "late_checkpoints": late, "ok_at": counts,
                 "fewest_ok": None if fewest is None else counts[fewest],
                 "fewest_ok_at": fewest,
-                "worst_of_last": float(np.median([max(r.rmse[-WORST_LAST:]) for r in runs])),
+                "worst_of_last": float(np.median([r.worst_of_last for r in runs])),
                 "robust_seeds": len(robust),
                 "median_abs_final": (float(np.median([r.median_abs[-1] for r in robust]))
                                      if robust else None),
@@ -341,14 +350,15 @@ def _planned(sweep_dir: Path) -> int | None:
         return None
 
 
-def report_lines(sweep_dir: Path, records: list[RunRecord], summary: dict, table: list[dict],
-                 *, level: int = 2, images: str = "") -> list[str]:
-    """The report's Markdown: per world its tables and figures, the stable-learner table and
-    the claim table; headings at ``level``, figures under the prefix ``images``."""
+def report_lines(n_runs: int, planned: int | None, summary: dict, stable: dict,
+                 table: list[dict], *, level: int = 2, images: str = "") -> list[str]:
+    """The report's Markdown from :func:`summarise`, :func:`stability` and :func:`claims` of
+    ``n_runs`` finished runs (of ``planned``): per world its tables and figures, the
+    stable-learner table and the claim table; headings at ``level``, figures under the prefix
+    ``images``."""
     h = "#" * level
-    planned = _planned(sweep_dir)
     of = "" if planned is None else f" of the {planned} planned"
-    lines = [f"{len(records)}{of} runs finished. Medians over seeds with bootstrap 95 % CIs. "
+    lines = [f"{n_runs}{of} runs finished. Medians over seeds with bootstrap 95 % CIs. "
              f"Frames to criterion: the checkpoint from which the RMSE stays at most "
              f"{CRITERION:g}; a run that never settles counts as {CENSORED}. Paired tests: "
              f"Wilcoxon signed-rank by seed (two-sided p).", ""]
@@ -379,7 +389,7 @@ def report_lines(sweep_dir: Path, records: list[RunRecord], summary: dict, table
               "| world | policy | target | final at most target | every checkpoint from half "
               f"the run | fewest at one checkpoint (at) | worst of last {WORST_LAST} | final "
               "median \\|error\\| | final within 1 |", "|---|---|---|---|---|---|---|---|---|"]
-    for world, policies in stability(records).items():
+    for world, policies in stable.items():
         for p, e in policies.items():
             n = e["seeds"]
             fewest = ("-" if e["fewest_ok"] is None
@@ -406,17 +416,16 @@ def write_report(sweep_dir: Path, *, out=None, docs: Path | None = None) -> Path
         return None
     report = sweep_dir / "report"
     report.mkdir(parents=True, exist_ok=True)
-    summary = summarise(records)
+    summary, stable = summarise(records), stability(records)
     table = claims(summary)
     (report / "report.json").write_text(json.dumps(
-        {"worlds": summary, "stability": stability(records), "claims": table}, indent=1) + "\n")
+        {"worlds": summary, "stability": stable, "claims": table}, indent=1) + "\n")
     _plots(records, report)
-    lines = report_lines(sweep_dir, records, summary, table)
+    parts = (len(records), _planned(sweep_dir), summary, stable, table)
     (report / "report.md").write_text("\n".join([f"# Sweep report: {len(records)} runs", "",
-                                                 *lines]) + "\n")
+                                                 *report_lines(*parts)]) + "\n")
     if docs is not None:
-        block = report_lines(sweep_dir, records, summary, table, level=3,
-                             images="img/headline/")
+        block = report_lines(*parts, level=3, images="img/headline/")
         write_block(Path(docs), "\n".join(block), BEGIN, END)  # ValueError: the page is kept
         images = Path(docs).parent / "img" / "headline"
         images.mkdir(parents=True, exist_ok=True)
@@ -435,7 +444,7 @@ def write_report(sweep_dir: Path, *, out=None, docs: Path | None = None) -> Path
 # better for each)
 AGAINST_METRICS: dict[str, Callable[[RunRecord], float]] = {
     "final_rmse": lambda r: r.rmse[-1],
-    f"worst_of_last_{WORST_LAST}": lambda r: max(r.rmse[-WORST_LAST:]),
+    f"worst_of_last_{WORST_LAST}": lambda r: r.worst_of_last,
     "area": lambda r: r.figures.area,
 }
 
@@ -459,7 +468,7 @@ def against(records_a: list[RunRecord], records_b: list[RunRecord]) -> list[dict
                 if x.frames != y.frames or x.unit != y.unit:
                     raise ValueError(f"runs {x.name} of the two sweeps have other checkpoints "
                                      f"({x.frames} {x.unit} against {y.frames} {y.unit})")
-            target = STABLE_TARGET.get(pairs[0][0].unit, 1.0)
+            target = pairs[0][0].stable_target
             row = {"world": world, "policy": label, "n": len(pairs),
                    "stay_a": sum(stays_at_most(a.frames, a.rmse, target) for a, _ in pairs),
                    "stay_b": sum(stays_at_most(b.frames, b.rmse, target) for _, b in pairs),
