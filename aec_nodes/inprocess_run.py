@@ -19,6 +19,10 @@ writes to ``--out``:
   that change plus the error the last fixation ended with); the error at the fixation's end;
   the grey-level entropy of the fine 55 x 55 window of its first left view (Fig. 7); and
   E_avg at its first and last frame (Fig. 12);
+- ``evaluations.csv`` (:data:`aec_nodes.vergence_eval.EVALUATIONS_CSV`): every checkpoint's
+  test set-up by set-up, with the set-up's condition (head: depth, initial vergence and test
+  texture; pairs: test pair, fixation and initial disparity) and its initial and final error,
+  so which set-ups fail can be read without testing again;
 - ``agent.npz``: the trained agent; ``learning_curve.png``.
 
 ``summary.json`` is written last, so a folder without it is an unfinished run. Progress lines
@@ -289,6 +293,7 @@ def run(spec: InProcessSpec, out: Path, *, log=None) -> dict:
     from aec_nodes.saccade_policy import SaccadeChooser
     from aec_nodes.state import save_state
     from aec_nodes.training import Trainer
+    from aec_nodes.vergence_eval import EVALUATIONS_CSV, write_evaluations
 
     if (out / "summary.json").exists():
         raise FileExistsError(f"{out} holds a finished run (summary.json); choose another --out")
@@ -383,6 +388,8 @@ def run(spec: InProcessSpec, out: Path, *, log=None) -> dict:
               f"{ev.fraction_within_1:.3f}", file=log, flush=True)
 
     FixationLog(fixations).write(out / "fixations.csv")
+    write_evaluations(out / EVALUATIONS_CSV, [(cp.frame, cp.evaluation)
+                                             for cp in trainer.checkpoints_])
     save_state(out / "agent.npz", agent.state_dict())
     curve = {cp.frame: cp.rmse for cp in trainer.checkpoints_}
     unit = str(rig.vergence_unit)
@@ -403,6 +410,7 @@ def run(spec: InProcessSpec, out: Path, *, log=None) -> dict:
         **current,
         "agent_config": json.loads(agent_cfg.to_json()),
         "fixations": "fixations.csv",
+        "evaluations": EVALUATIONS_CSV,
         "agent": "agent.npz",
         "learning_curve": "learning_curve.png",
     }

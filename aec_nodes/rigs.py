@@ -174,11 +174,15 @@ class SyntheticPlaneRig:
         return left, right
 
     def test_conditions(self, rng: np.random.Generator) -> Iterator[Callable[[], None]]:
-        """``test_inputs`` random test planes, each at every initial retinal disparity."""
+        """``test_inputs`` random test planes, each at every initial retinal disparity (each
+        set-up's ``condition``: ``texture``, ``disparity_px``, ``initial_disparity_px``)."""
         for _ in range(self.test_inputs):
             tex, y, x, d = self._place(rng, "test")
             for r0 in self.test_disparities:
-                yield partial(self._condition, tex, y, x, d, r0)
+                setup = partial(self._condition, tex, y, x, d, r0)
+                setup.condition = {"texture": int(tex), "disparity_px": int(d),
+                                   "initial_disparity_px": int(r0)}
+                yield setup
 
     def _condition(self, tex: int, y: int, x: int, d: int, r0: int) -> None:
         self._set("test", tex, y, x, d)

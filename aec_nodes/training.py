@@ -14,6 +14,7 @@ vergence action.
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import time
@@ -309,7 +310,9 @@ class Trainer:
                                      "seconds": np.float64(cp.seconds),
                                      "initial_errors": cp.evaluation.initial_errors,
                                      "final_errors": cp.evaluation.final_errors,
-                                     "unit": np.array(cp.evaluation.unit)}
+                                     "unit": np.array(cp.evaluation.unit),
+                                     "conditions": np.array(json.dumps(
+                                         list(cp.evaluation.conditions)))}
                             for i, cp in enumerate(self.checkpoints_)},
             "saccades": self.saccades.state_dict(),
         }
@@ -327,8 +330,10 @@ class Trainer:
         self.checkpoints_ = []
         for i in range(len(saved)):
             c = saved[str(i)]
+            # a snapshot saved before set-ups carried their conditions has none
+            conditions = tuple(json.loads(str(c["conditions"]))) if "conditions" in c else ()
             ev = VergenceEvaluation(float(c["rmse"]), np.asarray(c["initial_errors"]),
-                                    np.asarray(c["final_errors"]), str(c["unit"]))
+                                    np.asarray(c["final_errors"]), str(c["unit"]), conditions)
             self.checkpoints_.append(Checkpoint(int(c["frame"]), ev.rmse, ev, float(c["seconds"])))
         self.saccades.load_state_dict(state["saccades"])
         return self

@@ -14,8 +14,10 @@ RMSE is the score of a policy that always ended at the reward's best point of th
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import csv
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
@@ -23,12 +25,17 @@ import numpy as np
 from aec_nodes.agent import vergence_kwargs
 from aec_nodes.stereo_rig import StereoRig
 
-__all__ = ["EVAL_SEED", "VergenceEvaluation", "evaluate_vergence", "EvalAgent", "RewardEncoder",
-           "RewardOptimum", "reward_optimum"]
+__all__ = ["EVAL_SEED", "EVALUATIONS_CSV", "VergenceEvaluation", "evaluate_vergence", "EvalAgent",
+           "RewardEncoder", "RewardOptimum", "reward_optimum", "write_evaluations",
+           "read_evaluations"]
 
 # The one seed of the test set: every checkpoint of every run, the summary and the report
 # draw the same test conditions, so one checkpoint has one score.
 EVAL_SEED = 12345
+
+# A run's every test, set-up by set-up: one row per (checkpoint frame, set-up), the set-up's
+# condition (rig-specific columns), its initial and final vergence error (rig units).
+EVALUATIONS_CSV = "evaluations.csv"
 
 
 class EvalAgent(Protocol):
@@ -52,12 +59,16 @@ class VergenceEvaluation:
     rmse : RMSE of the final vergence errors, rig units.
     initial_errors, final_errors : (n_conditions,) vergence errors before / after the steps.
     unit : "deg" | "px".
+    conditions : per set-up, what the rig says it is (its set-up's ``condition`` dict, e.g. the
+        head's depth, initial vergence and texture; empty dicts where a rig says nothing, and
+        an empty tuple for an evaluation restored without them).
     """
 
     rmse: float
     initial_errors: np.ndarray
     final_errors: np.ndarray
     unit: str
+    conditions: tuple[dict[str, Any], ...] = ()
 
     @property
     def median_abs_error(self) -> float:
@@ -121,7 +132,8 @@ def evaluate_vergence(
             if on_step is not None:
                 on_step(i)
         final[i] = rig.vergence_error()
-    return VergenceEvaluation(_rmse(final), initial, final, str(rig.vergence_unit))
+    conditions = tuple(dict(getattr(setup, "condition", {})) for setup in setups)
+    return VergenceEvaluation(_rmse(final), initial, final, str(rig.vergence_unit), conditions)
 
 
 @dataclass(frozen=True)
@@ -180,6 +192,41 @@ def reward_optimum(
             best_scale.setdefault(name, []).append(errors[int(np.argmin(loss))])
     return RewardOptimum(np.asarray(best), {k: np.asarray(v) for k, v in best_scale.items()},
                          str(rig.vergence_unit))
+
+
+def write_evaluations(path: Path, evaluations: Iterable[tuple[int, VergenceEvaluation]]) -> None:
+    """Write ``(frame, evaluation)`` pairs as :data:`EVALUATIONS_CSV` rows: ``frame``,
+    ``setup`` (the set-up's index in its test), the condition's keys (in their first order;
+    empty where an evaluation has none), ``unit``, ``initial_error``, ``final_error`` (repr
+    precision, so the RMSE computed from the file is the evaluation's own)."""
+    evaluations = list(evaluations)
+    keys: list[str] = []
+    for _, ev in evaluations:
+        for cond in ev.conditions:
+            keys += [k for k in cond if k not in keys]
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["frame", "setup", *keys, "unit", "initial_error", "final_error"])
+        for frame, ev in evaluations:
+            conds = ev.conditions or ({},) * len(ev.final_errors)
+            for i, (cond, e0, e1) in enumerate(zip(conds, ev.initial_errors, ev.final_errors)):
+                w.writerow([int(frame), i, *(cond.get(k, "") for k in keys), ev.unit,
+                            repr(float(e0)), repr(float(e1))])
+    tmp.replace(path)
+
+
+def read_evaluations(path: Path) -> list[dict[str, Any]]:
+    """Rows of an :data:`EVALUATIONS_CSV` file: ``frame`` and ``setup`` as int, the errors as
+    float, the condition's columns as written (strings)."""
+    with Path(path).open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    for row in rows:
+        row["frame"], row["setup"] = int(row["frame"]), int(row["setup"])
+        row["initial_error"] = float(row["initial_error"])
+        row["final_error"] = float(row["final_error"])
+    return rows
 
 
 def _rmse(errors: np.ndarray) -> float:

@@ -547,7 +547,9 @@ class HeadSimulator:
         0..10 deg). Every condition is shown with every test texture
         (``config.test_textures_per_condition`` None, the default: ``rng`` is not used), or
         with that many distinct textures drawn from ``rng`` when the iterator is built (so the
-        set-ups do not depend on when they are run). Set-ups come condition by condition.
+        set-ups do not depend on when they are run). Set-ups come condition by condition; each
+        carries ``condition``: ``depth_m``, ``initial_vergence_deg``, ``texture`` (its index in
+        ``bank.names("test")``) and ``texture_name``.
         """
         depths = self.config.test_depths if depths is None else tuple(float(d) for d in depths)
         verg = (
@@ -581,7 +583,8 @@ class HeadSimulator:
                 self.set_frontoparallel_scene(depth, texture, split="test")
                 self.set_pose(HeadPose(0.0, 0.0, math.radians(vergence_deg)))
 
-            setup.condition = {"depth_m": depth, "initial_vergence_deg": vergence_deg, "texture": texture}
+            setup.condition = {"depth_m": depth, "initial_vergence_deg": vergence_deg,
+                               "texture": texture, "texture_name": names[texture]}
             return setup
 
         return iter([make(*p) for p in plan])

@@ -348,7 +348,9 @@ class StereoPairSimulator:
         fixation and the shift so the retinal disparity is the condition's initial disparity.
         Set-ups come grouped by test pair, each pair with all its fixations and disparities.
         Shifts are whole pixels, so where the true disparity is fractional the initial retinal
-        disparity is the condition's value minus that fraction (at most 0.5 px off).
+        disparity is the condition's value minus that fraction (at most 0.5 px off). Each set-up
+        carries ``condition``: ``pair`` (the test pair's index), ``fixation_x``, ``fixation_y``
+        (left-image pixel) and ``initial_disparity_px``.
         """
         local = np.random.default_rng(rng.integers(2**63))
         n_test = self.source.count("test")
@@ -362,7 +364,10 @@ class StereoPairSimulator:
             pair = self._checked("test", index)
             fx, fy = self._random_fixation(local, pair, (d_lo, d_hi), relative=True)
             for d in self.config.test_disparities:
-                yield partial(self._set_condition, index, fx, fy, int(d))
+                setup = partial(self._set_condition, index, fx, fy, int(d))
+                setup.condition = {"pair": index, "fixation_x": int(fx), "fixation_y": int(fy),
+                                   "initial_disparity_px": int(d)}
+                yield setup
 
     # ------------------------------------------------------------------ helpers
     def _set_condition(self, index: int, fx: int, fy: int, disparity: int) -> None:

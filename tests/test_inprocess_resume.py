@@ -83,6 +83,10 @@ def _assert_same_run(whole: Path, cut: Path, resumed_at: list[int]) -> None:
         sa.pop(key), sb.pop(key)
     assert sb == sa  # learning curve, every checkpoint's median and share within 1, ...
     assert (cut / "fixations.csv").read_bytes() == (whole / "fixations.csv").read_bytes()
+    # every checkpoint's set-ups with their conditions, the earlier ones from the snapshot
+    evaluations = (whole / "evaluations.csv").read_text()
+    assert (cut / "evaluations.csv").read_text() == evaluations
+    assert "initial_disparity_px" in evaluations.splitlines()[0]
     assert not (whole / SNAPSHOT).exists() and not (cut / SNAPSHOT).exists()
 
 

@@ -79,6 +79,20 @@ def test_an_in_process_run_trains_exactly_like_the_driver(tmp_path):
     assert summary["rmse_after_current_weights"] == current.rmse
     assert summary["rmse_after_current_weights"] != summary["rmse_after"]  # not the average's
     assert json.loads((tmp_path / "r" / "summary.json").read_text())["rmse_curve"] == plain
+    # every checkpoint's test, set-up by set-up, with the head's conditions
+    from aec_nodes.vergence_eval import read_evaluations
+
+    rows = read_evaluations(tmp_path / "r" / summary["evaluations"])
+    names = rig.bank.names("test")
+    for frame, rmse in plain.items():
+        mine = [r for r in rows if r["frame"] == int(frame)]
+        assert [r["setup"] for r in mine] == list(range(42 * len(names)))
+        assert math.sqrt(sum(r["final_error"] ** 2 for r in mine) / len(mine)) == pytest.approx(
+            rmse, rel=1e-12)
+        assert {r["texture_name"] for r in mine} == set(names)
+        assert {(r["depth_m"], r["initial_vergence_deg"]) for r in mine} == {
+            (str(d), str(v)) for d in rig.config.test_depths
+            for v in rig.config.test_initial_vergences_deg}
     rows = (tmp_path / "r" / "fixations.csv").read_text().splitlines()
     # fixations after a saccade at frames 10-50 (the checkpoint at 30 is tested on a rig of
     # its own, so the training rig's saccade there is kept)

@@ -2,11 +2,13 @@
 in-process runner end to end: run folders, resume, and the report."""
 
 import csv
+import io
 import math
 import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from aec_nodes.evaluation.sweep_report import (
@@ -134,6 +136,37 @@ def test_the_stable_learner_table_counts_runs_at_the_target(tmp_path):
     assert e["worst_of_last"] == 0.51  # per seed 0.4, 0.9, 0.51 over 30 000..70 000
     assert e["median_abs_final"] == pytest.approx(0.2) and e["robust_seeds"] == 3
     assert e["within_1_final"] == pytest.approx(0.99)
+
+
+def test_the_failures_table_names_the_inputs_that_fail_late_in_the_run(tmp_path):
+    from aec_nodes.vergence_eval import VergenceEvaluation, write_evaluations
+
+    def ev(finals, textures):
+        conds = tuple({"depth_m": 1.0, "texture_name": t} for t in textures)
+        finals = np.asarray(finals, float)
+        return VergenceEvaluation(float(np.sqrt(np.mean(finals ** 2))), np.full(len(finals), 4.0),
+                                  finals, "deg", conds)
+
+    textures = ["gravel", "moon", "gravel", "coins"]
+    for s in range(2):
+        _fake_run(tmp_path, "lbaim", s, [4.0, 1.0, 0.5, 0.4], 2.0, 6.0, 0.8, 0.6)
+        run = tmp_path / "runs" / f"head_natural-lbaim-s{s}"
+        # before half the run (10 000) every set-up fails; it must not count
+        write_evaluations(run / "evaluations.csv", [
+            (10000, ev([5.0, 5.0, 5.0, 5.0], textures)),
+            (20000, ev([5.2, 0.1, -4.9 if s == 0 else 0.2, 0.3], textures)),
+            (30000, ev([0.2, 1.5 if s == 1 else 0.1, 0.0, -0.99], textures))])
+    _fake_run(tmp_path, "random", 0, [4.0, 1.0, 0.5, 0.4], 2.0, 6.0, 0.8, 0.6)  # no file
+    e = stability(load_runs(tmp_path))["head_natural"]
+    assert (e["lbaim"]["traced_seeds"], e["lbaim"]["late_setups"]) == (2, 16)
+    assert e["lbaim"]["failures"] == 4  # gravel 3 (2 runs), moon 1; -0.99 is within 1
+    assert e["lbaim"]["failing_inputs"] == [{"input": "gravel", "setups": 3, "runs": 2},
+                                            {"input": "moon", "setups": 1, "runs": 1}]
+    assert e["random"]["traced_seeds"] == 0
+    write_report(tmp_path, out=io.StringIO())
+    text = (tmp_path / "report" / "report.md").read_text()
+    assert "| head_natural | lbaim | 2 of 2 | 4 of 16 (25.00 %) | gravel: 3 (2); moon: 1 (1) |" in text
+    assert "| head_natural | random |" not in text.split("Where the failures are")[1]
 
 
 def test_the_report_goes_into_a_docs_page_between_its_markers(sweep, capsys):

@@ -15,7 +15,9 @@ successive fixations (Fig. 11; the report also divides it by the random run's of
 world and seed, Fig. 11's normalisation) and the mean normalised decrease of E_avg within a
 fixation (Fig. 12). Over seeds: the median and a bootstrap 95 % CI. Between policies: Wilcoxon
 signed-rank tests paired by seed (:data:`stats.PAIRED_COMPARISONS`); a claim holds when the
-one-sided test in its direction gives p < 0.05.
+one-sided test in its direction gives p < 0.05. Per world and policy: how many runs stay at the
+stable learner's target, and, from the runs' ``evaluations.csv``, which test inputs (head:
+textures; pairs: test pairs) the set-ups that end more than 1 unit off show, from half the run on.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ from aec_nodes.evaluation.cli import OneLineParser
 from aec_nodes.evaluation.pages import write_block
 from aec_nodes.learning_curves import CRITERION as STABLE_RMSE
 from aec_nodes.learning_curves import WORST_LAST, stays_at_most
+from aec_nodes.vergence_eval import EVALUATIONS_CSV, read_evaluations
 from aec_nodes.evaluation.stats import (
     CENSORED,
     CRITERION,
@@ -55,6 +58,7 @@ STABLE_TARGET = {"deg": STABLE_RMSE, "px": 1.0}
 BEGIN = "<!-- sweep_report: begin (written by python -m aec_nodes.evaluation.sweep_report --docs; edits are lost) -->"
 END = "<!-- sweep_report: end -->"
 SIGNIFICANCE = 0.05
+FAILING_INPUTS_SHOWN = 3  # test inputs named per row of the failures table
 FIG12_WINDOW = 3000  # fixations of the running mean (the paper's)
 
 
@@ -76,6 +80,10 @@ class RunRecord:
     fig12_window: int
     median_abs: list[float] | None = None  # median |final error| at each checkpoint
     within_1: list[float] | None = None  # share of set-ups ending within 1 unit, each checkpoint
+    # from evaluations.csv (None: a run written before it): over the checkpoints from half the
+    # run on, the set-ups tested and, per test input (texture or pair), those ending beyond 1 unit
+    late_setups: int | None = None
+    failures: dict[str, int] | None = None
 
     @property
     def worst_of_last(self) -> float:
@@ -107,6 +115,26 @@ def _running_mean(x: np.ndarray, window: int) -> np.ndarray:
     return (c[window:] - c[:-window]) / window
 
 
+# the condition column that names a set-up's test input, by rig (head, pairs, synthetic)
+INPUT_COLUMNS = ("texture_name", "pair", "texture")
+
+
+def _failures(path: Path, frames: list[int]) -> tuple[int | None, dict[str, int] | None]:
+    """From a run's ``evaluations.csv``: the set-ups tested at the checkpoints from half the
+    run on, and per test input how many of them ended beyond 1 rig unit (None, None without
+    the file)."""
+    if not path.exists():
+        return None, None
+    rows = [r for r in read_evaluations(path) if 2 * r["frame"] >= frames[-1]]
+    column = next((c for c in INPUT_COLUMNS if rows and c in rows[0]), None)
+    counts: dict[str, int] = {}
+    for r in rows:
+        if abs(r["final_error"]) > 1.0:
+            key = "?" if column is None else str(r[column])
+            counts[key] = counts.get(key, 0) + 1
+    return len(rows), counts
+
+
 def load_runs(sweep_dir: Path) -> list[RunRecord]:
     """Every finished in-process run of ``sweep_dir/runs``."""
     records = []
@@ -122,13 +150,15 @@ def load_runs(sweep_dir: Path) -> list[RunRecord]:
         robust = {key: [float(s[key][str(f)]) for f, _ in curve]
                   if all(str(f) in s.get(key, {}) for f, _ in curve) else None
                   for key in ("median_abs", "within_1")}
+        frames = [f for f, _ in curve]
         records.append(RunRecord(
             s["run"], s.get("world") or s["env"], s["saccades"], int(s["seed"]),
-            [f for f, _ in curve], [r for _, r in curve], s["rmse_unit"],
+            frames, [r for _, r in curve], s["rmse_unit"],
             float(np.median(fx["entropy_bits"][late])),
             None if dd is None else float(np.mean(np.abs(dd[late]))),
             float(np.mean(decrease[late])), _running_mean(decrease, FIG12_WINDOW)[::50].tolist(),
             max(1, min(FIG12_WINDOW, len(decrease))), robust["median_abs"], robust["within_1"],
+            *_failures(summary_path.parent / EVALUATIONS_CSV, frames),
         ))  # fmt: skip
     return records
 
@@ -212,6 +242,13 @@ def stability(records: list[RunRecord]) -> dict:
                       for f in late}  # fmt: skip
             fewest = min(counts, key=lambda f: (counts[f], f)) if counts else None
             robust = [r for r in runs if r.median_abs is not None and r.within_1 is not None]
+            traced = [r for r in runs if r.failures is not None]
+            by_input: dict[str, list[int]] = {}  # input -> [failing set-ups, runs with any]
+            for r in traced:
+                for key, n in r.failures.items():
+                    tally = by_input.setdefault(key, [0, 0])
+                    tally[0] += n
+                    tally[1] += 1
             out.setdefault(world, {})[policy] = {
                 "unit": unit, "target": target, "seeds": len(runs),
                 "final_ok": sum(r.rmse[-1] <= target for r in runs),
@@ -225,6 +262,11 @@ def stability(records: list[RunRecord]) -> dict:
                                      if robust else None),
                 "within_1_final": (float(np.median([r.within_1[-1] for r in robust]))
                                    if robust else None),
+                "traced_seeds": len(traced),
+                "late_setups": sum(r.late_setups for r in traced),
+                "failures": sum(n for n, _ in by_input.values()),
+                "failing_inputs": [{"input": k, "setups": n, "runs": m} for k, (n, m) in
+                                   sorted(by_input.items(), key=lambda kv: (-kv[1][0], kv[0]))],
             }
     return out
 
@@ -399,6 +441,21 @@ def report_lines(n_runs: int, planned: int | None, summary: dict, stable: dict,
             lines.append(f"| {world} | {p} | {e['target']:g} {e['unit']} | {e['final_ok']} of "
                          f"{n} | {e['stay_ok']} of {n} | {fewest} | {e['worst_of_last']:.3g} | "
                          f"{med} | {within} |")
+    lines += ["", f"{h} Where the failures are", "",
+              "Over the checkpoints from half the run on, of the runs that wrote "
+              f"`{EVALUATIONS_CSV}`: the test set-ups ending more than 1 unit off, and the test "
+              f"inputs (texture or pair) with the most of them (set-ups; runs with any).", "",
+              "| world | policy | runs | set-ups beyond 1 unit | the inputs with most |",
+              "|---|---|---|---|---|"]
+    for world, policies in stable.items():
+        for p, e in policies.items():
+            if not e["traced_seeds"]:
+                continue
+            top = "; ".join(f"{f['input']}: {f['setups']} ({f['runs']})"
+                            for f in e["failing_inputs"][:FAILING_INPUTS_SHOWN]) or "-"
+            share = e["failures"] / e["late_setups"] if e["late_setups"] else 0.0
+            lines.append(f"| {world} | {p} | {e['traced_seeds']} of {e['seeds']} | "
+                         f"{e['failures']} of {e['late_setups']} ({100 * share:.2f} %) | {top} |")
     lines += ["", f"{h} The paper's claims", "", "| world | claim | measured here | agrees? |",
               "|---|---|---|---|"]
     lines += [f"| {c['world']} | {c['claim']} | {c['measured']} | {c['agrees']} |" for c in table]
