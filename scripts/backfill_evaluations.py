@@ -54,7 +54,7 @@ def main(argv=None) -> int:
     for path in runs:
         run = path.parent
         if (run / EVALUATIONS_CSV).exists():
-            print(f"{run.name}: has {EVALUATIONS_CSV}")
+            print(f"{run.name}: has {EVALUATIONS_CSV}", flush=True)
             continue
         s = json.loads(path.read_text())
         agent = AecAgent.from_state(load_state(run / s.get("agent", "agent.npz")))
@@ -64,14 +64,14 @@ def main(argv=None) -> int:
                                   draws=int(s.get("eval_draws", 1)))
         if final.rmse != s["rmse_after"]:
             print(f"{run.name}: not written, the test again gives {final.rmse!r} against the "
-                  f"run's {s['rmse_after']!r}")
+                  f"run's {s['rmse_after']!r}", flush=True)
             continue
         last = max(int(k) for k in s["rmse_curve"])
         snap = None if a.snapshots is None else a.snapshots / f"{run.name}.npz"
         earlier = _earlier(snap, final, last) if snap is not None and snap.exists() else []
         write_evaluations(run / EVALUATIONS_CSV, [*earlier, (last, final)])
         print(f"{run.name}: wrote {len(earlier) + 1} checkpoints ({final.rmse:.4f} "
-              f"{final.unit} at {last}, equal to the run's)")
+              f"{final.unit} at {last}, equal to the run's)", flush=True)
     return 0
 
 
