@@ -388,8 +388,7 @@ def run(spec: InProcessSpec, out: Path, *, log=None) -> dict:
               f"{ev.fraction_within_1:.3f}", file=log, flush=True)
 
     FixationLog(fixations).write(out / "fixations.csv")
-    write_evaluations(out / EVALUATIONS_CSV, [(cp.frame, cp.evaluation)
-                                             for cp in trainer.checkpoints_])
+    write_evaluations(out / EVALUATIONS_CSV, _with_conditions(trainer.checkpoints_))
     save_state(out / "agent.npz", agent.state_dict())
     curve = {cp.frame: cp.rmse for cp in trainer.checkpoints_}
     unit = str(rig.vergence_unit)
@@ -419,6 +418,19 @@ def run(spec: InProcessSpec, out: Path, *, log=None) -> dict:
     tmp.replace(out / "summary.json")
     (out / SNAPSHOT).unlink(missing_ok=True)  # finished: nothing to resume
     return summary
+
+
+def _with_conditions(checkpoints: list) -> list[tuple[int, Any]]:
+    """``(frame, evaluation)`` of each checkpoint; one restored from a snapshot written before
+    set-ups carried their conditions gets those of a checkpoint of this run with as many
+    set-ups (every test of a run draws its set-ups from the same seed, so they are the same)."""
+    from dataclasses import replace
+
+    known = {len(cp.evaluation.final_errors): cp.evaluation.conditions
+             for cp in checkpoints if cp.evaluation.conditions}
+    return [(cp.frame, cp.evaluation if cp.evaluation.conditions else
+             replace(cp.evaluation, conditions=known.get(len(cp.evaluation.final_errors), ())))
+            for cp in checkpoints]
 
 
 def _plot(path: Path, curve: dict[int, float], unit: str, title: str) -> None:

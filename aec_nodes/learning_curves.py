@@ -17,7 +17,7 @@ import numpy as np
 
 __all__ = [
     "CRITERION", "ROBUST_COLUMNS", "WORST_LAST", "compare", "first_below_1", "frames_or_none",
-    "group_by_seed", "plot_curves", "read_curve", "read_curve_robust", "stays_at_most",
+    "from_half", "group_by_seed", "plot_curves", "read_curve", "read_curve_robust", "stays_at_most",
     "summarize",
 ]
 
@@ -108,10 +108,17 @@ def frames_or_none(frames: float) -> str:
     return f"{frames:.0f}" if math.isfinite(frames) else "none"
 
 
+def from_half(frame: int, last: int) -> bool:
+    """Whether a checkpoint at ``frame`` lies in the second half of a run whose last
+    checkpoint is at ``last`` (frame >= half the last): the learned part of a run."""
+    return 2 * frame >= last
+
+
 def stays_at_most(frames: list[int], rmse: list[float], criterion: float) -> bool:
-    """Whether every checkpoint of a learning curve from half the run on (frame >= half the
-    last) has an RMSE at most ``criterion``: a run that stays learned."""
-    return all(x <= criterion for f, x in zip(frames, rmse, strict=True) if 2 * f >= frames[-1])
+    """Whether every checkpoint of a learning curve from half the run on
+    (:func:`from_half`) has an RMSE at most ``criterion``: a run that stays learned."""
+    return all(x <= criterion for f, x in zip(frames, rmse, strict=True)
+               if from_half(f, frames[-1]))
 
 
 def summarize(curves: dict[str, tuple[list[int], list[float]]],

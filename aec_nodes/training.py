@@ -156,6 +156,24 @@ class Checkpoint:
     seconds: float
 
 
+def _conditions_entry(cp: Checkpoint, before: Checkpoint | None) -> dict[str, np.ndarray]:
+    """A checkpoint's set-up conditions for :meth:`Trainer.state_dict`, as UTF-8 JSON bytes,
+    or nothing when they are those of the checkpoint before (every test of a run is usually
+    the same set-ups)."""
+    conditions = cp.evaluation.conditions
+    if before is not None and conditions == before.evaluation.conditions:
+        return {}
+    text = json.dumps(list(conditions), default=_plain)
+    return {"conditions": np.frombuffer(text.encode(), np.uint8)}
+
+
+def _plain(value: Any) -> Any:
+    """A numpy scalar in a set-up's condition as the Python number it holds."""
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"expected numbers and strings in a test set-up's condition, got {value!r}")
+
+
 @dataclass
 class Trainer:
     """Drives ``agent`` on ``rig`` with the paper's schedule.
@@ -311,8 +329,7 @@ class Trainer:
                                      "initial_errors": cp.evaluation.initial_errors,
                                      "final_errors": cp.evaluation.final_errors,
                                      "unit": np.array(cp.evaluation.unit),
-                                     "conditions": np.array(json.dumps(
-                                         list(cp.evaluation.conditions)))}
+                                     **_conditions_entry(cp, self.checkpoints_[i - 1] if i else None)}
                             for i, cp in enumerate(self.checkpoints_)},
             "saccades": self.saccades.state_dict(),
         }
@@ -328,10 +345,15 @@ class Trainer:
                                  zip(state["fixation_frames"], state["fixation_errors"])]
         saved = state.get("checkpoints", {})  # no entries when saved before any checkpoint
         self.checkpoints_ = []
+        conditions: tuple[dict[str, Any], ...] = ()
         for i in range(len(saved)):
             c = saved[str(i)]
-            # a snapshot saved before set-ups carried their conditions has none
-            conditions = tuple(json.loads(str(c["conditions"]))) if "conditions" in c else ()
+            # stored where they differ from the checkpoint before; a snapshot saved before
+            # set-ups carried their conditions has none
+            if "conditions" in c:
+                conditions = tuple(json.loads(bytes(np.asarray(c["conditions"], np.uint8))))
+            elif len(conditions) != len(c["final_errors"]):
+                conditions = ()
             ev = VergenceEvaluation(float(c["rmse"]), np.asarray(c["initial_errors"]),
                                     np.asarray(c["final_errors"]), str(c["unit"]), conditions)
             self.checkpoints_.append(Checkpoint(int(c["frame"]), ev.rmse, ev, float(c["seconds"])))

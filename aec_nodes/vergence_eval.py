@@ -25,13 +25,17 @@ import numpy as np
 from aec_nodes.agent import vergence_kwargs
 from aec_nodes.stereo_rig import StereoRig
 
-__all__ = ["EVAL_SEED", "EVALUATIONS_CSV", "VergenceEvaluation", "evaluate_vergence", "EvalAgent",
+__all__ = ["EVAL_SEED", "EVALUATIONS_CSV", "WITHIN", "VergenceEvaluation", "evaluate_vergence", "EvalAgent",
            "RewardEncoder", "RewardOptimum", "reward_optimum", "write_evaluations",
            "read_evaluations"]
 
 # The one seed of the test set: every checkpoint of every run, the summary and the report
 # draw the same test conditions, so one checkpoint has one score.
 EVAL_SEED = 12345
+
+# A set-up ends "within 1" rig unit (deg or px) when its |final error| is below this; the
+# others are the test's failures.
+WITHIN = 1.0
 
 # A run's every test, set-up by set-up: one row per (checkpoint frame, set-up), the set-up's
 # condition (rig-specific columns), its initial and final vergence error (rig units).
@@ -78,7 +82,7 @@ class VergenceEvaluation:
     @property
     def fraction_within_1(self) -> float:
         """Share of conditions ending within 1 rig unit (1 deg or 1 px)."""
-        return float(np.mean(np.abs(self.final_errors) < 1.0))
+        return float(np.mean(np.abs(self.final_errors) < WITHIN))
 
 
 def evaluate_vergence(
@@ -211,7 +215,8 @@ def write_evaluations(path: Path, evaluations: Iterable[tuple[int, VergenceEvalu
         w.writerow(["frame", "setup", *keys, "unit", "initial_error", "final_error"])
         for frame, ev in evaluations:
             conds = ev.conditions or ({},) * len(ev.final_errors)
-            for i, (cond, e0, e1) in enumerate(zip(conds, ev.initial_errors, ev.final_errors)):
+            rows = zip(conds, ev.initial_errors, ev.final_errors, strict=True)
+            for i, (cond, e0, e1) in enumerate(rows):
                 w.writerow([int(frame), i, *(cond.get(k, "") for k in keys), ev.unit,
                             repr(float(e0)), repr(float(e1))])
     tmp.replace(path)
@@ -219,13 +224,18 @@ def write_evaluations(path: Path, evaluations: Iterable[tuple[int, VergenceEvalu
 
 def read_evaluations(path: Path) -> list[dict[str, Any]]:
     """Rows of an :data:`EVALUATIONS_CSV` file: ``frame`` and ``setup`` as int, the errors as
-    float, the condition's columns as written (strings)."""
+    float, the condition's columns as written (strings; empty where a set-up had none).
+    Raises ValueError naming the file and line for a row that cannot be read."""
     with Path(path).open(newline="") as f:
         rows = list(csv.DictReader(f))
-    for row in rows:
-        row["frame"], row["setup"] = int(row["frame"]), int(row["setup"])
-        row["initial_error"] = float(row["initial_error"])
-        row["final_error"] = float(row["final_error"])
+    for line, row in enumerate(rows, start=2):
+        try:
+            row["frame"], row["setup"] = int(row["frame"]), int(row["setup"])
+            row["initial_error"] = float(row["initial_error"])
+            row["final_error"] = float(row["final_error"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"{path}, line {line}: expected frame, setup and two errors, "
+                             f"got {row} ({exc})") from None
     return rows
 
 

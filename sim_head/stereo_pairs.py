@@ -349,7 +349,8 @@ class StereoPairSimulator:
         Set-ups come grouped by test pair, each pair with all its fixations and disparities.
         Shifts are whole pixels, so where the true disparity is fractional the initial retinal
         disparity is the condition's value minus that fraction (at most 0.5 px off). Each set-up
-        carries ``condition``: ``pair`` (the test pair's index), ``fixation_x``, ``fixation_y``
+        carries ``condition``: ``pair`` (the test pair's index), ``pair_name`` (its name, which
+        tells the pairs of different seeds apart), ``fixation_x``, ``fixation_y``
         (left-image pixel) and ``initial_disparity_px``.
         """
         local = np.random.default_rng(rng.integers(2**63))
@@ -365,7 +366,8 @@ class StereoPairSimulator:
             fx, fy = self._random_fixation(local, pair, (d_lo, d_hi), relative=True)
             for d in self.config.test_disparities:
                 setup = partial(self._set_condition, index, fx, fy, int(d))
-                setup.condition = {"pair": index, "fixation_x": int(fx), "fixation_y": int(fy),
+                setup.condition = {"pair": index, "pair_name": pair.name,
+                                   "fixation_x": int(fx), "fixation_y": int(fy),
                                    "initial_disparity_px": int(d)}
                 yield setup
 

@@ -149,6 +149,26 @@ def test_a_run_resumes_twice_to_the_uninterrupted_result(tmp_path):
     _assert_same_run(tmp_path / "whole", tmp_path / "cut", [30, 60])
 
 
+def test_a_snapshot_without_set_up_conditions_resumes_with_them(tmp_path):
+    """A snapshot written before test set-ups carried their conditions: the resumed run's
+    evaluations.csv still names every checkpoint's set-ups, as the uninterrupted run's does."""
+    spec = _synthetic()
+    run(spec, tmp_path / "whole", log=io.StringIO())
+    with pytest.raises(_Crash):
+        run(spec, tmp_path / "cut", log=_CrashingLog("checkpoint 30:"))
+    snapshot = tmp_path / "cut" / SNAPSHOT
+    state = load_state(snapshot)
+    checkpoints = state["trainer"]["checkpoints"]
+    assert "conditions" in checkpoints["0"] and "conditions" not in checkpoints["1"]  # stored once
+    for c in checkpoints.values():
+        c.pop("conditions", None)
+    save_state(snapshot, state)
+    run(spec, tmp_path / "cut", log=io.StringIO())
+    text = (tmp_path / "cut" / "evaluations.csv").read_text()
+    assert text == (tmp_path / "whole" / "evaluations.csv").read_text()
+    assert ",," not in text  # no empty condition column
+
+
 def test_a_snapshot_of_other_options_is_refused_with_one_line(tmp_path, capsys):
     out = tmp_path / "run"
     with pytest.raises(_Crash):

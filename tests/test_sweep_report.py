@@ -148,25 +148,36 @@ def test_the_failures_table_names_the_inputs_that_fail_late_in_the_run(tmp_path)
                                   finals, "deg", conds)
 
     textures = ["gravel", "moon", "gravel", "coins"]
+    frames = [0, 10000, 20000]  # half the run: 10 000, which counts
     for s in range(2):
-        _fake_run(tmp_path, "lbaim", s, [4.0, 1.0, 0.5, 0.4], 2.0, 6.0, 0.8, 0.6)
+        _fake_run(tmp_path, "lbaim", s, [4.0, 1.0, 0.4], 2.0, 6.0, 0.8, 0.6, frames=frames)
         run = tmp_path / "runs" / f"head_natural-lbaim-s{s}"
-        # before half the run (10 000) every set-up fails; it must not count
-        write_evaluations(run / "evaluations.csv", [
-            (10000, ev([5.0, 5.0, 5.0, 5.0], textures)),
-            (20000, ev([5.2, 0.1, -4.9 if s == 0 else 0.2, 0.3], textures)),
-            (30000, ev([0.2, 1.5 if s == 1 else 0.1, 0.0, -0.99], textures))])
-    _fake_run(tmp_path, "random", 0, [4.0, 1.0, 0.5, 0.4], 2.0, 6.0, 0.8, 0.6)  # no file
+        checkpoints = [(0, ev([5.0, 5.0, 5.0, 5.0], textures)),  # before half the run: left out
+                       (10000, ev([5.2, 0.1, -4.9 if s == 0 else 0.2, 0.3], textures)),
+                       (20000, ev([0.2, 1.0 if s == 1 else 0.1, 0.0, -0.99], textures))]
+        # seed 1 was tested again at its end only: it holds one of its two late checkpoints
+        write_evaluations(run / "evaluations.csv", checkpoints[2:] if s else checkpoints)
+    _fake_run(tmp_path, "random", 0, [4.0, 1.0, 0.4], 2.0, 6.0, 0.8, 0.6, frames=frames)
     e = stability(load_runs(tmp_path))["head_natural"]
-    assert (e["lbaim"]["traced_seeds"], e["lbaim"]["late_setups"]) == (2, 16)
-    assert e["lbaim"]["failures"] == 4  # gravel 3 (2 runs), moon 1; -0.99 is within 1
-    assert e["lbaim"]["failing_inputs"] == [{"input": "gravel", "setups": 3, "runs": 2},
-                                            {"input": "moon", "setups": 1, "runs": 1}]
+    lbaim = e["lbaim"]
+    assert (lbaim["traced_seeds"], lbaim["traced_checkpoints"]) == (2, 3)
+    assert (lbaim["late_checkpoints_of_traced"], lbaim["late_setups"]) == (4, 12)
+    # seed 0 at 10 000: gravel twice; seed 1 at 20 000: moon at exactly 1 deg (not within 1)
+    assert lbaim["failures"] == 3
+    assert lbaim["failing_inputs"] == [{"input": "gravel", "setups": 2, "tested": 6, "runs": 1},
+                                       {"input": "moon", "setups": 1, "tested": 3, "runs": 1}]
     assert e["random"]["traced_seeds"] == 0
     write_report(tmp_path, out=io.StringIO())
-    text = (tmp_path / "report" / "report.md").read_text()
-    assert "| head_natural | lbaim | 2 of 2 | 4 of 16 (25.00 %) | gravel: 3 (2); moon: 1 (1) |" in text
-    assert "| head_natural | random |" not in text.split("Where the failures are")[1]
+    text = (tmp_path / "report" / "report.md").read_text().split("Where the failures are")[1]
+    assert ("| head_natural | lbaim | 2 of 2 | 3 of 4 | 3 of 12 (25.00 %) | gravel: 2 of 6 "
+            "(1 runs); moon: 1 of 3 (1 runs) |") in text
+    assert "| head_natural | random |" not in text
+
+
+def test_the_failures_table_says_when_no_run_traced_its_tests(sweep):
+    write_report(sweep, out=io.StringIO())
+    text = (sweep / "report" / "report.md").read_text().split("Where the failures are")[1]
+    assert text.split("##")[0].count("|") == 0 and "No run has written `evaluations.csv` yet." in text
 
 
 def test_the_report_goes_into_a_docs_page_between_its_markers(sweep, capsys):

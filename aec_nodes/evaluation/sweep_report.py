@@ -36,8 +36,8 @@ import numpy as np
 from aec_nodes.evaluation.cli import OneLineParser
 from aec_nodes.evaluation.pages import write_block
 from aec_nodes.learning_curves import CRITERION as STABLE_RMSE
-from aec_nodes.learning_curves import WORST_LAST, stays_at_most
-from aec_nodes.vergence_eval import EVALUATIONS_CSV, read_evaluations
+from aec_nodes.learning_curves import WORST_LAST, from_half, stays_at_most
+from aec_nodes.vergence_eval import EVALUATIONS_CSV, WITHIN, read_evaluations
 from aec_nodes.evaluation.stats import (
     CENSORED,
     CRITERION,
@@ -80,10 +80,11 @@ class RunRecord:
     fig12_window: int
     median_abs: list[float] | None = None  # median |final error| at each checkpoint
     within_1: list[float] | None = None  # share of set-ups ending within 1 unit, each checkpoint
-    # from evaluations.csv (None: a run written before it): over the checkpoints from half the
-    # run on, the set-ups tested and, per test input (texture or pair), those ending beyond 1 unit
-    late_setups: int | None = None
-    failures: dict[str, int] | None = None
+    # from evaluations.csv (None: a run without it), over the checkpoints from half the run on
+    # that the file holds: how many such checkpoints, and per named test input (head texture
+    # or test pair) [set-ups ending 1 unit or more off, set-ups tested]
+    traced_checkpoints: int | None = None
+    inputs: dict[str, list[int]] | None = None
 
     @property
     def worst_of_last(self) -> float:
@@ -115,24 +116,30 @@ def _running_mean(x: np.ndarray, window: int) -> np.ndarray:
     return (c[window:] - c[:-window]) / window
 
 
-# the condition column that names a set-up's test input, by rig (head, pairs, synthetic)
-INPUT_COLUMNS = ("texture_name", "pair", "texture")
+# the condition column that names a set-up's test input, by rig: the head's texture names
+# are the same in every run; a test pair's name carries the seed it was generated from (the
+# synthetic rig's textures have no name that holds across seeds)
+INPUT_COLUMNS = ("texture_name", "pair_name")
 
 
-def _failures(path: Path, frames: list[int]) -> tuple[int | None, dict[str, int] | None]:
-    """From a run's ``evaluations.csv``: the set-ups tested at the checkpoints from half the
-    run on, and per test input how many of them ended beyond 1 rig unit (None, None without
-    the file)."""
+def _failures(path: Path, frames: list[int]) -> tuple[int | None, dict[str, list[int]] | None]:
+    """From a run's ``evaluations.csv``, over its checkpoints from half the run on
+    (:func:`~aec_nodes.learning_curves.from_half`): how many of them the file holds, and per
+    named test input ``[set-ups ending at least WITHIN off, set-ups tested]``; set-ups without
+    a name (a rig without one, a checkpoint restored without its conditions) are left out.
+    (None, None) without the file."""
     if not path.exists():
         return None, None
-    rows = [r for r in read_evaluations(path) if 2 * r["frame"] >= frames[-1]]
+    rows = [r for r in read_evaluations(path) if from_half(r["frame"], frames[-1])]
     column = next((c for c in INPUT_COLUMNS if rows and c in rows[0]), None)
-    counts: dict[str, int] = {}
+    inputs: dict[str, list[int]] = {}
     for r in rows:
-        if abs(r["final_error"]) > 1.0:
-            key = "?" if column is None else str(r[column])
-            counts[key] = counts.get(key, 0) + 1
-    return len(rows), counts
+        key = "" if column is None else r[column]
+        if key:
+            tally = inputs.setdefault(key, [0, 0])
+            tally[0] += abs(r["final_error"]) >= WITHIN
+            tally[1] += 1
+    return len({r["frame"] for r in rows}), inputs
 
 
 def load_runs(sweep_dir: Path) -> list[RunRecord]:
@@ -237,18 +244,19 @@ def stability(records: list[RunRecord]) -> dict:
         for policy in [p for p in POLICY_ORDER if p in policies]:
             runs = list(policies[policy].values())
             unit, target = runs[0].unit, runs[0].stable_target
-            late = sorted({f for r in runs for f in r.frames if 2 * f >= r.frames[-1]})
+            late = sorted({f for r in runs for f in r.frames if from_half(f, r.frames[-1])})
             counts = {f: sum(1 for r in runs if f in r.frames and r.rmse[r.frames.index(f)] <= target)
                       for f in late}  # fmt: skip
             fewest = min(counts, key=lambda f: (counts[f], f)) if counts else None
             robust = [r for r in runs if r.median_abs is not None and r.within_1 is not None]
-            traced = [r for r in runs if r.failures is not None]
-            by_input: dict[str, list[int]] = {}  # input -> [failing set-ups, runs with any]
+            traced = [r for r in runs if r.inputs is not None]
+            by_input: dict[str, list[int]] = {}  # input -> [failing, tested, runs with any]
             for r in traced:
-                for key, n in r.failures.items():
-                    tally = by_input.setdefault(key, [0, 0])
-                    tally[0] += n
-                    tally[1] += 1
+                for key, (failing, tested) in r.inputs.items():
+                    tally = by_input.setdefault(key, [0, 0, 0])
+                    tally[0] += failing
+                    tally[1] += tested
+                    tally[2] += failing > 0
             out.setdefault(world, {})[policy] = {
                 "unit": unit, "target": target, "seeds": len(runs),
                 "final_ok": sum(r.rmse[-1] <= target for r in runs),
@@ -263,10 +271,15 @@ def stability(records: list[RunRecord]) -> dict:
                 "within_1_final": (float(np.median([r.within_1[-1] for r in robust]))
                                    if robust else None),
                 "traced_seeds": len(traced),
-                "late_setups": sum(r.late_setups for r in traced),
-                "failures": sum(n for n, _ in by_input.values()),
-                "failing_inputs": [{"input": k, "setups": n, "runs": m} for k, (n, m) in
-                                   sorted(by_input.items(), key=lambda kv: (-kv[1][0], kv[0]))],
+                "traced_checkpoints": sum(r.traced_checkpoints for r in traced),
+                "late_checkpoints_of_traced": sum(
+                    sum(from_half(f, r.frames[-1]) for f in r.frames) for r in traced),
+                "late_setups": sum(t[1] for t in by_input.values()),
+                "failures": sum(t[0] for t in by_input.values()),
+                "failing_inputs": [{"input": k, "setups": n, "tested": t, "runs": m}
+                                   for k, (n, t, m) in sorted(by_input.items(),
+                                                              key=lambda kv: (-kv[1][0], kv[0]))
+                                   if n],
             }
     return out
 
@@ -442,20 +455,28 @@ def report_lines(n_runs: int, planned: int | None, summary: dict, stable: dict,
                          f"{n} | {e['stay_ok']} of {n} | {fewest} | {e['worst_of_last']:.3g} | "
                          f"{med} | {within} |")
     lines += ["", f"{h} Where the failures are", "",
-              "Over the checkpoints from half the run on, of the runs that wrote "
-              f"`{EVALUATIONS_CSV}`: the test set-ups ending more than 1 unit off, and the test "
-              f"inputs (texture or pair) with the most of them (set-ups; runs with any).", "",
-              "| world | policy | runs | set-ups beyond 1 unit | the inputs with most |",
-              "|---|---|---|---|---|"]
+              f"From each run's `{EVALUATIONS_CSV}`, over the checkpoints from half the run on "
+              f"that are in it (a run tested again afterwards may have the last one only): the "
+              f"set-ups ending {WITHIN:g} unit or more off, and the test inputs (head: texture; "
+              f"pairs: test pair) with most of them: failing of tested set-ups, in how many "
+              f"runs.", ""]
+    rows = []
     for world, policies in stable.items():
         for p, e in policies.items():
             if not e["traced_seeds"]:
                 continue
-            top = "; ".join(f"{f['input']}: {f['setups']} ({f['runs']})"
+            top = "; ".join(f"{f['input']}: {f['setups']} of {f['tested']} ({f['runs']} runs)"
                             for f in e["failing_inputs"][:FAILING_INPUTS_SHOWN]) or "-"
             share = e["failures"] / e["late_setups"] if e["late_setups"] else 0.0
-            lines.append(f"| {world} | {p} | {e['traced_seeds']} of {e['seeds']} | "
-                         f"{e['failures']} of {e['late_setups']} ({100 * share:.2f} %) | {top} |")
+            rows.append(f"| {world} | {p} | {e['traced_seeds']} of {e['seeds']} | "
+                        f"{e['traced_checkpoints']} of {e['late_checkpoints_of_traced']} | "
+                        f"{e['failures']} of {e['late_setups']} ({100 * share:.2f} %) | {top} |")
+    if rows:
+        lines += ["| world | policy | runs | checkpoints from half the run | set-ups off by "
+                  f"{WITHIN:g} or more | the inputs with most |", "|---|---|---|---|---|---|",
+                  *rows]
+    else:
+        lines.append(f"No run has written `{EVALUATIONS_CSV}` yet.")
     lines += ["", f"{h} The paper's claims", "", "| world | claim | measured here | agrees? |",
               "|---|---|---|---|"]
     lines += [f"| {c['world']} | {c['claim']} | {c['measured']} | {c['agrees']} |" for c in table]
