@@ -293,7 +293,7 @@ def run(spec: InProcessSpec, out: Path, *, log=None) -> dict:
     from aec_nodes.saccade_policy import SaccadeChooser
     from aec_nodes.state import save_state
     from aec_nodes.training import Trainer
-    from aec_nodes.vergence_eval import EVALUATIONS_CSV, write_evaluations
+    from aec_nodes.vergence_eval import EVALUATIONS_CSV, input_name, write_evaluations
 
     if (out / "summary.json").exists():
         raise FileExistsError(f"{out} holds a finished run (summary.json); choose another --out")
@@ -365,9 +365,11 @@ def run(spec: InProcessSpec, out: Path, *, log=None) -> dict:
                                         driver=driver)
         ev = cp.evaluation
         worst = int(np.argmax(np.abs(ev.final_errors)))
+        name = input_name(ev.conditions[worst]) if ev.conditions else ""
         print(f"[{spec.name}] checkpoint {cp.frame}: rmse {cp.rmse:.4f} {rig.vergence_unit} "
               f"median {ev.median_abs_error:.3f} within1 {ev.fraction_within_1:.3f} worst "
-              f"{ev.final_errors[worst]:+.2f} from {ev.initial_errors[worst]:+.2f}; snapshot "
+              f"{ev.final_errors[worst]:+.2f} from {ev.initial_errors[worst]:+.2f}"
+              f"{f' ({name})' if name else ''}; snapshot "
               f"{path.stat().st_size / 1e6:.1f} MB in {seconds:.2f} s", file=log, flush=True)
     wall = time.perf_counter() - t0
     # the policy as trained beside its average (greedy actions use the average): paired by run

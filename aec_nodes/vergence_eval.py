@@ -25,7 +25,7 @@ import numpy as np
 from aec_nodes.agent import vergence_kwargs
 from aec_nodes.stereo_rig import StereoRig
 
-__all__ = ["EVAL_SEED", "EVALUATIONS_CSV", "WITHIN", "VergenceEvaluation", "evaluate_vergence", "EvalAgent",
+__all__ = ["EVAL_SEED", "EVALUATIONS_CSV", "INPUT_COLUMNS", "WITHIN", "input_name", "VergenceEvaluation", "evaluate_vergence", "EvalAgent",
            "RewardEncoder", "RewardOptimum", "reward_optimum", "write_evaluations",
            "read_evaluations"]
 
@@ -36,6 +36,11 @@ EVAL_SEED = 12345
 # A set-up ends "within 1" rig unit (deg or px) when its |final error| is below this; the
 # others are the test's failures.
 WITHIN = 1.0
+
+# The condition key that names a set-up's test input, by rig: the head's texture names are
+# the same in every run; a test pair's name carries the seed it was generated from (the
+# synthetic rig's textures have no name that holds across seeds).
+INPUT_COLUMNS = ("texture_name", "pair_name")
 
 # A run's every test, set-up by set-up: one row per (checkpoint frame, set-up), the set-up's
 # condition (rig-specific columns), its initial and final vergence error (rig units).
@@ -196,6 +201,11 @@ def reward_optimum(
             best_scale.setdefault(name, []).append(errors[int(np.argmin(loss))])
     return RewardOptimum(np.asarray(best), {k: np.asarray(v) for k, v in best_scale.items()},
                          str(rig.vergence_unit))
+
+
+def input_name(condition: dict[str, Any]) -> str:
+    """The name of a set-up's test input (:data:`INPUT_COLUMNS`), "" if its rig gives none."""
+    return next((str(condition[k]) for k in INPUT_COLUMNS if condition.get(k, "") != ""), "")
 
 
 def write_evaluations(path: Path, evaluations: Iterable[tuple[int, VergenceEvaluation]]) -> None:

@@ -58,7 +58,8 @@ def test_an_in_process_run_trains_exactly_like_the_driver(tmp_path):
     from aec_nodes.training import Trainer, TrainingConfig
 
     spec = InProcessSpec("head", "lbaim", 2, 60, checkpoints=2, progress_every=0)
-    summary = run(spec, tmp_path / "r", log=io.StringIO())
+    log = io.StringIO()
+    summary = run(spec, tmp_path / "r", log=log)
     rig = make_rig("head", seed=2)
     trainer = Trainer(rig, AecAgent(AgentConfig(), seed=2),
                       TrainingConfig(frames=60, n_checkpoints=2, eval_conditions=None,
@@ -90,6 +91,11 @@ def test_an_in_process_run_trains_exactly_like_the_driver(tmp_path):
         assert math.sqrt(sum(r["final_error"] ** 2 for r in mine) / len(mine)) == pytest.approx(
             rmse, rel=1e-12)
         assert {r["texture_name"] for r in mine} == set(names)
+        # the checkpoint's line names the texture of its worst set-up
+        worst = max(mine, key=lambda r: abs(r["final_error"]))
+        line = next(x for x in log.getvalue().splitlines() if f"checkpoint {frame}:" in x)
+        assert f"worst {worst['final_error']:+.2f} from " in line
+        assert f"({worst['texture_name']}); snapshot" in line
         assert {(r["depth_m"], r["initial_vergence_deg"]) for r in mine} == {
             (str(d), str(v)) for d in rig.config.test_depths
             for v in rig.config.test_initial_vergences_deg}

@@ -37,7 +37,7 @@ from aec_nodes.evaluation.cli import OneLineParser
 from aec_nodes.evaluation.pages import write_block
 from aec_nodes.learning_curves import CRITERION as STABLE_RMSE
 from aec_nodes.learning_curves import WORST_LAST, from_half, stays_at_most
-from aec_nodes.vergence_eval import EVALUATIONS_CSV, WITHIN, read_evaluations
+from aec_nodes.vergence_eval import EVALUATIONS_CSV, WITHIN, input_name, read_evaluations
 from aec_nodes.evaluation.stats import (
     CENSORED,
     CRITERION,
@@ -116,25 +116,18 @@ def _running_mean(x: np.ndarray, window: int) -> np.ndarray:
     return (c[window:] - c[:-window]) / window
 
 
-# the condition column that names a set-up's test input, by rig: the head's texture names
-# are the same in every run; a test pair's name carries the seed it was generated from (the
-# synthetic rig's textures have no name that holds across seeds)
-INPUT_COLUMNS = ("texture_name", "pair_name")
-
-
 def _failures(path: Path, frames: list[int]) -> tuple[int | None, dict[str, list[int]] | None]:
     """From a run's ``evaluations.csv``, over its checkpoints from half the run on
     (:func:`~aec_nodes.learning_curves.from_half`): how many of them the file holds, and per
-    named test input ``[set-ups ending at least WITHIN off, set-ups tested]``; set-ups without
+    named test input (:func:`~aec_nodes.vergence_eval.input_name`) ``[set-ups ending at least WITHIN off, set-ups tested]``; set-ups without
     a name (a rig without one, a checkpoint restored without its conditions) are left out.
     (None, None) without the file."""
     if not path.exists():
         return None, None
     rows = [r for r in read_evaluations(path) if from_half(r["frame"], frames[-1])]
-    column = next((c for c in INPUT_COLUMNS if rows and c in rows[0]), None)
     inputs: dict[str, list[int]] = {}
     for r in rows:
-        key = "" if column is None else r[column]
+        key = input_name(r)
         if key:
             tally = inputs.setdefault(key, [0, 0])
             tally[0] += abs(r["final_error"]) >= WITHIN
