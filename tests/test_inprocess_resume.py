@@ -86,7 +86,9 @@ def _assert_same_run(whole: Path, cut: Path, resumed_at: list[int]) -> None:
     # every checkpoint's set-ups with their conditions, the earlier ones from the snapshot
     evaluations = (whole / "evaluations.csv").read_text()
     assert (cut / "evaluations.csv").read_text() == evaluations
-    assert "initial_disparity_px" in evaluations.splitlines()[0]
+    header = evaluations.splitlines()[0].split(",")
+    assert header[:2] == ["frame", "setup"] and len(header) > 5  # the rig's condition columns
+    assert ",," not in evaluations  # every set-up's condition filled in
     assert not (whole / SNAPSHOT).exists() and not (cut / SNAPSHOT).exists()
 
 

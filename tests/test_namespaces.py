@@ -54,10 +54,19 @@ def _crosstalk(probe) -> list[str]:
     return found
 
 
+# what rmw reports for an endpoint discovered before its node's name (a discovery race)
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
+
+
 def _wired(probe) -> bool:
-    """Every node of both graphs is up with its endpoints (discovery has settled)."""
+    """Every node of both graphs is up with its endpoints, and every endpoint's node is known
+    (discovery has settled)."""
     nodes = set(probe.get_node_names_and_namespaces())
-    return all(
+    named = all(i.node_name != UNKNOWN_NODE
+                for topic, _ in probe.get_topic_names_and_types()
+                for i in (*probe.get_publishers_info_by_topic(topic),
+                          *probe.get_subscriptions_info_by_topic(topic)))
+    return named and all(
         {(n, ns) for n in NODES} <= nodes
         and probe.count_publishers(f"{ns}/head/command") == 2  # policy and scheduler
         and probe.count_publishers(f"{ns}/head/left/image_raw") >= 1  # the head's camera
