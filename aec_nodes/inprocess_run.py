@@ -45,7 +45,7 @@ import json
 import math
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -426,8 +426,6 @@ def _with_conditions(checkpoints: list) -> list[tuple[int, Any]]:
     """``(frame, evaluation)`` of each checkpoint; one restored from a snapshot written before
     set-ups carried their conditions gets those of a checkpoint of this run with as many
     set-ups (every test of a run draws its set-ups from the same seed, so they are the same)."""
-    from dataclasses import replace
-
     known = {len(cp.evaluation.final_errors): cp.evaluation.conditions
              for cp in checkpoints if cp.evaluation.conditions}
     return [(cp.frame, cp.evaluation if cp.evaluation.conditions else

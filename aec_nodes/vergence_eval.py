@@ -25,9 +25,9 @@ import numpy as np
 from aec_nodes.agent import vergence_kwargs
 from aec_nodes.stereo_rig import StereoRig
 
-__all__ = ["EVAL_SEED", "EVALUATIONS_CSV", "INPUT_COLUMNS", "WITHIN", "input_name", "VergenceEvaluation", "evaluate_vergence", "EvalAgent",
-           "RewardEncoder", "RewardOptimum", "reward_optimum", "write_evaluations",
-           "read_evaluations"]
+__all__ = ["EVAL_SEED", "EVALUATIONS_CSV", "INPUT_COLUMNS", "WITHIN", "input_name",
+           "VergenceEvaluation", "evaluate_vergence", "EvalAgent", "RewardEncoder",
+           "RewardOptimum", "reward_optimum", "write_evaluations", "read_evaluations"]
 
 # The one seed of the test set: every checkpoint of every run, the summary and the report
 # draw the same test conditions, so one checkpoint has one score.

@@ -17,7 +17,7 @@ fixation (Fig. 12). Over seeds: the median and a bootstrap 95 % CI. Between poli
 signed-rank tests paired by seed (:data:`stats.PAIRED_COMPARISONS`); a claim holds when the
 one-sided test in its direction gives p < 0.05. Per world and policy: how many runs stay at the
 stable learner's target, and, from the runs' ``evaluations.csv``, which test inputs (head:
-textures; pairs: test pairs) the set-ups that end more than 1 unit off show, from half the run on.
+textures; pairs: test pairs) the set-ups that end 1 unit or more off show, from half the run on.
 """
 
 from __future__ import annotations
@@ -119,9 +119,9 @@ def _running_mean(x: np.ndarray, window: int) -> np.ndarray:
 def _failures(path: Path, frames: list[int]) -> tuple[int | None, dict[str, list[int]] | None]:
     """From a run's ``evaluations.csv``, over its checkpoints from half the run on
     (:func:`~aec_nodes.learning_curves.from_half`): how many of them the file holds, and per
-    named test input (:func:`~aec_nodes.vergence_eval.input_name`) ``[set-ups ending at least WITHIN off, set-ups tested]``; set-ups without
-    a name (a rig without one, a checkpoint restored without its conditions) are left out.
-    (None, None) without the file."""
+    named test input (:func:`~aec_nodes.vergence_eval.input_name`) ``[set-ups ending at least
+    WITHIN off, set-ups tested]``; set-ups without a name (a rig without one, a checkpoint
+    restored without its conditions) are left out. (None, None) without the file."""
     if not path.exists():
         return None, None
     rows = [r for r in read_evaluations(path) if from_half(r["frame"], frames[-1])]
